@@ -1,0 +1,436 @@
+//! Model configuration (SPEC §2.1), its presets, and the list of tensors it implies (SPEC §7.1).
+//!
+//! The weights file stores the configuration as JSON in `__metadata__["config"]`; the runtime
+//! reads every size from there. The presets mirror `tools/partdex_ref/config.py`.
+
+use serde::{Deserialize, Serialize};
+
+/// GroupNorm groups in the denoiser (fixed by SPEC §2.5).
+pub const GN_GROUPS: usize = 32;
+
+/// Sizes of the network. Field meanings as in SPEC §2.1; lengths in metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Points per cloud fed to each encoder.
+    pub n_points: usize,
+    /// FPS centroids per set-abstraction layer.
+    pub sa_npoint: Vec<usize>,
+    /// Ball-query radius per layer, object encoder (m).
+    pub sa_radius: Vec<f64>,
+    /// Ball-query radius per layer, part encoder (m).
+    pub sa_radius_part: Vec<f64>,
+    /// Neighbours per centroid.
+    pub sa_nsample: Vec<usize>,
+    /// Shared-MLP widths per layer.
+    pub sa_mlps: Vec<Vec<usize>>,
+    /// Token width of the description embeddings (T_d).
+    pub text_dim: usize,
+    /// Maximum tokens per description (padding/truncation length).
+    pub text_len: usize,
+    /// Width of the category–part cross-attention.
+    pub xattn_dim: usize,
+    /// Whether padded text tokens are masked.
+    pub text_mask: bool,
+    /// Grasp vector width (61).
+    pub d_x: usize,
+    /// Denoiser width.
+    pub d_model: usize,
+    /// Time embedding width = d_model × this.
+    pub time_embed_mult: usize,
+    /// [ResBlock, SpatialTransformer] pairs.
+    pub n_blocks: usize,
+    /// Attention heads.
+    pub heads: usize,
+    /// Width per head.
+    pub dim_head: usize,
+    /// GEGLU inner width = heads × dim_head × this.
+    pub ff_mult: usize,
+    /// Condition token width.
+    pub context_dim: usize,
+    /// Object and part encoders share the `obj_encoder.*` weights.
+    pub share_encoders: bool,
+}
+
+/// The diffusion schedule stored in `__metadata__["schedule"]` (SPEC §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleConfig {
+    /// Number of steps.
+    #[serde(rename = "T")]
+    pub t: usize,
+    /// β of step 0.
+    pub beta_start: f64,
+    /// β of step T−1.
+    pub beta_end: f64,
+    /// Schedule kind; only `linear` exists.
+    pub kind: String,
+}
+
+impl Default for ScheduleConfig {
+    fn default() -> Self {
+        Self { t: 100, beta_start: 1e-4, beta_end: 1e-2, kind: "linear".to_string() }
+    }
+}
+
+/// Role of a tensor, which fixes how the synthesiser fills it (docs/WEIGHTS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TensorKind {
+    /// Linear/Conv weight.
+    Weight,
+    /// Linear/Conv bias.
+    Bias,
+    /// GroupNorm/LayerNorm/BatchNorm γ.
+    NormWeight,
+    /// GroupNorm/LayerNorm/BatchNorm β.
+    NormBias,
+    /// BatchNorm running mean.
+    BnMean,
+    /// BatchNorm running variance.
+    BnVar,
+    /// `normalizer.offset`.
+    Offset,
+    /// `normalizer.scale`.
+    Scale,
+}
+
+/// One tensor the configuration requires.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TensorSpec {
+    /// PyTorch state-dict name.
+    pub name: String,
+    /// PyTorch shape.
+    pub shape: Vec<usize>,
+    /// Role.
+    pub kind: TensorKind,
+    /// Fan-in (in × kernel) for weights and biases, else 0.
+    pub fan_in: usize,
+}
+
+impl TensorSpec {
+    /// Number of elements.
+    pub fn numel(&self) -> usize {
+        self.shape.iter().product()
+    }
+}
+
+impl ModelConfig {
+    /// The paper's sizes (SPEC §2.1).
+    pub fn paper() -> Self {
+        Self {
+            n_points: 2048,
+            sa_npoint: vec![1024, 256, 64, 16],
+            sa_radius: vec![0.02, 0.04, 0.06, 0.08],
+            sa_radius_part: vec![0.02, 0.04, 0.06, 0.08],
+            sa_nsample: vec![32, 32, 16, 16],
+            sa_mlps: vec![
+                vec![32, 32, 64],
+                vec![64, 64, 128],
+                vec![128, 128, 256],
+                vec![256, 256, 512],
+            ],
+            text_dim: 768,
+            text_len: 200,
+            xattn_dim: 128,
+            text_mask: true,
+            d_x: 61,
+            d_model: 512,
+            time_embed_mult: 2,
+            n_blocks: 4,
+            heads: 8,
+            dim_head: 64,
+            ff_mult: 2,
+            context_dim: 512,
+            share_encoders: false,
+        }
+    }
+
+    /// Toy widths that exercise every code path (tests).
+    pub fn tiny() -> Self {
+        Self {
+            n_points: 256,
+            sa_npoint: vec![64, 32, 16, 8],
+            sa_radius: vec![0.03, 0.05, 0.08, 0.12],
+            sa_radius_part: vec![0.02, 0.04, 0.06, 0.1],
+            sa_nsample: vec![8, 8, 8, 4],
+            sa_mlps: vec![vec![8, 8, 16], vec![16, 16, 32], vec![32, 32, 48], vec![48, 48, 64]],
+            text_dim: 24,
+            text_len: 16,
+            xattn_dim: 16,
+            text_mask: true,
+            d_x: 61,
+            d_model: 64,
+            time_embed_mult: 2,
+            n_blocks: 2,
+            heads: 2,
+            dim_head: 16,
+            ff_mult: 2,
+            context_dim: 64,
+            share_encoders: false,
+        }
+    }
+
+    /// A CPU-trainable size reading MiniLM (384-wide) banks.
+    pub fn compact() -> Self {
+        Self {
+            n_points: 1024,
+            sa_npoint: vec![512, 128, 32, 16],
+            sa_radius: vec![0.02, 0.04, 0.06, 0.08],
+            sa_radius_part: vec![0.015, 0.03, 0.05, 0.08],
+            sa_nsample: vec![32, 32, 16, 16],
+            sa_mlps: vec![
+                vec![16, 16, 32],
+                vec![32, 32, 64],
+                vec![64, 64, 128],
+                vec![128, 128, 256],
+            ],
+            text_dim: 384,
+            text_len: 64,
+            xattn_dim: 128,
+            text_mask: true,
+            d_x: 61,
+            d_model: 256,
+            time_embed_mult: 2,
+            n_blocks: 4,
+            heads: 4,
+            dim_head: 64,
+            ff_mult: 2,
+            context_dim: 256,
+            share_encoders: false,
+        }
+    }
+
+    /// A preset by name (`paper`, `tiny`, `compact`).
+    pub fn named(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper()),
+            "tiny" => Some(Self::tiny()),
+            "compact" => Some(Self::compact()),
+            _ => None,
+        }
+    }
+
+    /// Check internal consistency; the message says which field is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.sa_npoint.len();
+        if n == 0 {
+            return Err("sa_npoint is empty".into());
+        }
+        for (k, len) in [
+            ("sa_radius", self.sa_radius.len()),
+            ("sa_radius_part", self.sa_radius_part.len()),
+            ("sa_nsample", self.sa_nsample.len()),
+            ("sa_mlps", self.sa_mlps.len()),
+        ] {
+            if len != n {
+                return Err(format!("{k} has {len} layers, sa_npoint has {n}"));
+            }
+        }
+        if self.sa_npoint[0] > self.n_points {
+            return Err("sa_npoint[0] exceeds n_points".into());
+        }
+        if self.sa_npoint.windows(2).any(|w| w[1] > w[0]) || self.sa_npoint.contains(&0) {
+            return Err("sa_npoint must be positive and non-increasing".into());
+        }
+        if self.sa_mlps.iter().any(|m| m.is_empty() || m.contains(&0))
+            || self.sa_nsample.contains(&0)
+        {
+            return Err("sa_mlps and sa_nsample must be non-empty and positive".into());
+        }
+        if self.sa_radius.iter().chain(&self.sa_radius_part).any(|r| !(r.is_finite() && *r > 0.0)) {
+            return Err("radii must be finite and positive".into());
+        }
+        if self.sa_mlps[n - 1].last() != Some(&self.context_dim) {
+            return Err("last SA width must equal context_dim".into());
+        }
+        if self.d_model == 0 || self.d_model % GN_GROUPS != 0 {
+            return Err(format!("d_model must be a positive multiple of {GN_GROUPS}"));
+        }
+        for (k, v) in [
+            ("text_dim", self.text_dim),
+            ("text_len", self.text_len),
+            ("xattn_dim", self.xattn_dim),
+            ("d_x", self.d_x),
+            ("time_embed_mult", self.time_embed_mult),
+            ("n_blocks", self.n_blocks),
+            ("heads", self.heads),
+            ("dim_head", self.dim_head),
+            ("ff_mult", self.ff_mult),
+        ] {
+            if v == 0 {
+                return Err(format!("{k} must be positive"));
+            }
+        }
+        if self.d_x != 61 {
+            return Err(format!("d_x is {}, the MANO grasp vector has 61", self.d_x));
+        }
+        Ok(())
+    }
+
+    /// Attention inner width (heads × dim_head).
+    pub fn inner(&self) -> usize {
+        self.heads * self.dim_head
+    }
+
+    /// Time-embedding width.
+    pub fn time_dim(&self) -> usize {
+        self.d_model * self.time_embed_mult
+    }
+
+    /// Context tokens: two geometry token sets plus text_len text tokens.
+    pub fn context_len(&self) -> usize {
+        2 * self.sa_npoint[self.sa_npoint.len() - 1] + self.text_len
+    }
+
+    /// Every tensor of a model file for this configuration, in module order.
+    pub fn tensor_specs(&self) -> Vec<TensorSpec> {
+        let mut s = Vec::new();
+        self.encoder_specs("obj_encoder", &mut s);
+        if !self.share_encoders {
+            self.encoder_specs("part_encoder", &mut s);
+        }
+        let (d, te, inner, ctx) = (self.d_model, self.time_dim(), self.inner(), self.context_dim);
+        let ff = inner * self.ff_mult;
+        for m in ["mlp_q", "mlp_k", "mlp_v"] {
+            linear(&mut s, &format!("text_xattn.{m}.0"), self.xattn_dim, self.text_dim, 0, true);
+            linear(&mut s, &format!("text_xattn.{m}.2"), self.xattn_dim, self.xattn_dim, 0, true);
+        }
+        linear(&mut s, "cond_proj", ctx, self.xattn_dim, 0, true);
+        let e = "eps_model";
+        linear(&mut s, &format!("{e}.time_embed.0"), te, d, 0, true);
+        linear(&mut s, &format!("{e}.time_embed.2"), te, te, 0, true);
+        linear(&mut s, &format!("{e}.in_layers.0"), d, self.d_x, 1, true);
+        for i in 0..self.n_blocks {
+            let r = format!("{e}.layers.{}", 2 * i);
+            norm(&mut s, &format!("{r}.in_layers.0"), d);
+            linear(&mut s, &format!("{r}.in_layers.2"), d, d, 1, true);
+            linear(&mut s, &format!("{r}.emb_layers.1"), d, te, 0, true);
+            norm(&mut s, &format!("{r}.out_layers.0"), d);
+            linear(&mut s, &format!("{r}.out_layers.3"), d, d, 1, true);
+            let st = format!("{e}.layers.{}", 2 * i + 1);
+            norm(&mut s, &format!("{st}.norm"), d);
+            linear(&mut s, &format!("{st}.proj_in"), inner, d, 1, true);
+            let b = format!("{st}.transformer_blocks.0");
+            for (a, kv) in [("attn1", inner), ("attn2", ctx)] {
+                linear(&mut s, &format!("{b}.{a}.to_q"), inner, inner, 0, false);
+                linear(&mut s, &format!("{b}.{a}.to_k"), inner, kv, 0, false);
+                linear(&mut s, &format!("{b}.{a}.to_v"), inner, kv, 0, false);
+                linear(&mut s, &format!("{b}.{a}.to_out.0"), inner, inner, 0, true);
+            }
+            linear(&mut s, &format!("{b}.ff.net.0.proj"), 2 * ff, inner, 0, true);
+            linear(&mut s, &format!("{b}.ff.net.2"), inner, ff, 0, true);
+            for n in ["norm1", "norm2", "norm3"] {
+                norm(&mut s, &format!("{b}.{n}"), inner);
+            }
+            linear(&mut s, &format!("{st}.proj_out"), d, inner, 1, true);
+        }
+        norm(&mut s, &format!("{e}.out_layers.0"), d);
+        linear(&mut s, &format!("{e}.out_layers.2"), self.d_x, d, 1, true);
+        for (name, kind) in
+            [("normalizer.offset", TensorKind::Offset), ("normalizer.scale", TensorKind::Scale)]
+        {
+            s.push(TensorSpec { name: name.into(), shape: vec![self.d_x], kind, fan_in: 0 });
+        }
+        s
+    }
+
+    fn encoder_specs(&self, prefix: &str, s: &mut Vec<TensorSpec>) {
+        let mut c_prev = 0;
+        for (k, widths) in self.sa_mlps.iter().enumerate() {
+            let mut c_in = 3 + c_prev;
+            for (j, &c_out) in widths.iter().enumerate() {
+                let base = format!("{prefix}.sa.{k}.mlp.{j}");
+                linear(s, &format!("{base}.conv"), c_out, c_in, 2, false);
+                norm(s, &format!("{base}.bn"), c_out);
+                for (suffix, kind) in
+                    [("running_mean", TensorKind::BnMean), ("running_var", TensorKind::BnVar)]
+                {
+                    s.push(TensorSpec {
+                        name: format!("{base}.bn.{suffix}"),
+                        shape: vec![c_out],
+                        kind,
+                        fan_in: 0,
+                    });
+                }
+                c_in = c_out;
+            }
+            c_prev = widths[widths.len() - 1];
+        }
+    }
+}
+
+fn linear(
+    s: &mut Vec<TensorSpec>,
+    name: &str,
+    out: usize,
+    inp: usize,
+    conv_dims: usize,
+    bias: bool,
+) {
+    let mut shape = vec![out, inp];
+    shape.extend(std::iter::repeat_n(1, conv_dims));
+    s.push(TensorSpec {
+        name: format!("{name}.weight"),
+        shape,
+        kind: TensorKind::Weight,
+        fan_in: inp,
+    });
+    if bias {
+        s.push(TensorSpec {
+            name: format!("{name}.bias"),
+            shape: vec![out],
+            kind: TensorKind::Bias,
+            fan_in: inp,
+        });
+    }
+}
+
+fn norm(s: &mut Vec<TensorSpec>, name: &str, c: usize) {
+    s.push(TensorSpec {
+        name: format!("{name}.weight"),
+        shape: vec![c],
+        kind: TensorKind::NormWeight,
+        fan_in: 0,
+    });
+    s.push(TensorSpec {
+        name: format!("{name}.bias"),
+        shape: vec![c],
+        kind: TensorKind::NormBias,
+        fan_in: 0,
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_are_valid_and_paper_count_matches_reference() {
+        for name in ["paper", "tiny", "compact"] {
+            ModelConfig::named(name).unwrap().validate().unwrap();
+        }
+        let learned: usize = ModelConfig::paper()
+            .tensor_specs()
+            .iter()
+            .filter(|s| {
+                !matches!(
+                    s.kind,
+                    TensorKind::BnMean | TensorKind::BnVar | TensorKind::Offset | TensorKind::Scale
+                )
+            })
+            .map(TensorSpec::numel)
+            .sum();
+        assert_eq!(learned, 23_775_357);
+        assert_eq!(ModelConfig::paper().context_len(), 232);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut c = ModelConfig::tiny();
+        c.sa_nsample.pop();
+        assert!(c.validate().unwrap_err().contains("sa_nsample"));
+        let mut c = ModelConfig::tiny();
+        c.d_model = 48;
+        assert!(c.validate().unwrap_err().contains("d_model"));
+    }
+}

@@ -1,0 +1,94 @@
+//! Typed errors of file loading (model, bank, hand, PLY and fixture files).
+
+use std::path::PathBuf;
+
+/// Why a file (weights, bank, hand, object) was refused. Every variant names the file and, where
+/// there is one, the offending tensor, metadata key or field.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The file could not be opened or read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// File path.
+        path: PathBuf,
+        /// Underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The container is not a valid safetensors file (truncated, corrupt header, bad offsets).
+    #[error("{path}: not a valid safetensors file: {reason}")]
+    Container {
+        /// File path.
+        path: PathBuf,
+        /// What the parser reported.
+        reason: String,
+    },
+    /// A required `__metadata__` key is missing or has a bad value.
+    #[error("{path}: metadata `{key}`: {reason}")]
+    Metadata {
+        /// File path.
+        path: PathBuf,
+        /// Metadata key.
+        key: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An expected tensor is absent.
+    #[error("{path}: tensor `{name}` is missing")]
+    MissingTensor {
+        /// File path.
+        path: PathBuf,
+        /// Tensor name.
+        name: String,
+    },
+    /// A tensor has the wrong shape.
+    #[error("{path}: tensor `{name}` has shape {found:?}, expected {expected:?}")]
+    Shape {
+        /// File path.
+        path: PathBuf,
+        /// Tensor name.
+        name: String,
+        /// Shape in the file.
+        found: Vec<usize>,
+        /// Shape the configuration implies.
+        expected: Vec<usize>,
+    },
+    /// A tensor has a dtype this reader does not accept.
+    #[error("{path}: tensor `{name}` has dtype {found}, expected {expected}")]
+    Dtype {
+        /// File path.
+        path: PathBuf,
+        /// Tensor name.
+        name: String,
+        /// Dtype in the file.
+        found: String,
+        /// Accepted dtypes.
+        expected: String,
+    },
+    /// A tensor that the configuration does not have (refused unless unknown tensors are allowed).
+    #[error("{path}: unexpected tensor `{name}` (not part of this configuration)")]
+    UnexpectedTensor {
+        /// File path.
+        path: PathBuf,
+        /// Tensor name.
+        name: String,
+    },
+    /// A tensor's values are unusable (non-finite, out of range, inconsistent).
+    #[error("{path}: tensor `{name}`: {reason}")]
+    BadValues {
+        /// File path.
+        path: PathBuf,
+        /// Tensor name.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The model configuration is inconsistent.
+    #[error("{path}: config: {reason}")]
+    Config {
+        /// File path (or a preset name).
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}

@@ -1,0 +1,109 @@
+//! `partdex-infer inspect`: the metadata and tensor table of a model, bank, hand or any other
+//! safetensors file, plus the result of validating it as what it claims to be.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::json;
+
+use crate::error::LoadError;
+use crate::st::StFile;
+use crate::weights::{LoadOptions, ModelWeights, MODEL_FORMAT};
+
+/// What kind of file the metadata says this is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    /// A `partdex/1` model file.
+    Model,
+    /// A `partdex-bank/1` description bank.
+    Bank,
+    /// A MANO-format hand file (has `v_template` and `J_regressor`).
+    Hand,
+    /// Any other safetensors file.
+    Other,
+}
+
+impl FileKind {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FileKind::Model => "model",
+            FileKind::Bank => "bank",
+            FileKind::Hand => "hand",
+            FileKind::Other => "safetensors",
+        }
+    }
+}
+
+/// Classify an opened file by its metadata and tensor names.
+pub fn kind_of(f: &StFile) -> FileKind {
+    match f.metadata.get("format").map(String::as_str) {
+        Some(MODEL_FORMAT) => FileKind::Model,
+        Some("partdex-bank/1") => FileKind::Bank,
+        _ if f.tensors.contains_key("v_template") && f.tensors.contains_key("J_regressor") => {
+            FileKind::Hand
+        }
+        _ => FileKind::Other,
+    }
+}
+
+/// Render the report of `path` as text (`json = false`) or JSON.
+pub fn report(path: &Path, json_out: bool) -> Result<String, LoadError> {
+    let f = StFile::open(path)?;
+    let kind = kind_of(&f);
+    let validation = match kind {
+        FileKind::Model => ModelWeights::load(path, LoadOptions::default()).map(|w| {
+            let params: usize = w.iter().map(|(_, t)| t.data.len()).sum();
+            format!("ok: {} tensors, {} values, config valid", w.len(), params)
+        }),
+        _ => Ok("not validated (no schema check for this kind here)".to_string()),
+    };
+    let validation = match validation {
+        Ok(s) => s,
+        Err(e) => format!("INVALID: {e}"),
+    };
+    let total_bytes: usize = f.tensors.values().map(|e| e.numel() * e.dtype.size()).sum();
+    if json_out {
+        let tensors: Vec<_> = f
+            .tensors
+            .iter()
+            .map(|(n, e)| json!({"name": n, "dtype": e.dtype.name(), "shape": e.shape}))
+            .collect();
+        let v = json!({
+            "path": path.display().to_string(),
+            "kind": kind.name(),
+            "metadata": f.metadata,
+            "tensors": tensors,
+            "tensor_bytes": total_bytes,
+            "validation": validation,
+        });
+        return Ok(serde_json::to_string_pretty(&v).unwrap_or_default());
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "file        {}", path.display());
+    let _ = writeln!(s, "kind        {}", kind.name());
+    let _ = writeln!(s, "validation  {validation}");
+    let _ = writeln!(s, "\nmetadata");
+    for (k, v) in &f.metadata {
+        let shown = if v.len() > 240 {
+            format!("{}… ({} bytes)", &v[..floor_char(v, 240)], v.len())
+        } else {
+            v.clone()
+        };
+        let _ = writeln!(s, "  {k:<16} {shown}");
+    }
+    let width = f.tensors.keys().map(String::len).max().unwrap_or(6).max(6);
+    let _ = writeln!(s, "\n  {:<width$}  {:<5}  shape", "tensor", "dtype");
+    for (n, e) in &f.tensors {
+        let _ = writeln!(s, "  {n:<width$}  {:<5}  {:?}", e.dtype.name(), e.shape);
+    }
+    let _ = writeln!(s, "\n{} tensors, {} bytes of tensor data", f.tensors.len(), total_bytes);
+    Ok(s)
+}
+
+fn floor_char(s: &str, mut i: usize) -> usize {
+    while !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}

@@ -1,0 +1,28 @@
+//! # partdex
+//!
+//! On-robot inference runtime for PartDexTOG: task-oriented dexterous grasps from an object
+//! point cloud, its part segmentation, the category and the task. See `README.md` for the quick
+//! start and `../shared/SPEC.md` (in the project's shared folder) for the specification.
+//!
+//! Modules, one per concept:
+//! - [`config`]: network sizes and the tensor list they imply;
+//! - [`weights`]: the `partdex/1` model file (load, validate) and synthesised weights;
+//! - [`synth`]: the deterministic weight synthesiser shared with the Python reference;
+//! - [`rng`]: the random streams of SPEC §11 (noise, resampling);
+//! - [`st`]: memory-mapped safetensors access shared by every file reader;
+//! - [`inspect`]: the report behind `partdex-infer inspect`;
+//! - [`error`]: typed load errors.
+
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod error;
+pub mod inspect;
+pub mod rng;
+pub mod st;
+pub mod synth;
+pub mod weights;
+
+pub use config::ModelConfig;
+pub use error::LoadError;
+pub use weights::{LoadOptions, ModelWeights};

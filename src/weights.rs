@@ -1,0 +1,212 @@
+//! Model weights: the `partdex/1` safetensors format (SPEC §7.1), loaded and validated, or
+//! synthesised from a seed (docs/WEIGHTS.md).
+//!
+//! Loading checks the format tag, parses and validates the config and schedule, then checks
+//! every tensor the config implies: present, PyTorch shape, dtype f32/f16/bf16, finite values.
+//! Unknown tensors are refused unless [`LoadOptions::allow_unknown`]; BatchNorm's
+//! `num_batches_tracked` is always ignored. Every error names the file and the tensor or key.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::config::{ModelConfig, ScheduleConfig, TensorKind};
+use crate::error::LoadError;
+use crate::st::{StFile, StoredDtype};
+use crate::synth::synth_tensor;
+
+/// The format tag of model files.
+pub const MODEL_FORMAT: &str = "partdex/1";
+
+/// Options of [`ModelWeights::load`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LoadOptions {
+    /// Accept (and ignore) tensors the configuration does not have.
+    pub allow_unknown: bool,
+}
+
+/// Descriptive metadata of a model file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelMeta {
+    /// Identifier reported with every response (metadata `model_id`, else the file stem).
+    pub model_id: String,
+    /// Text encoder whose embeddings the model reads (e.g. `all-MiniLM-L6-v2`).
+    pub text_encoder: String,
+    /// Free text on the training data (`untrained, seeded init` for synthesised weights).
+    pub trained_on: String,
+    /// sha256 of the source checkpoint (or of the synthesiser's recipe).
+    pub source_sha256: String,
+    /// All `__metadata__` pairs, as stored.
+    pub all: BTreeMap<String, String>,
+}
+
+/// One weight tensor, converted to f32 (the stored dtype is kept for reporting).
+#[derive(Debug, Clone)]
+pub struct Tensor {
+    /// PyTorch shape.
+    pub shape: Vec<usize>,
+    /// Element type in the file (f32 for synthesised weights).
+    pub stored: StoredDtype,
+    /// Values, row-major, f32.
+    pub data: Vec<f32>,
+}
+
+/// A complete, validated set of model weights with its configuration and schedule.
+#[derive(Debug, Clone)]
+pub struct ModelWeights {
+    /// Network sizes.
+    pub config: ModelConfig,
+    /// Diffusion schedule parameters.
+    pub schedule: ScheduleConfig,
+    /// Descriptive metadata.
+    pub meta: ModelMeta,
+    tensors: BTreeMap<String, Tensor>,
+}
+
+impl ModelWeights {
+    /// Load and validate a model file.
+    pub fn load(path: &Path, opts: LoadOptions) -> Result<Self, LoadError> {
+        let f = StFile::open(path)?;
+        let pb = || path.to_path_buf();
+        let bad_meta =
+            |key: &str, reason: String| LoadError::Metadata { path: pb(), key: key.into(), reason };
+        let format = f.meta("format")?;
+        if format != MODEL_FORMAT {
+            return Err(bad_meta("format", format!("is {format:?}, expected {MODEL_FORMAT:?}")));
+        }
+        let config: ModelConfig = serde_json::from_str(f.meta("config")?)
+            .map_err(|e| bad_meta("config", e.to_string()))?;
+        config.validate().map_err(|reason| LoadError::Config { path: pb(), reason })?;
+        let schedule: ScheduleConfig = serde_json::from_str(f.meta("schedule")?)
+            .map_err(|e| bad_meta("schedule", e.to_string()))?;
+        validate_schedule(&schedule).map_err(|r| bad_meta("schedule", r))?;
+        let meta = ModelMeta {
+            model_id: match f.metadata.get("model_id") {
+                Some(id) => id.clone(),
+                None => {
+                    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+                }
+            },
+            text_encoder: f.meta("text_encoder")?.to_string(),
+            trained_on: f.meta("trained_on")?.to_string(),
+            source_sha256: f.meta("source_sha256")?.to_string(),
+            all: f.metadata.clone(),
+        };
+        let specs = config.tensor_specs();
+        let mut tensors = BTreeMap::new();
+        for spec in &specs {
+            let e = f.entry(&spec.name)?;
+            if e.shape != spec.shape {
+                return Err(LoadError::Shape {
+                    path: pb(),
+                    name: spec.name.clone(),
+                    found: e.shape.clone(),
+                    expected: spec.shape.clone(),
+                });
+            }
+            if !matches!(e.dtype, StoredDtype::F32 | StoredDtype::F16 | StoredDtype::BF16) {
+                return Err(LoadError::Dtype {
+                    path: pb(),
+                    name: spec.name.clone(),
+                    found: e.dtype.name().into(),
+                    expected: "f32, f16 or bf16".into(),
+                });
+            }
+            let stored = e.dtype;
+            let data = f.f32(&spec.name, None)?;
+            check_values(path, &spec.name, spec.kind, &data)?;
+            tensors.insert(spec.name.clone(), Tensor { shape: spec.shape.clone(), stored, data });
+        }
+        if !opts.allow_unknown {
+            if let Some(name) = f
+                .tensors
+                .keys()
+                .find(|n| !tensors.contains_key(n.as_str()) && !n.ends_with(".num_batches_tracked"))
+            {
+                return Err(LoadError::UnexpectedTensor { path: pb(), name: name.clone() });
+            }
+        }
+        Ok(Self { config, schedule, meta, tensors })
+    }
+
+    /// Synthesise every tensor of `config` under `seed` (the seeded init; bit-identical to the
+    /// Python synthesiser). Fails only if `config` is inconsistent.
+    pub fn synthesize(config: &ModelConfig, seed: u64, name: &str) -> Result<Self, LoadError> {
+        config.validate().map_err(|reason| LoadError::Config {
+            path: PathBuf::from(format!("<synth {name}>")),
+            reason,
+        })?;
+        let mut tensors = BTreeMap::new();
+        for spec in config.tensor_specs() {
+            let mut data = vec![0.0f32; spec.numel()];
+            synth_tensor(seed, &spec, &mut data);
+            tensors.insert(
+                spec.name.clone(),
+                Tensor { shape: spec.shape, stored: StoredDtype::F32, data },
+            );
+        }
+        let meta = ModelMeta {
+            model_id: format!("{name}-synth-s{seed}"),
+            text_encoder: "synthetic".into(),
+            trained_on: "untrained, seeded init".into(),
+            source_sha256: String::new(),
+            all: BTreeMap::new(),
+        };
+        Ok(Self { config: config.clone(), schedule: ScheduleConfig::default(), meta, tensors })
+    }
+
+    /// Tensor `name`, if the configuration has it.
+    pub fn get(&self, name: &str) -> Option<&Tensor> {
+        self.tensors.get(name)
+    }
+
+    /// Every tensor, sorted by name.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &Tensor)> {
+        self.tensors.iter().map(|(k, v)| (k.as_str(), v))
+    }
+
+    /// Number of tensors.
+    pub fn len(&self) -> usize {
+        self.tensors.len()
+    }
+
+    /// True when there are no tensors (never for a loaded model).
+    pub fn is_empty(&self) -> bool {
+        self.tensors.is_empty()
+    }
+}
+
+/// Check a schedule's parameters (SPEC §3: finite, 0 < β_start ≤ β_end < 1, linear, T ≥ 2).
+pub fn validate_schedule(s: &ScheduleConfig) -> Result<(), String> {
+    if s.kind != "linear" {
+        return Err(format!("kind {:?} is not supported (only \"linear\")", s.kind));
+    }
+    if !(2..=10_000).contains(&s.t) {
+        return Err(format!("T = {} is outside 2..=10000", s.t));
+    }
+    let ok = |b: f64| b.is_finite() && b > 0.0 && b < 1.0;
+    if !ok(s.beta_start) || !ok(s.beta_end) || s.beta_start > s.beta_end {
+        return Err(format!(
+            "betas {}..{} must satisfy 0 < start <= end < 1",
+            s.beta_start, s.beta_end
+        ));
+    }
+    Ok(())
+}
+
+fn check_values(path: &Path, name: &str, kind: TensorKind, data: &[f32]) -> Result<(), LoadError> {
+    let bad = |reason: String| LoadError::BadValues {
+        path: path.to_path_buf(),
+        name: name.to_string(),
+        reason,
+    };
+    if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+        return Err(bad(format!("element {i} is {}", data[i])));
+    }
+    match kind {
+        TensorKind::BnVar if data.iter().any(|v| *v < 0.0) => {
+            Err(bad("negative running variance".into()))
+        }
+        TensorKind::Scale if data.contains(&0.0) => Err(bad("zero normaliser scale".into())),
+        _ => Ok(()),
+    }
+}
