@@ -243,7 +243,7 @@ impl ModelConfig {
         if self.sa_mlps[n - 1].last() != Some(&self.context_dim) {
             return Err("last SA width must equal context_dim".into());
         }
-        if self.d_model == 0 || self.d_model % GN_GROUPS != 0 {
+        if self.d_model == 0 || !self.d_model.is_multiple_of(GN_GROUPS) {
             return Err(format!("d_model must be a positive multiple of {GN_GROUPS}"));
         }
         for (k, v) in [

@@ -7,9 +7,9 @@
 /// SplitMix64's increment (the golden gamma).
 pub const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
 /// Stream tag of a candidate's diffusion noise (a = part index n, b = sample index k).
-pub const TAG_NOISE: u64 = 0x6E6F_6973_65;
+pub const TAG_NOISE: u64 = 0x006E_6F69_7365;
 /// Stream tag of the object's resampling to `n_points`.
-pub const TAG_RESAMPLE_OBJECT: u64 = 0x6F_626A;
+pub const TAG_RESAMPLE_OBJECT: u64 = 0x006F_626A;
 /// Stream tag of part n's resampling to `n_points` (a = n).
 pub const TAG_RESAMPLE_PART: u64 = 0x7061_7274;
 
