@@ -11,6 +11,7 @@
 //! - [`rng`]: the random streams of SPEC §11 (noise, resampling);
 //! - [`st`]: memory-mapped safetensors access shared by every file reader;
 //! - [`inspect`]: the report behind `partdex-infer inspect`;
+//! - [`ply`]: PLY point clouds with part masks;
 //! - [`error`]: typed load errors.
 
 #![warn(missing_docs)]
@@ -18,6 +19,7 @@
 pub mod config;
 pub mod error;
 pub mod inspect;
+pub mod ply;
 pub mod rng;
 pub mod st;
 pub mod synth;
