@@ -56,7 +56,14 @@ pub fn report(path: &Path, json_out: bool) -> Result<String, LoadError> {
             let params: usize = w.iter().map(|(_, t)| t.data.len()).sum();
             format!("ok: {} tensors, {} values, config valid", w.len(), params)
         }),
-        _ => Ok("not validated (no schema check for this kind here)".to_string()),
+        FileKind::Bank => crate::bank::Bank::load(path).map(|b| {
+            let cats: Vec<&str> = b.categories().collect();
+            format!("ok: {} categories ({}), text_dim {}", cats.len(), cats.join(", "), b.text_dim)
+        }),
+        FileKind::Hand => crate::hand::HandModel::load(path).map(|h| {
+            format!("ok: {} vertices, {} faces, side {}", h.n_verts, h.faces.len(), h.side)
+        }),
+        FileKind::Other => Ok("not validated (not a partdex model, bank or hand)".to_string()),
     };
     let validation = match validation {
         Ok(s) => s,

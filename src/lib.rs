@@ -6,6 +6,8 @@
 //!
 //! Modules, one per concept:
 //! - [`config`]: network sizes and the tensor list they imply;
+//! - [`bank`]: the description-embedding bank;
+//! - [`hand`]: the MANO-format hand file;
 //! - [`weights`]: the `partdex/1` model file (load, validate) and synthesised weights;
 //! - [`synth`]: the deterministic weight synthesiser shared with the Python reference;
 //! - [`rng`]: the random streams of SPEC §11 (noise, resampling);
@@ -16,8 +18,10 @@
 
 #![warn(missing_docs)]
 
+pub mod bank;
 pub mod config;
 pub mod error;
+pub mod hand;
 pub mod inspect;
 pub mod ply;
 pub mod rng;

@@ -198,6 +198,10 @@ def main(argv=None):
     write_hand(FIX / "hand-test.safetensors", hand_arrays, name="partdex fixture test hand",
                side="right", license="MIT OR Apache-2.0 (procedural test data, not MANO)",
                extra={"kind": "test-hand", "note": "arrays with MANO shapes; faces are not a surface"})
+    from partdex_ref.config import REGISTRY, config_json
+
+    (FIX / "configs.json").write_text(json.dumps({n: json.loads(config_json(get_config(n))) for n in REGISTRY},
+                                                 indent=1) + "\n")
     for name in ([args.only] if args.only else ["tiny", "paper"]):
         make(name, hand_arrays)
 

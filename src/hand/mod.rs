@@ -1,0 +1,176 @@
+//! The MANO-format hand (SPEC §4): the file's arrays, loaded and validated.
+//!
+//! The same reader takes the shipped stand-in (`weights/hand-standin-right.safetensors`) and a
+//! user's converted MANO file (`tools/convert_mano.py`). All arrays are kept f32, row-major, in
+//! the file's layout.
+
+use std::path::Path;
+
+use crate::error::LoadError;
+use crate::st::StFile;
+
+/// Joints of the MANO kinematic tree.
+pub const N_JOINTS: usize = 16;
+/// Shape coefficients β.
+pub const N_BETAS: usize = 10;
+/// Pose-corrective features (15 joints × 9).
+pub const N_POSE_FEATURES: usize = 135;
+/// MANO's parent list (root −1); every file must have exactly this tree.
+pub const PARENTS: [i32; N_JOINTS] = [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14];
+/// 21-joint output order: 16 posed joints (0..15) then the 5 tips (16..20).
+pub const REORDER_21: [usize; 21] =
+    [0, 13, 14, 15, 16, 1, 2, 3, 17, 4, 5, 6, 18, 10, 11, 12, 19, 7, 8, 9, 20];
+
+/// A validated hand file.
+#[derive(Debug, Clone)]
+pub struct HandModel {
+    /// Vertex count V (778 for MANO).
+    pub n_verts: usize,
+    /// Template vertices `[V, 3]` (m).
+    pub v_template: Vec<f32>,
+    /// Shape blend shapes `[V, 3, 10]`.
+    pub shapedirs: Vec<f32>,
+    /// Pose blend shapes `[V, 3, 135]`.
+    pub posedirs: Vec<f32>,
+    /// Joint regressor `[16, V]` (dense; rows sum to 1).
+    pub j_regressor: Vec<f32>,
+    /// Skinning weights `[V, 16]` (rows sum to 1).
+    pub weights: Vec<f32>,
+    /// Triangles `[F, 3]`, vertex indices.
+    pub faces: Vec<[u32; 3]>,
+    /// Fingertip vertices: thumb, index, middle, ring, pinky.
+    pub tip_vertex_ids: [u32; 5],
+    /// The wrist opening's 16 vertices in loop order.
+    pub wrist_boundary: [u32; 16],
+    /// Metadata `name`.
+    pub name: String,
+    /// Metadata `side` (`right` or `left`).
+    pub side: String,
+    /// Metadata `license`.
+    pub license: String,
+}
+
+/// Tolerance on the row sums of `weights` and `J_regressor`.
+pub const ROW_SUM_TOL: f32 = 1e-4;
+
+impl HandModel {
+    /// Load a hand file, checking shapes, index ranges, the kinematic tree, finite values and
+    /// row sums; errors name the offending tensor.
+    pub fn load(path: &Path) -> Result<Self, LoadError> {
+        let f = StFile::open(path)?;
+        let pb = || path.to_path_buf();
+        let bad = |name: &str, reason: String| LoadError::BadValues {
+            path: pb(),
+            name: name.into(),
+            reason,
+        };
+        let nv = match f.entry("v_template")?.shape.as_slice() {
+            [v, 3] if *v > 0 => *v,
+            other => {
+                return Err(LoadError::Shape {
+                    path: pb(),
+                    name: "v_template".into(),
+                    found: other.to_vec(),
+                    expected: vec![778, 3],
+                })
+            }
+        };
+        let finite = |name: &str, v: Vec<f32>| -> Result<Vec<f32>, LoadError> {
+            match v.iter().position(|x| !x.is_finite()) {
+                Some(i) => Err(bad(name, format!("element {i} is {}", v[i]))),
+                None => Ok(v),
+            }
+        };
+        let v_template = finite("v_template", f.f32("v_template", Some(&[nv, 3]))?)?;
+        let shapedirs = finite("shapedirs", f.f32("shapedirs", Some(&[nv, 3, N_BETAS]))?)?;
+        let posedirs = finite("posedirs", f.f32("posedirs", Some(&[nv, 3, N_POSE_FEATURES]))?)?;
+        let j_regressor = finite("J_regressor", f.f32("J_regressor", Some(&[N_JOINTS, nv]))?)?;
+        let weights = finite("weights", f.f32("weights", Some(&[nv, N_JOINTS]))?)?;
+        for (name, data, row) in
+            [("weights", &weights, N_JOINTS), ("J_regressor", &j_regressor, nv)]
+        {
+            for (r, chunk) in data.chunks_exact(row).enumerate() {
+                let s: f32 = chunk.iter().sum();
+                if (s - 1.0).abs() > ROW_SUM_TOL || chunk.iter().any(|w| *w < -ROW_SUM_TOL) {
+                    return Err(bad(
+                        name,
+                        format!("row {r} sums to {s} (must be 1, non-negative)"),
+                    ));
+                }
+            }
+        }
+        let parents = f.int("parents", Some(&[N_JOINTS]))?;
+        if parents.iter().zip(PARENTS).any(|(a, b)| *a != b as i64) {
+            return Err(bad("parents", format!("{parents:?} is not MANO's tree {PARENTS:?}")));
+        }
+        let index = |name: &str, v: &[i64]| -> Result<Vec<u32>, LoadError> {
+            v.iter()
+                .map(|&i| {
+                    if i >= 0 && (i as usize) < nv {
+                        Ok(i as u32)
+                    } else {
+                        Err(bad(name, format!("vertex index {i} outside 0..{nv}")))
+                    }
+                })
+                .collect()
+        };
+        let fe = f.entry("faces")?;
+        if fe.shape.len() != 2 || fe.shape[1] != 3 || fe.shape[0] == 0 {
+            return Err(LoadError::Shape {
+                path: pb(),
+                name: "faces".into(),
+                found: fe.shape.clone(),
+                expected: vec![1538, 3],
+            });
+        }
+        let faces: Vec<[u32; 3]> = index("faces", &f.int("faces", None)?)?
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        let tips = index("tip_vertex_ids", &f.int("tip_vertex_ids", Some(&[5]))?)?;
+        let wrist = index("wrist_boundary", &f.int("wrist_boundary", Some(&[16]))?)?;
+        let side = f.meta("side")?.to_string();
+        if side != "right" && side != "left" {
+            return Err(LoadError::Metadata {
+                path: pb(),
+                key: "side".into(),
+                reason: format!("{side:?} is not right or left"),
+            });
+        }
+        let mut tip_vertex_ids = [0u32; 5];
+        tip_vertex_ids.copy_from_slice(&tips);
+        let mut wrist_boundary = [0u32; 16];
+        wrist_boundary.copy_from_slice(&wrist);
+        Ok(Self {
+            n_verts: nv,
+            v_template,
+            shapedirs,
+            posedirs,
+            j_regressor,
+            weights,
+            faces,
+            tip_vertex_ids,
+            wrist_boundary,
+            name: f.meta("name")?.to_string(),
+            side,
+            license: f.meta("license")?.to_string(),
+        })
+    }
+
+    /// Template joints `J_regressor · v_template` `[16][3]` (f64 accumulation).
+    pub fn rest_joints(&self) -> [[f32; 3]; N_JOINTS] {
+        let mut j = [[0f32; 3]; N_JOINTS];
+        for (jj, out) in j.iter_mut().enumerate() {
+            let row = &self.j_regressor[jj * self.n_verts..(jj + 1) * self.n_verts];
+            for c in 0..3 {
+                let s: f64 = row
+                    .iter()
+                    .enumerate()
+                    .map(|(v, w)| *w as f64 * self.v_template[3 * v + c] as f64)
+                    .sum();
+                out[c] = s as f32;
+            }
+        }
+        j
+    }
+}
