@@ -162,13 +162,13 @@ impl HandModel {
         let mut j = [[0f32; 3]; N_JOINTS];
         for (jj, out) in j.iter_mut().enumerate() {
             let row = &self.j_regressor[jj * self.n_verts..(jj + 1) * self.n_verts];
-            for c in 0..3 {
+            for (c, o) in out.iter_mut().enumerate() {
                 let s: f64 = row
                     .iter()
                     .enumerate()
                     .map(|(v, w)| *w as f64 * self.v_template[3 * v + c] as f64)
                     .sum();
-                out[c] = s as f32;
+                *o = s as f32;
             }
         }
         j
