@@ -20,11 +20,15 @@
 
 pub mod bank;
 pub mod config;
+pub mod diffusion;
 pub mod error;
 pub mod hand;
 pub mod inspect;
+pub mod model;
+pub mod par;
 pub mod ply;
 pub mod rng;
+pub mod select;
 pub mod st;
 pub mod synth;
 pub mod weights;

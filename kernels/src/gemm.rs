@@ -37,6 +37,8 @@ pub enum Epilogue {
     None,
     /// `max(0, v)`.
     Relu,
+    /// Residual accumulation: `out = out + v` (the previous contents of `out` are the residual).
+    Accumulate,
 }
 
 #[derive(Debug, Clone)]
@@ -244,10 +246,11 @@ struct Args {
 }
 
 #[inline(always)]
-fn apply(epi: Epilogue, v: f32) -> f32 {
+fn apply(epi: Epilogue, old: f32, v: f32) -> f32 {
     match epi {
         Epilogue::None => v,
         Epilogue::Relu => v.max(0.0),
+        Epilogue::Accumulate => old + v,
     }
 }
 
@@ -267,7 +270,10 @@ unsafe fn scalar(a: &Args, w: impl Fn(usize) -> f32) {
                         .mul_add(w((p * a.k + kk) * PANEL + j), acc);
                 }
                 // SAFETY: c < n, r < m.
-                unsafe { *a.out.add(r * a.ldo + c) = apply(a.epi, acc + *a.bias.add(c)) };
+                unsafe {
+                    let o = a.out.add(r * a.ldo + c);
+                    *o = apply(a.epi, *o, acc + *a.bias.add(c));
+                }
             }
         }
     }
@@ -424,11 +430,14 @@ mod x86 {
                     if valid == PANEL { 0xFFFF } else { ((1u32 << valid) - 1) as u16 };
                 let b = _mm512_maskz_loadu_ps(mask, a.bias.add(c0));
                 for i in 0..R {
+                    let o = a.out.add((r0 + i) * a.ldo + c0);
                     let mut v = _mm512_add_ps(acc[i][q], b);
-                    if a.epi == Epilogue::Relu {
-                        v = _mm512_max_ps(v, _mm512_setzero_ps());
+                    match a.epi {
+                        Epilogue::None => {}
+                        Epilogue::Relu => v = _mm512_max_ps(v, _mm512_setzero_ps()),
+                        Epilogue::Accumulate => v = _mm512_add_ps(_mm512_maskz_loadu_ps(mask, o), v),
                     }
-                    _mm512_mask_storeu_ps(a.out.add((r0 + i) * a.ldo + c0), mask, v);
+                    _mm512_mask_storeu_ps(o, mask, v);
                 }
             }
         }
@@ -479,7 +488,7 @@ mod x86 {
                 _mm256_storeu_ps(tmp.as_mut_ptr().add(8), acc_i[1]);
                 let o = a.out.add((r0 + i) * a.ldo + c0);
                 for (j, t) in tmp.iter().enumerate().take(valid) {
-                    *o.add(j) = apply(a.epi, *t + *a.bias.add(c0 + j));
+                    *o.add(j) = apply(a.epi, *o.add(j), *t + *a.bias.add(c0 + j));
                 }
             }
         }
@@ -535,6 +544,9 @@ mod tests {
                     let mut relu = vec![0f32; m * n];
                     lin.forward(v, &x, k, m, &mut relu, n, Epilogue::Relu);
                     prop_assert!(relu.iter().zip(&want).all(|(a, b)| *a == b.max(0.0)));
+                    let mut acc: Vec<f32> = (0..m * n).map(|i| i as f32 * 0.5).collect();
+                    lin.forward(v, &x, k, m, &mut acc, n, Epilogue::Accumulate);
+                    prop_assert!(acc.iter().zip(&want).enumerate().all(|(i, (a, b))| a.to_bits() == (i as f32 * 0.5 + b).to_bits()));
                 }
             }
         }

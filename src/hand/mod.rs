@@ -174,3 +174,4 @@ impl HandModel {
         j
     }
 }
+pub mod lbs;

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests: fixture paths and scratch copies of files.
 #![allow(dead_code)]
 
+pub mod model;
+
 use std::path::{Path, PathBuf};
 
 /// Path of a file in `tests/fixtures/`.

@@ -1,0 +1,178 @@
+//! Batched MANO forward pass (SPEC §4): shape and pose blend shapes, the kinematic chain, linear
+//! blend skinning, translation, and the 21-joint output. Computed in f64 per candidate (the cost
+//! is small next to the denoiser), results stored f32.
+
+use nalgebra::{Matrix3, Matrix4, Vector3};
+
+use super::{HandModel, N_BETAS, N_JOINTS, N_POSE_FEATURES, PARENTS, REORDER_21};
+
+/// Below this rotation angle (rad) Rodrigues uses `I + [r]× + ½[r]×²`.
+pub const SMALL_ANGLE: f64 = 1e-6;
+
+/// Rodrigues' formula for an axis-angle vector (exact; series for tiny angles).
+pub fn rodrigues(r: [f64; 3]) -> Matrix3<f64> {
+    let k = Matrix3::new(0.0, -r[2], r[1], r[2], 0.0, -r[0], -r[1], r[0], 0.0);
+    let phi = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+    let k2 = k * k;
+    if phi < SMALL_ANGLE {
+        Matrix3::identity() + k + k2 * 0.5
+    } else {
+        Matrix3::identity() + k * (phi.sin() / phi) + k2 * ((1.0 - phi.cos()) / (phi * phi))
+    }
+}
+
+/// Precomputed hand data for the forward pass (shared read-only).
+#[derive(Debug)]
+pub struct HandLbs {
+    /// The hand file's arrays.
+    pub hand: HandModel,
+    j_template: Vec<f64>,
+    j_shape: Vec<f64>,
+}
+
+/// Per-thread scratch of the forward pass.
+#[derive(Debug, Clone)]
+pub struct HandWorkspace {
+    v_shaped: Vec<f64>,
+}
+
+impl HandLbs {
+    /// Precompute `J_regressor·v_template` and `J_regressor·shapedirs` (f64).
+    pub fn new(hand: HandModel) -> Self {
+        let nv = hand.n_verts;
+        let mut j_template = vec![0f64; N_JOINTS * 3];
+        let mut j_shape = vec![0f64; N_JOINTS * 3 * N_BETAS];
+        for j in 0..N_JOINTS {
+            for v in 0..nv {
+                let w = hand.j_regressor[j * nv + v] as f64;
+                if w == 0.0 {
+                    continue;
+                }
+                for c in 0..3 {
+                    j_template[j * 3 + c] += w * hand.v_template[v * 3 + c] as f64;
+                    for l in 0..N_BETAS {
+                        j_shape[(j * 3 + c) * N_BETAS + l] += w * hand.shapedirs[(v * 3 + c) * N_BETAS + l] as f64;
+                    }
+                }
+            }
+        }
+        Self { hand, j_template, j_shape }
+    }
+
+    /// Scratch for one thread.
+    pub fn workspace(&self) -> HandWorkspace {
+        HandWorkspace { v_shaped: vec![0.0; self.hand.n_verts * 3] }
+    }
+
+    /// Forward pass of one denormalised grasp `g` (θ 48 | β 10 | τ 3): vertices (`V × 3`, m)
+    /// into `verts`, the 21 joints into `joints`.
+    pub fn forward(&self, g: &[f32], ws: &mut HandWorkspace, verts: &mut [[f32; 3]], joints: &mut [[f32; 3]; 21]) {
+        let h = &self.hand;
+        let nv = h.n_verts;
+        let beta: [f64; N_BETAS] = std::array::from_fn(|l| g[48 + l] as f64);
+        let tau = Vector3::new(g[58] as f64, g[59] as f64, g[60] as f64);
+        // joints from the shaped template (J = J_tmpl + JS·β)
+        let mut jn = [Vector3::zeros(); N_JOINTS];
+        for (j, jv) in jn.iter_mut().enumerate() {
+            for c in 0..3 {
+                let mut s = self.j_template[j * 3 + c];
+                for l in 0..N_BETAS {
+                    s += self.j_shape[(j * 3 + c) * N_BETAS + l] * beta[l];
+                }
+                jv[c] = s;
+            }
+        }
+        let rot: [Matrix3<f64>; N_JOINTS] =
+            std::array::from_fn(|j| rodrigues([g[3 * j] as f64, g[3 * j + 1] as f64, g[3 * j + 2] as f64]));
+        let mut feat = [0f64; N_POSE_FEATURES];
+        for j in 1..N_JOINTS {
+            for a in 0..3 {
+                for b in 0..3 {
+                    feat[9 * (j - 1) + 3 * a + b] = rot[j][(a, b)] - if a == b { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        // shaped + posed template
+        for v in 0..nv {
+            for c in 0..3 {
+                let i = v * 3 + c;
+                let mut s = h.v_template[i] as f64;
+                let sd = &h.shapedirs[i * N_BETAS..(i + 1) * N_BETAS];
+                for l in 0..N_BETAS {
+                    s += sd[l] as f64 * beta[l];
+                }
+                let pd = &h.posedirs[i * N_POSE_FEATURES..(i + 1) * N_POSE_FEATURES];
+                for k in 0..N_POSE_FEATURES {
+                    s += pd[k] as f64 * feat[k];
+                }
+                ws.v_shaped[i] = s;
+            }
+        }
+        // kinematic chain
+        let mut gm = [Matrix4::<f64>::identity(); N_JOINTS];
+        for j in 0..N_JOINTS {
+            let p = PARENTS[j];
+            let t = if p < 0 { jn[j] } else { jn[j] - jn[p as usize] };
+            let mut l = Matrix4::identity();
+            l.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot[j]);
+            l.fixed_view_mut::<3, 1>(0, 3).copy_from(&t);
+            gm[j] = if p < 0 { l } else { gm[p as usize] * l };
+        }
+        let mut a = [[0f64; 12]; N_JOINTS];
+        for j in 0..N_JOINTS {
+            let rg = gm[j].fixed_view::<3, 3>(0, 0).into_owned();
+            let jp: Vector3<f64> = gm[j].fixed_view::<3, 1>(0, 3).into_owned();
+            let tr = jp - rg * jn[j];
+            for r in 0..3 {
+                for c in 0..3 {
+                    a[j][r * 4 + c] = rg[(r, c)];
+                }
+                a[j][r * 4 + 3] = tr[r];
+            }
+            let posed = jp + tau;
+            joints[j] = [posed[0] as f32, posed[1] as f32, posed[2] as f32];
+        }
+        // skinning
+        for v in 0..nv {
+            let w = &h.weights[v * N_JOINTS..(v + 1) * N_JOINTS];
+            let mut t = [0f64; 12];
+            for j in 0..N_JOINTS {
+                let wj = w[j] as f64;
+                if wj != 0.0 {
+                    for e in 0..12 {
+                        t[e] += wj * a[j][e];
+                    }
+                }
+            }
+            let p = &ws.v_shaped[v * 3..v * 3 + 3];
+            for r in 0..3 {
+                let val = t[r * 4] * p[0] + t[r * 4 + 1] * p[1] + t[r * 4 + 2] * p[2] + t[r * 4 + 3] + tau[r];
+                verts[v][r] = val as f32;
+            }
+        }
+        let j16 = *joints;
+        let mut all = [[0f32; 3]; 21];
+        all[..16].copy_from_slice(&j16[..16]);
+        for (i, &tip) in h.tip_vertex_ids.iter().enumerate() {
+            all[16 + i] = verts[tip as usize];
+        }
+        for (o, &src) in joints.iter_mut().zip(REORDER_21.iter()) {
+            *o = all[src];
+        }
+    }
+
+    /// Hand surface points for E: the vertices, then every face centroid `(a + b + c)/3`.
+    pub fn surface(&self, verts: &[[f32; 3]], out: &mut [[f32; 3]]) {
+        let nv = self.hand.n_verts;
+        out[..nv].copy_from_slice(&verts[..nv]);
+        for (o, f) in out[nv..].iter_mut().zip(&self.hand.faces) {
+            let (a, b, c) = (verts[f[0] as usize], verts[f[1] as usize], verts[f[2] as usize]);
+            *o = std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0);
+        }
+    }
+
+    /// Number of surface points (vertices + faces).
+    pub fn surface_len(&self) -> usize {
+        self.hand.n_verts + self.hand.faces.len()
+    }
+}
