@@ -17,10 +17,13 @@
 //! - [`error`]: typed load errors.
 
 #![warn(missing_docs)]
+// Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
+#![allow(clippy::needless_range_loop)]
 
 pub mod bank;
 pub mod config;
 pub mod diffusion;
+pub mod engine;
 pub mod error;
 pub mod hand;
 pub mod inspect;

@@ -81,7 +81,11 @@ impl Pool {
         let mut workers = Vec::new();
         for t in 1..threads {
             let s = shared.clone();
-            workers.push(std::thread::Builder::new().name(format!("partdex-worker-{t}")).spawn(move || worker(s, t))?);
+            workers.push(
+                std::thread::Builder::new()
+                    .name(format!("partdex-worker-{t}"))
+                    .spawn(move || worker(s, t))?,
+            );
         }
         Ok(Self { shared, workers, threads })
     }
@@ -125,7 +129,9 @@ impl Parallel for Pool {
         }
         // SAFETY: the 'static lifetime is a lie confined to this call: the pointer is cleared
         // and every worker has finished with it before `run` returns.
-        let ptr: Job = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), &'static (dyn Fn(usize) + Sync)>(f) };
+        let ptr: Job = unsafe {
+            std::mem::transmute::<&(dyn Fn(usize) + Sync), &'static (dyn Fn(usize) + Sync)>(f)
+        };
         if let Ok(mut g) = self.shared.slot.lock() {
             *g = Some(SendJob(ptr));
         }

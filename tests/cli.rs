@@ -28,7 +28,7 @@ fn inspect_model_prints_metadata_and_tensor_table() {
     assert!(out.contains("trained_on       untrained, seeded init"));
     let row =
         out.lines().find(|l| l.trim_start().starts_with("eps_model.time_embed.0.weight")).unwrap();
-    assert!(row.contains("bf16") && row.contains("[128, 64]"), "{row}");
+    assert!(row.contains("bf16") && row.contains("[256, 128]"), "{row}");
     assert!(out.contains("218 tensors"));
 }
 

@@ -18,20 +18,34 @@ fn encoders_text_context_first_step(config: &str) {
     let v = m.variant;
     let (f, req, bank) = request(config);
     let pts = points(&f);
-    let gather = |name: &str| -> Vec<[f32; 3]> { f.int(name, None).unwrap().iter().map(|&i| pts[i as usize]).collect() };
+    let gather = |name: &str| -> Vec<[f32; 3]> {
+        f.int(name, None).unwrap().iter().map(|&i| pts[i as usize]).collect()
+    };
 
     // encoders, every SA layer
     let mut ws = m.obj_encoder.workspace();
     m.obj_encoder.encode(v, &gather("obj.index"), &mut ws);
     for k in 0..m.obj_encoder.layers.len() {
         let xyz = f.f32(&format!("obj.sa.{k}.xyz"), None).unwrap();
-        let got: Vec<f32> = (0..ws.xyz[k][0].len()).flat_map(|i| [ws.xyz[k][0][i], ws.xyz[k][1][i], ws.xyz[k][2][i]]).collect();
+        let got: Vec<f32> = (0..ws.xyz[k][0].len())
+            .flat_map(|i| [ws.xyz[k][0][i], ws.xyz[k][1][i], ws.xyz[k][2][i]])
+            .collect();
         check(&format!("{config} obj sa{k} xyz"), &got, &xyz, 1e-6);
-        check(&format!("{config} obj sa{k} feat"), &ws.feats[k], &f.f32(&format!("obj.sa.{k}.feat"), None).unwrap(), 1e-4);
+        check(
+            &format!("{config} obj sa{k} feat"),
+            &ws.feats[k],
+            &f.f32(&format!("obj.sa.{k}.feat"), None).unwrap(),
+            1e-4,
+        );
     }
     let obj_geo = ws.feats.last().unwrap().clone();
 
-    let labels: Vec<String> = req["part_labels"].as_array().unwrap().iter().map(|s| s.as_str().unwrap().to_string()).collect();
+    let labels: Vec<String> = req["part_labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect();
     let variant = req["variant"].as_u64().unwrap() as usize;
     let cat = bank.category("mug", "use", variant).unwrap();
     let mut tws = m.text.workspace();
@@ -47,21 +61,45 @@ fn encoders_text_context_first_step(config: &str) {
         m.part_encoder().encode(v, &gather(&format!("part.{n}.index")), &mut pws);
         if n == 0 {
             for k in 0..m.part_encoder().layers.len() {
-                check(&format!("{config} part0 sa{k} feat"), &pws.feats[k], &f.f32(&format!("part.0.sa.{k}.feat"), None).unwrap(), 1e-4);
+                check(
+                    &format!("{config} part0 sa{k} feat"),
+                    &pws.feats[k],
+                    &f.f32(&format!("part.0.sa.{k}.feat"), None).unwrap(),
+                    1e-4,
+                );
             }
         }
         let part = bank.part("mug", label, variant).unwrap();
-        let mtok = m.context(&obj_geo, pws.feats.last().unwrap(), cat.data, cat.tokens, part.data, part.tokens, &mut tws, &mut ctx);
+        let mtok = m.context(
+            &obj_geo,
+            pws.feats.last().unwrap(),
+            cat.data,
+            cat.tokens,
+            part.data,
+            part.tokens,
+            &mut tws,
+            &mut ctx,
+        );
         let c = m.config.context_dim;
         let rows = mtok - 2 * m.obj_encoder.out_shape().0;
         assert!(rows > 0);
         let want_fcp = f.f32(&format!("part.{n}.f_cat_part"), None).unwrap();
-        check(&format!("{config} part{n} F_cat_part"), &tws.f_cat_part[..rows * m.config.xattn_dim], &want_fcp[..rows * m.config.xattn_dim], 1e-4);
+        check(
+            &format!("{config} part{n} F_cat_part"),
+            &tws.f_cat_part[..rows * m.config.xattn_dim],
+            &want_fcp[..rows * m.config.xattn_dim],
+            1e-4,
+        );
         let want_ctx = f.f32(&format!("part.{n}.context"), None).unwrap();
         let mask = f.int(&format!("part.{n}.context_mask"), None).unwrap();
-        assert_eq!(mask.iter().filter(|&&b| b == 1).count(), mtok, "{config}: valid context tokens");
+        assert_eq!(
+            mask.iter().filter(|&&b| b == 1).count(),
+            mtok,
+            "{config}: valid context tokens"
+        );
         check(&format!("{config} part{n} context"), &ctx[..mtok * c], &want_ctx[..mtok * c], 1e-4);
-        m.eps.fill_kv(v, &ctx, mtok, n, &mut kv);
+        let mut scratch = vec![0f32; m.eps.kv_scratch_len(m.max_context())];
+        m.eps.fill_kv(v, &ctx, mtok, n, &mut kv, &mut scratch);
     }
 
     // first denoiser step
@@ -69,7 +107,11 @@ fn encoders_text_context_first_step(config: &str) {
     let mut x = vec![0f32; nc * 61];
     let mut z = vec![0f32; nc * 61];
     for c in 0..nc {
-        let mut s = NormalStream::candidate(req["seed"].as_u64().unwrap(), cands[2 * c] as u64, cands[2 * c + 1] as u64);
+        let mut s = NormalStream::candidate(
+            req["seed"].as_u64().unwrap(),
+            cands[2 * c] as u64,
+            cands[2 * c + 1] as u64,
+        );
         s.fill(&mut x[c * 61..(c + 1) * 61]);
         s.fill(&mut z[c * 61..(c + 1) * 61]);
     }
@@ -90,4 +132,91 @@ fn tiny_components() {
 #[test]
 fn paper_components() {
     encoders_text_context_first_step("paper");
+}
+
+fn whole_request(config: &str) {
+    use common::model::{engine, OwnedRequest};
+    use partdex::engine::PartStatus;
+    use partdex::hand::lbs::HandLbs;
+    use partdex::hand::HandModel;
+    use partdex_kernels::neighbors::RadiusGrid;
+
+    let (f, _, _) = request(config);
+    let mut eng = engine(config, 2);
+    let req = OwnedRequest::from_fixture(config);
+    let mut resp = eng.response();
+    req.with(|r| eng.infer(r, &mut resp)).unwrap();
+    let status = f.int("status", None).unwrap();
+    for (s, want) in resp.parts.iter().zip(&status) {
+        assert_eq!(matches!(s, PartStatus::Used { .. }), *want == 0, "{config}: part status {s:?}");
+    }
+    let cands = f.int("candidates", None).unwrap();
+    assert_eq!(resp.candidates.len() * 2, cands.len());
+    let want_norm = f.f32("grasp_norm", None).unwrap();
+    let m = eng.model();
+    for (c, cand) in resp.candidates.iter().enumerate() {
+        assert_eq!((cand.part as i64, cand.sample as i64), (cands[2 * c], cands[2 * c + 1]));
+        let got: Vec<f32> = (0..61).map(|i| (cand.grasp[i] - m.offset[i]) / m.scale[i]).collect();
+        let (e, _) = max_err(&got, &want_norm[c * 61..(c + 1) * 61]);
+        assert!(e <= 1e-3, "{config}: candidate {c} normalised grasp differs by {e:e}");
+    }
+    assert_eq!(resp.best as i64, f.int("best", None).unwrap()[0], "{config}: selected candidate");
+
+    // hand model alone on the reference's grasps: vertices within 1e-5 m, joints too
+    let hand = HandLbs::new(HandModel::load(&common::fixture("hand-test.safetensors")).unwrap());
+    let mut hws = hand.workspace();
+    let want_grasp = f.f32("grasp", None).unwrap();
+    let want_verts = f.f32("verts", None).unwrap();
+    let want_joints = f.f32("joints", None).unwrap();
+    let want_e = f.f64("E", None).unwrap();
+    let lambda = req.lambda;
+    let mut grid = RadiusGrid::with_capacity(hand.surface_len());
+    let mut surface = vec![[0f32; 3]; hand.surface_len()];
+    let mask = &req.mask;
+    for c in 0..resp.candidates.len() {
+        let mut verts = vec![[0f32; 3]; 778];
+        let mut joints = [[0f32; 3]; 21];
+        hand.forward(&want_grasp[c * 61..(c + 1) * 61], &mut hws, &mut verts, &mut joints);
+        let flat: Vec<f32> = verts.iter().flatten().copied().collect();
+        let (e, _) = max_err(&flat, &want_verts[c * 778 * 3..(c + 1) * 778 * 3]);
+        assert!(e <= 1e-5, "{config}: candidate {c} vertices differ by {e:e} m");
+        let jflat: Vec<f32> = joints.iter().flatten().copied().collect();
+        let (e, _) = max_err(&jflat, &want_joints[c * 63..(c + 1) * 63]);
+        assert!(e <= 1e-5, "{config}: candidate {c} joints differ by {e:e} m");
+        // E on the reference hand: equal except for points within 1e-6 m of λ
+        hand.surface(&verts, &mut surface);
+        let n = cands[2 * c] as usize;
+        let part: Vec<[f32; 3]> = req
+            .points
+            .iter()
+            .zip(mask)
+            .filter(|(_, m)| (*m >> n) & 1 == 1)
+            .map(|(p, _)| *p)
+            .collect();
+        let e_rust =
+            partdex::select::consistency(&mut grid, &surface, part.iter().copied(), lambda) as f64;
+        let dist = f.f64(&format!("min_dist.{c}"), None).unwrap();
+        let near = dist.iter().filter(|d| (**d - lambda as f64).abs() < 1e-6).count() as f64
+            / dist.len() as f64;
+        assert!(
+            (e_rust - want_e[c]).abs() <= near + 1e-6,
+            "{config}: candidate {c} E {e_rust} vs {}",
+            want_e[c]
+        );
+        // and the engine's own E, from its own grasps, stays close to the reference's
+        assert!(
+            (resp.candidates[c].e as f64 - want_e[c]).abs() < 0.05,
+            "{config}: engine E of candidate {c}"
+        );
+    }
+}
+
+#[test]
+fn tiny_whole_request() {
+    whole_request("tiny");
+}
+
+#[test]
+fn paper_whole_request() {
+    whole_request("paper");
 }

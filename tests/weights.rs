@@ -26,7 +26,7 @@ fn exported_files_load_in_every_dtype() {
         assert_eq!(w.meta.trained_on, "untrained, seeded init");
         assert_eq!(w.schedule.t, 100);
         assert_eq!(w.len(), w.config.tensor_specs().len());
-        assert_eq!(w.get("eps_model.in_layers.0.weight").unwrap().shape, vec![64, 61, 1]);
+        assert_eq!(w.get("eps_model.in_layers.0.weight").unwrap().shape, vec![128, 61, 1]);
     }
 }
 
@@ -177,9 +177,9 @@ fn inconsistent_config_is_refused() {
 
 #[test]
 fn mismatched_config_names_first_wrong_tensor() {
-    // a file whose config says d_model 96 but whose tensors are the tiny model's
+    // a file whose config says d_model 160 but whose tensors are the tiny model's
     let p = edited("config-mismatch", |f| {
-        let cfg = f.meta["config"].as_str().unwrap().replace("\"d_model\":64", "\"d_model\":96");
+        let cfg = f.meta["config"].as_str().unwrap().replace("\"d_model\":128", "\"d_model\":160");
         f.meta.insert("config".into(), cfg.into());
     });
     let e = load(&p).unwrap_err();

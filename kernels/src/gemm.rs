@@ -435,7 +435,9 @@ mod x86 {
                     match a.epi {
                         Epilogue::None => {}
                         Epilogue::Relu => v = _mm512_max_ps(v, _mm512_setzero_ps()),
-                        Epilogue::Accumulate => v = _mm512_add_ps(_mm512_maskz_loadu_ps(mask, o), v),
+                        Epilogue::Accumulate => {
+                            v = _mm512_add_ps(_mm512_maskz_loadu_ps(mask, o), v)
+                        }
                     }
                     _mm512_mask_storeu_ps(o, mask, v);
                 }

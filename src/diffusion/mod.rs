@@ -33,7 +33,9 @@ impl Schedule {
     pub fn new(c: &ScheduleConfig) -> Result<Self, String> {
         crate::weights::validate_schedule(c)?;
         let n = c.t;
-        let betas: Vec<f64> = (0..n).map(|i| c.beta_start + (c.beta_end - c.beta_start) * i as f64 / (n - 1) as f64).collect();
+        let betas: Vec<f64> = (0..n)
+            .map(|i| c.beta_start + (c.beta_end - c.beta_start) * i as f64 / (n - 1) as f64)
+            .collect();
         let mut abar = Vec::with_capacity(n);
         let mut acc = 1.0f64;
         for b in &betas {
@@ -60,7 +62,10 @@ impl Schedule {
                 (1.0 - prev) * a.sqrt() / (1.0 - ab),
                 (0.5 * post_var.max(1e-20).ln()).exp(),
             ];
-            if vals.iter().any(|v| !v.is_finite() || *v < 0.0) || !(ab > 0.0 && ab < 1.0) || (i > 0 && ab >= abar[i - 1]) {
+            if vals.iter().any(|v| !v.is_finite() || *v < 0.0)
+                || !(ab > 0.0 && ab < 1.0)
+                || (i > 0 && ab >= abar[i - 1])
+            {
                 return Err(format!("coefficients of step {i} are out of range"));
             }
             s.sqrt_recip.push(vals[0] as f32);
@@ -74,7 +79,8 @@ impl Schedule {
 
     /// One ancestral update of `x` in place at step `t` with ε̂ `eps` and noise `z` (ignored at t = 0).
     pub fn step(&self, t: usize, x: &mut [f32], eps: &[f32], z: &[f32]) {
-        let (a, b, c1, c2, s) = (self.sqrt_recip[t], self.sqrt_recipm1[t], self.coef1[t], self.coef2[t], self.sigma[t]);
+        let (a, b, c1, c2, s) =
+            (self.sqrt_recip[t], self.sqrt_recipm1[t], self.coef1[t], self.coef2[t], self.sigma[t]);
         for i in 0..x.len() {
             let x0 = a * x[i] - b * eps[i];
             let mu = c1 * x0 + c2 * x[i];

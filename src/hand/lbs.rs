@@ -51,7 +51,8 @@ impl HandLbs {
                 for c in 0..3 {
                     j_template[j * 3 + c] += w * hand.v_template[v * 3 + c] as f64;
                     for l in 0..N_BETAS {
-                        j_shape[(j * 3 + c) * N_BETAS + l] += w * hand.shapedirs[(v * 3 + c) * N_BETAS + l] as f64;
+                        j_shape[(j * 3 + c) * N_BETAS + l] +=
+                            w * hand.shapedirs[(v * 3 + c) * N_BETAS + l] as f64;
                     }
                 }
             }
@@ -66,7 +67,13 @@ impl HandLbs {
 
     /// Forward pass of one denormalised grasp `g` (θ 48 | β 10 | τ 3): vertices (`V × 3`, m)
     /// into `verts`, the 21 joints into `joints`.
-    pub fn forward(&self, g: &[f32], ws: &mut HandWorkspace, verts: &mut [[f32; 3]], joints: &mut [[f32; 3]; 21]) {
+    pub fn forward(
+        &self,
+        g: &[f32],
+        ws: &mut HandWorkspace,
+        verts: &mut [[f32; 3]],
+        joints: &mut [[f32; 3]; 21],
+    ) {
         let h = &self.hand;
         let nv = h.n_verts;
         let beta: [f64; N_BETAS] = std::array::from_fn(|l| g[48 + l] as f64);
@@ -82,8 +89,9 @@ impl HandLbs {
                 jv[c] = s;
             }
         }
-        let rot: [Matrix3<f64>; N_JOINTS] =
-            std::array::from_fn(|j| rodrigues([g[3 * j] as f64, g[3 * j + 1] as f64, g[3 * j + 2] as f64]));
+        let rot: [Matrix3<f64>; N_JOINTS] = std::array::from_fn(|j| {
+            rodrigues([g[3 * j] as f64, g[3 * j + 1] as f64, g[3 * j + 2] as f64])
+        });
         let mut feat = [0f64; N_POSE_FEATURES];
         for j in 1..N_JOINTS {
             for a in 0..3 {
@@ -146,7 +154,11 @@ impl HandLbs {
             }
             let p = &ws.v_shaped[v * 3..v * 3 + 3];
             for r in 0..3 {
-                let val = t[r * 4] * p[0] + t[r * 4 + 1] * p[1] + t[r * 4 + 2] * p[2] + t[r * 4 + 3] + tau[r];
+                let val = t[r * 4] * p[0]
+                    + t[r * 4 + 1] * p[1]
+                    + t[r * 4 + 2] * p[2]
+                    + t[r * 4 + 3]
+                    + tau[r];
                 verts[v][r] = val as f32;
             }
         }

@@ -25,7 +25,10 @@ struct Norm {
 
 impl Norm {
     fn load(l: &Loader<'_>, p: &str) -> Result<Self, ModelError> {
-        Ok(Self { gamma: l.f32(&format!("{p}.weight"))?.to_vec(), beta: l.f32(&format!("{p}.bias"))?.to_vec() })
+        Ok(Self {
+            gamma: l.f32(&format!("{p}.weight"))?.to_vec(),
+            beta: l.f32(&format!("{p}.bias"))?.to_vec(),
+        })
     }
 }
 
@@ -86,7 +89,28 @@ pub struct KvCache {
     ld: usize,
     per: usize,
     blocks: usize,
-    scratch: Vec<f32>,
+}
+
+impl KvCache {
+    /// Floats of one slot's keys (and of its values).
+    pub fn slot_len(&self) -> usize {
+        self.blocks * self.per
+    }
+
+    /// Context capacity (row stride of the cached keys).
+    pub fn ld(&self) -> usize {
+        self.ld
+    }
+
+    /// Raw pointers to the keys, values and valid-key counts, for disjoint per-slot writers.
+    pub fn raw_parts(&mut self) -> (*mut f32, *mut f32, *mut usize) {
+        (self.kt.as_mut_ptr(), self.vv.as_mut_ptr(), self.m.as_mut_ptr())
+    }
+
+    /// Slots in this cache.
+    pub fn slots(&self) -> usize {
+        self.m.len()
+    }
 }
 
 /// Per-batch scratch of the denoiser (sized for `max_batch` candidates).
@@ -105,7 +129,15 @@ pub struct DenoiserWorkspace {
     max_batch: usize,
 }
 
-fn par_linear(par: &dyn Parallel, v: Variant, lin: &PackedLinear, x: &[f32], m: usize, out: &mut [f32], epi: Epilogue) {
+fn par_linear(
+    par: &dyn Parallel,
+    v: Variant,
+    lin: &PackedLinear,
+    x: &[f32],
+    m: usize,
+    out: &mut [f32],
+    epi: Epilogue,
+) {
     let (k, n) = (lin.k(), lin.n());
     assert!(x.len() >= m * k && out.len() >= m * n, "par_linear buffers");
     let xp = SyncPtr(x.as_ptr() as *mut f32);
@@ -123,7 +155,12 @@ fn par_linear(par: &dyn Parallel, v: Variant, lin: &PackedLinear, x: &[f32], m: 
 }
 
 impl EpsModel {
-    pub(super) fn load(l: &Loader<'_>, c: &ModelConfig, steps: usize, v: Variant) -> Result<Self, ModelError> {
+    pub(super) fn load(
+        l: &Loader<'_>,
+        c: &ModelConfig,
+        steps: usize,
+        v: Variant,
+    ) -> Result<Self, ModelError> {
         let e = "eps_model";
         let mut res = Vec::new();
         let mut st = Vec::new();
@@ -152,7 +189,13 @@ impl EpsModel {
                 }
             }
             let storage = l.storage_of(&format!("{b}.attn1.to_v.weight"));
-            let attn1 = PackedLinear::new(&fused, inner, inner, Some(l.f32(&format!("{b}.attn1.to_out.0.bias"))?), storage);
+            let attn1 = PackedLinear::new(
+                &fused,
+                inner,
+                inner,
+                Some(l.f32(&format!("{b}.attn1.to_out.0.bias"))?),
+                storage,
+            );
             st.push(Transformer {
                 gn: Norm::load(l, &format!("{s}.norm"))?,
                 proj_in: l.linear(&format!("{s}.proj_in"), true)?,
@@ -161,8 +204,20 @@ impl EpsModel {
                 ln2: Norm::load(l, &format!("{b}.norm2"))?,
                 to_q: l.linear(&format!("{b}.attn2.to_q"), false)?,
                 // context k/v are computed once per request: keep them f32
-                to_k: PackedLinear::new(l.f32(&format!("{b}.attn2.to_k.weight"))?, inner, c.context_dim, None, Storage::F32),
-                to_v: PackedLinear::new(l.f32(&format!("{b}.attn2.to_v.weight"))?, inner, c.context_dim, None, Storage::F32),
+                to_k: PackedLinear::new(
+                    l.f32(&format!("{b}.attn2.to_k.weight"))?,
+                    inner,
+                    c.context_dim,
+                    None,
+                    Storage::F32,
+                ),
+                to_v: PackedLinear::new(
+                    l.f32(&format!("{b}.attn2.to_v.weight"))?,
+                    inner,
+                    c.context_dim,
+                    None,
+                    Storage::F32,
+                ),
                 to_out: l.linear(&format!("{b}.attn2.to_out.0"), true)?,
                 ln3: Norm::load(l, &format!("{b}.norm3"))?,
                 ff1: l.linear(&format!("{b}.ff.net.0.proj"), true)?,
@@ -191,7 +246,13 @@ impl EpsModel {
     }
 
     /// `emb_layers_b(SiLU(time_embed(sinusoid(t))))` for every step t and block b.
-    fn time_table(&self, l: &Loader<'_>, c: &ModelConfig, steps: usize, v: Variant) -> Result<Vec<f32>, ModelError> {
+    fn time_table(
+        &self,
+        l: &Loader<'_>,
+        c: &ModelConfig,
+        steps: usize,
+        v: Variant,
+    ) -> Result<Vec<f32>, ModelError> {
         let (d, te) = (c.d_model, c.time_dim());
         let half = d / 2;
         let mut sin = vec![0f32; steps * d];
@@ -221,7 +282,8 @@ impl EpsModel {
             let lin = l.linear(&format!("eps_model.layers.{}.emb_layers.1", 2 * b), true)?;
             lin.forward(v, &e, te, steps, &mut tmp, d, Epilogue::None);
             for t in 0..steps {
-                table[(t * c.n_blocks + b) * d..(t * c.n_blocks + b + 1) * d].copy_from_slice(&tmp[t * d..(t + 1) * d]);
+                table[(t * c.n_blocks + b) * d..(t * c.n_blocks + b + 1) * d]
+                    .copy_from_slice(&tmp[t * d..(t + 1) * d]);
             }
         }
         Ok(table)
@@ -239,7 +301,10 @@ impl EpsModel {
             b += r.lin1.weight_bytes() + r.lin2.weight_bytes();
         }
         for s in &self.st {
-            b += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out].iter().map(|l| l.weight_bytes()).sum::<usize>();
+            b += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out]
+                .iter()
+                .map(|l| l.weight_bytes())
+                .sum::<usize>();
         }
         b
     }
@@ -252,7 +317,10 @@ impl EpsModel {
             m += lin(&r.lin1) + lin(&r.lin2);
         }
         for s in &self.st {
-            m += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out].iter().map(|l| lin(l)).sum::<usize>();
+            m += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out]
+                .iter()
+                .map(|l| lin(l))
+                .sum::<usize>();
         }
         m
     }
@@ -268,21 +336,53 @@ impl EpsModel {
             ld: max_context,
             per,
             blocks,
-            scratch: vec![0.0; 2 * max_context * self.inner],
         }
     }
 
+    /// Scratch [`EpsModel::fill_kv`] needs (`2 · max_context · inner` floats).
+    pub fn kv_scratch_len(&self, max_context: usize) -> usize {
+        2 * max_context * self.inner
+    }
+
     /// Fill `kv`'s slot `slot` from a context of `m` tokens (`m × context_dim`, row-major).
-    pub fn fill_kv(&self, v: Variant, ctx: &[f32], m: usize, slot: usize, kv: &mut KvCache) {
-        let (inner, h, dh, ld) = (self.inner, self.heads, self.dim_head, kv.ld);
-        assert!(m <= ld, "context longer than the cache");
+    pub fn fill_kv(
+        &self,
+        v: Variant,
+        ctx: &[f32],
+        m: usize,
+        slot: usize,
+        kv: &mut KvCache,
+        scratch: &mut [f32],
+    ) {
+        let (per, blocks) = (kv.per, kv.blocks);
+        let off = slot * blocks * per;
         kv.m[slot] = m;
+        let ld = kv.ld;
+        let (kt, vv) = (&mut kv.kt[off..off + blocks * per], &mut kv.vv[off..off + blocks * per]);
+        self.fill_kv_slot(v, ctx, m, ld, kt, vv, scratch);
+    }
+
+    /// [`EpsModel::fill_kv`] on one slot's storage (`kv.slot_len()` floats each), for callers that
+    /// hand disjoint slots to different threads.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fill_kv_slot(
+        &self,
+        v: Variant,
+        ctx: &[f32],
+        m: usize,
+        ld: usize,
+        kt: &mut [f32],
+        vv: &mut [f32],
+        scratch: &mut [f32],
+    ) {
+        let (inner, h, dh) = (self.inner, self.heads, self.dim_head);
+        assert!(m <= ld, "context longer than the cache");
+        let per = inner * ld;
         for (b, s) in self.st.iter().enumerate() {
-            let (ks, vs) = kv.scratch.split_at_mut(ld * inner);
+            let (ks, vs) = scratch[..2 * ld * inner].split_at_mut(ld * inner);
             s.to_k.forward(v, ctx, self.context_dim, m, ks, inner, Epilogue::None);
             s.to_v.forward(v, ctx, self.context_dim, m, vs, inner, Epilogue::None);
-            let off = (slot * kv.blocks + b) * kv.per;
-            let (kt, vv) = (&mut kv.kt[off..off + kv.per], &mut kv.vv[off..off + kv.per]);
+            let (kt, vv) = (&mut kt[b * per..(b + 1) * per], &mut vv[b * per..(b + 1) * per]);
             for j in 0..m {
                 for hh in 0..h {
                     for e in 0..dh {
@@ -295,7 +395,12 @@ impl EpsModel {
     }
 
     /// Scratch for up to `max_batch` candidates and `threads` attention threads.
-    pub fn workspace(&self, max_batch: usize, max_context: usize, threads: usize) -> DenoiserWorkspace {
+    pub fn workspace(
+        &self,
+        max_batch: usize,
+        max_context: usize,
+        threads: usize,
+    ) -> DenoiserWorkspace {
         let b = max_batch.max(1);
         let w = self.d.max(self.inner);
         DenoiserWorkspace {
@@ -338,36 +443,118 @@ impl EpsModel {
         par_linear(par, v, &self.in_layer, x, b, h, Epilogue::None);
         for i in 0..nb {
             let r = &self.res[i];
-            group_norm(v, &h[..b * d], &mut t1[..b * d], b, d, GN_GROUPS, &r.gn1.gamma, &r.gn1.beta, 1e-5, true);
+            group_norm(
+                v,
+                &h[..b * d],
+                &mut t1[..b * d],
+                b,
+                d,
+                GN_GROUPS,
+                &r.gn1.gamma,
+                &r.gn1.beta,
+                1e-5,
+                true,
+            );
             let emb = &self.emb[(t * nb + i) * d..(t * nb + i + 1) * d];
             for row in t2[..b * d].chunks_exact_mut(d) {
                 row.copy_from_slice(emb);
             }
             par_linear(par, v, &r.lin1, t1, b, t2, Epilogue::Accumulate);
-            group_norm(v, &t2[..b * d], &mut t1[..b * d], b, d, GN_GROUPS, &r.gn2.gamma, &r.gn2.beta, 1e-5, true);
+            group_norm(
+                v,
+                &t2[..b * d],
+                &mut t1[..b * d],
+                b,
+                d,
+                GN_GROUPS,
+                &r.gn2.gamma,
+                &r.gn2.beta,
+                1e-5,
+                true,
+            );
             par_linear(par, v, &r.lin2, t1, b, h, Epilogue::Accumulate);
 
             let s = &self.st[i];
-            group_norm(v, &h[..b * d], &mut t1[..b * d], b, d, GN_GROUPS, &s.gn.gamma, &s.gn.beta, 1e-6, false);
+            group_norm(
+                v,
+                &h[..b * d],
+                &mut t1[..b * d],
+                b,
+                d,
+                GN_GROUPS,
+                &s.gn.gamma,
+                &s.gn.beta,
+                1e-6,
+                false,
+            );
             par_linear(par, v, &s.proj_in, t1, b, z, Epilogue::None);
-            layer_norm(v, &z[..b * inner], &mut u[..b * inner], b, inner, &s.ln1.gamma, &s.ln1.beta, 1e-5);
+            layer_norm(
+                v,
+                &z[..b * inner],
+                &mut u[..b * inner],
+                b,
+                inner,
+                &s.ln1.gamma,
+                &s.ln1.beta,
+                1e-5,
+            );
             par_linear(par, v, &s.attn1, u, b, z, Epilogue::Accumulate);
-            layer_norm(v, &z[..b * inner], &mut u[..b * inner], b, inner, &s.ln2.gamma, &s.ln2.beta, 1e-5);
+            layer_norm(
+                v,
+                &z[..b * inner],
+                &mut u[..b * inner],
+                b,
+                inner,
+                &s.ln2.gamma,
+                &s.ln2.beta,
+                1e-5,
+            );
             par_linear(par, v, &s.to_q, u, b, q, Epilogue::None);
             self.attend_all(v, par, q, b, i, slot_of, kv, scores, a);
             par_linear(par, v, &s.to_out, a, b, z, Epilogue::Accumulate);
-            layer_norm(v, &z[..b * inner], &mut u[..b * inner], b, inner, &s.ln3.gamma, &s.ln3.beta, 1e-5);
+            layer_norm(
+                v,
+                &z[..b * inner],
+                &mut u[..b * inner],
+                b,
+                inner,
+                &s.ln3.gamma,
+                &s.ln3.beta,
+                1e-5,
+            );
             par_linear(par, v, &s.ff1, u, b, f, Epilogue::None);
             geglu(v, &f[..b * 2 * ff], &mut g[..b * ff], b, ff);
             par_linear(par, v, &s.ff2, g, b, z, Epilogue::Accumulate);
             par_linear(par, v, &s.proj_out, z, b, h, Epilogue::Accumulate);
         }
-        group_norm(v, &h[..b * d], &mut t1[..b * d], b, d, GN_GROUPS, &self.out_gn.gamma, &self.out_gn.beta, 1e-5, true);
+        group_norm(
+            v,
+            &h[..b * d],
+            &mut t1[..b * d],
+            b,
+            d,
+            GN_GROUPS,
+            &self.out_gn.gamma,
+            &self.out_gn.beta,
+            1e-5,
+            true,
+        );
         par_linear(par, v, &self.out_layer, t1, b, eps, Epilogue::None);
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn attend_all(&self, v: Variant, par: &dyn Parallel, q: &[f32], b: usize, block: usize, slot_of: &[usize], kv: &KvCache, scores: &mut [f32], out: &mut [f32]) {
+    fn attend_all(
+        &self,
+        v: Variant,
+        par: &dyn Parallel,
+        q: &[f32],
+        b: usize,
+        block: usize,
+        slot_of: &[usize],
+        kv: &KvCache,
+        scores: &mut [f32],
+        out: &mut [f32],
+    ) {
         let (inner, ld) = (self.inner, kv.ld);
         let scale = 1.0 / (self.dim_head as f32).sqrt();
         let threads = par.threads().min(b).max(1);
@@ -386,7 +573,19 @@ impl EpsModel {
                 let off = (slot * kv.blocks + block) * kv.per;
                 // SAFETY: row c is owned by this thread (see above).
                 let o = unsafe { std::slice::from_raw_parts_mut(op.get().add(c * inner), inner) };
-                attend(v, &q[c * inner..(c + 1) * inner], &kv.kt[off..off + kv.per], &kv.vv[off..off + kv.per], self.heads, self.dim_head, kv.m[slot], ld, scale, sc, o);
+                attend(
+                    v,
+                    &q[c * inner..(c + 1) * inner],
+                    &kv.kt[off..off + kv.per],
+                    &kv.vv[off..off + kv.per],
+                    self.heads,
+                    self.dim_head,
+                    kv.m[slot],
+                    ld,
+                    scale,
+                    sc,
+                    o,
+                );
             }
         });
     }

@@ -63,7 +63,12 @@ pub struct EncoderWorkspace {
 }
 
 impl PointEncoder {
-    pub(super) fn load(l: &Loader<'_>, prefix: &str, c: &ModelConfig, radii: &[f64]) -> Result<Self, ModelError> {
+    pub(super) fn load(
+        l: &Loader<'_>,
+        prefix: &str,
+        c: &ModelConfig,
+        radii: &[f64],
+    ) -> Result<Self, ModelError> {
         let mut layers = Vec::new();
         let mut c_prev = 0;
         for (k, widths) in c.sa_mlps.iter().enumerate() {
@@ -73,8 +78,12 @@ impl PointEncoder {
                 let base = format!("{prefix}.sa.{k}.mlp.{j}");
                 let wname = format!("{base}.conv.weight");
                 let w = l.f32(&wname)?;
-                let (g, b) = (l.f32(&format!("{base}.bn.weight"))?, l.f32(&format!("{base}.bn.bias"))?);
-                let (mean, var) = (l.f32(&format!("{base}.bn.running_mean"))?, l.f32(&format!("{base}.bn.running_var"))?);
+                let (g, b) =
+                    (l.f32(&format!("{base}.bn.weight"))?, l.f32(&format!("{base}.bn.bias"))?);
+                let (mean, var) = (
+                    l.f32(&format!("{base}.bn.running_mean"))?,
+                    l.f32(&format!("{base}.bn.running_var"))?,
+                );
                 // fold BatchNorm (eps 1e-5) into the conv, in f64
                 let mut wf = vec![0f32; c_out * c_in];
                 let mut bf = vec![0f32; c_out];
@@ -95,7 +104,13 @@ impl PointEncoder {
                 c_in = c_out;
             }
             let r = radii[k] as f32;
-            layers.push(SaLayer { npoint: c.sa_npoint[k], nsample: c.sa_nsample[k], r2: r * r, c_in: c_prev, mlp });
+            layers.push(SaLayer {
+                npoint: c.sa_npoint[k],
+                nsample: c.sa_nsample[k],
+                r2: r * r,
+                c_in: c_prev,
+                mlp,
+            });
             c_prev = widths[widths.len() - 1];
         }
         Ok(Self { layers, n_points: c.n_points })
@@ -109,10 +124,19 @@ impl PointEncoder {
 
     /// Allocate a workspace for this encoder.
     pub fn workspace(&self) -> EncoderWorkspace {
-        let max_w = self.layers.iter().flat_map(|l| std::iter::once(3 + l.c_in).chain(l.mlp.iter().map(PackedLinear::n))).max().unwrap_or(3);
+        let max_w = self
+            .layers
+            .iter()
+            .flat_map(|l| std::iter::once(3 + l.c_in).chain(l.mlp.iter().map(PackedLinear::n)))
+            .max()
+            .unwrap_or(3);
         let max_nbr = self.layers.iter().map(|l| l.npoint * l.nsample).max().unwrap_or(0);
         EncoderWorkspace {
-            xyz: self.layers.iter().map(|l| [vec![0.0; l.npoint], vec![0.0; l.npoint], vec![0.0; l.npoint]]).collect(),
+            xyz: self
+                .layers
+                .iter()
+                .map(|l| [vec![0.0; l.npoint], vec![0.0; l.npoint], vec![0.0; l.npoint]])
+                .collect(),
             feats: self.layers.iter().map(|l| vec![0.0; l.npoint * l.c_out()]).collect(),
             input: [vec![0.0; self.n_points], vec![0.0; self.n_points], vec![0.0; self.n_points]],
             fps_idx: vec![0; self.layers.first().map_or(0, |l| l.npoint)],
@@ -153,7 +177,18 @@ impl PointEncoder {
                 }
             }
             let nbr = &mut ws.nbr[..layer.npoint * layer.nsample];
-            ball_query(v, &src_xyz[0], &src_xyz[1], &src_xyz[2], &dst_xyz[0], &dst_xyz[1], &dst_xyz[2], layer.r2, layer.nsample, nbr);
+            ball_query(
+                v,
+                &src_xyz[0],
+                &src_xyz[1],
+                &src_xyz[2],
+                &dst_xyz[0],
+                &dst_xyz[1],
+                &dst_xyz[2],
+                layer.r2,
+                layer.nsample,
+                nbr,
+            );
             let centres_per_tile = (TILE_ROWS / layer.nsample).max(1);
             let w_in = 3 + layer.c_in;
             let c_out = layer.c_out();
@@ -178,11 +213,26 @@ impl PointEncoder {
                 let mut width = w_in;
                 let (mut a, mut b) = (&mut ws.tile_a, &mut ws.tile_b);
                 for lin in &layer.mlp {
-                    lin.forward(v, &a[..rows * width], width, rows, &mut b[..rows * lin.n()], lin.n(), Epilogue::Relu);
+                    lin.forward(
+                        v,
+                        &a[..rows * width],
+                        width,
+                        rows,
+                        &mut b[..rows * lin.n()],
+                        lin.n(),
+                        Epilogue::Relu,
+                    );
                     width = lin.n();
                     std::mem::swap(&mut a, &mut b);
                 }
-                max_pool(v, &a[..rows * c_out], nc, layer.nsample, c_out, &mut out_feats[c0 * c_out..(c0 + nc) * c_out]);
+                max_pool(
+                    v,
+                    &a[..rows * c_out],
+                    nc,
+                    layer.nsample,
+                    c_out,
+                    &mut out_feats[c0 * c_out..(c0 + nc) * c_out],
+                );
                 c0 += nc;
             }
         }

@@ -75,7 +75,10 @@ pub(crate) struct Loader<'a> {
 
 impl Loader<'_> {
     pub fn f32(&self, name: &str) -> Result<&[f32], ModelError> {
-        self.w.get(name).map(|t| t.data.as_slice()).ok_or_else(|| ModelError::Missing(name.to_string()))
+        self.w
+            .get(name)
+            .map(|t| t.data.as_slice())
+            .ok_or_else(|| ModelError::Missing(name.to_string()))
     }
 
     pub fn storage_of(&self, name: &str) -> Storage {
@@ -104,7 +107,11 @@ impl Loader<'_> {
 
 impl Model {
     /// Build the network from validated weights.
-    pub fn new(w: &ModelWeights, storage: WeightStorage, variant: Variant) -> Result<Self, ModelError> {
+    pub fn new(
+        w: &ModelWeights,
+        storage: WeightStorage,
+        variant: Variant,
+    ) -> Result<Self, ModelError> {
         let l = Loader { w, storage };
         let c = &w.config;
         let obj_encoder = encoder::PointEncoder::load(&l, "obj_encoder", c, &c.sa_radius)?;
@@ -166,7 +173,16 @@ impl Model {
         let (g, _) = self.obj_encoder.out_shape();
         ctx[..g * c].copy_from_slice(&obj_geo[..g * c]);
         ctx[g * c..2 * g * c].copy_from_slice(&part_geo[..g * c]);
-        let rows = self.text.forward(self.variant, f_cat, cat_tokens, f_part, part_tokens, ws, &mut ctx[2 * g * c..], c);
+        let rows = self.text.forward(
+            self.variant,
+            f_cat,
+            cat_tokens,
+            f_part,
+            part_tokens,
+            ws,
+            &mut ctx[2 * g * c..],
+            c,
+        );
         2 * g + rows
     }
 

@@ -48,7 +48,10 @@ pub struct TextWorkspace {
 impl TextCrossAttention {
     pub(super) fn load(l: &Loader<'_>, c: &ModelConfig) -> Result<Self, ModelError> {
         let two = |m: &str| -> Result<[PackedLinear; 2], ModelError> {
-            Ok([l.linear(&format!("text_xattn.{m}.0"), true)?, l.linear(&format!("text_xattn.{m}.2"), true)?])
+            Ok([
+                l.linear(&format!("text_xattn.{m}.0"), true)?,
+                l.linear(&format!("text_xattn.{m}.2"), true)?,
+            ])
         };
         Ok(Self {
             q: two("mlp_q")?,
@@ -87,7 +90,15 @@ impl TextCrossAttention {
         }
     }
 
-    fn mlp(&self, v: Variant, m: &[PackedLinear; 2], x: &[f32], rows: usize, hidden: &mut [f32], out: &mut [f32]) {
+    fn mlp(
+        &self,
+        v: Variant,
+        m: &[PackedLinear; 2],
+        x: &[f32],
+        rows: usize,
+        hidden: &mut [f32],
+        out: &mut [f32],
+    ) {
         let (d, td) = (self.dim, self.text_dim);
         m[0].forward(v, &x[..rows * td], td, rows, &mut hidden[..rows * d], d, Epilogue::Relu);
         m[1].forward(v, &hidden[..rows * d], d, rows, &mut out[..rows * d], d, Epilogue::None);
@@ -142,7 +153,15 @@ impl TextCrossAttention {
                 }
             }
         }
-        self.cond_proj.forward(v, &f_cat_part[..rows_q * d], d, rows_q, ctx_rows, ld, Epilogue::None);
+        self.cond_proj.forward(
+            v,
+            &f_cat_part[..rows_q * d],
+            d,
+            rows_q,
+            ctx_rows,
+            ld,
+            Epilogue::None,
+        );
         rows_q
     }
 }

@@ -9,7 +9,12 @@ use partdex_kernels::neighbors::RadiusGrid;
 
 /// E of one candidate: the share of `part_points` within `lambda` of some `surface` point.
 /// Uses `grid` (capacity ≥ surface.len()). Returns 0 for an empty part.
-pub fn consistency(grid: &mut RadiusGrid, surface: &[[f32; 3]], part_points: impl ExactSizeIterator<Item = [f32; 3]>, lambda: f32) -> f32 {
+pub fn consistency(
+    grid: &mut RadiusGrid,
+    surface: &[[f32; 3]],
+    part_points: impl ExactSizeIterator<Item = [f32; 3]>,
+    lambda: f32,
+) -> f32 {
     let n = part_points.len();
     if n == 0 || !grid.build(surface, lambda) {
         return 0.0;

@@ -10,10 +10,15 @@ use partdex::{LoadOptions, ModelWeights};
 /// The fixture model of `config` (tiny: the committed file; paper: re-synthesised).
 pub fn weights(config: &str) -> ModelWeights {
     match config {
-        "tiny" => ModelWeights::load(&super::fixture("tiny-f32.safetensors"), LoadOptions::default()).unwrap(),
+        "tiny" => {
+            ModelWeights::load(&super::fixture("tiny-f32.safetensors"), LoadOptions::default())
+                .unwrap()
+        }
         _ => {
-            let text = std::fs::read_to_string(super::fixture(&format!("{config}-weights.json"))).unwrap();
-            let seed = serde_json::from_str::<serde_json::Value>(&text).unwrap()["seed"].as_u64().unwrap();
+            let text =
+                std::fs::read_to_string(super::fixture(&format!("{config}-weights.json"))).unwrap();
+            let seed =
+                serde_json::from_str::<serde_json::Value>(&text).unwrap()["seed"].as_u64().unwrap();
             ModelWeights::synthesize(&ModelConfig::named(config).unwrap(), seed, config).unwrap()
         }
     }
@@ -43,4 +48,63 @@ pub fn max_err(a: &[f32], b: &[f32]) -> (f32, f32) {
     let e = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
     let m = b.iter().map(|y| y.abs()).fold(0f32, f32::max);
     (e, m)
+}
+
+/// An engine over the fixture model, bank and test hand.
+pub fn engine(config: &str, threads: usize) -> partdex::engine::Engine {
+    use std::sync::Arc;
+    let m = Arc::new(model(config));
+    let bank =
+        Arc::new(Bank::load(&super::fixture(&format!("{config}-bank.safetensors"))).unwrap());
+    let hand = partdex::hand::HandModel::load(&super::fixture("hand-test.safetensors")).unwrap();
+    let caps = partdex::engine::Capacities { threads, ..Default::default() };
+    partdex::engine::Engine::new(m, bank, Arc::new(partdex::hand::lbs::HandLbs::new(hand)), caps)
+        .unwrap()
+}
+
+/// The fixture request as owned parts: (points, mask, labels, seed, samples, lambda, min points).
+pub struct OwnedRequest {
+    pub points: Vec<[f32; 3]>,
+    pub mask: Vec<u16>,
+    pub labels: Vec<String>,
+    pub seed: u64,
+    pub samples: usize,
+    pub lambda: f32,
+    pub min_part_points: usize,
+}
+
+impl OwnedRequest {
+    pub fn from_fixture(config: &str) -> Self {
+        let (f, req, _) = request(config);
+        Self {
+            points: points(&f),
+            mask: f.int("input.part_mask", None).unwrap().iter().map(|&m| m as u16).collect(),
+            labels: req["part_labels"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|s| s.as_str().unwrap().to_string())
+                .collect(),
+            seed: req["seed"].as_u64().unwrap(),
+            samples: req["samples"].as_u64().unwrap() as usize,
+            lambda: req["lambda"].as_f64().unwrap() as f32,
+            min_part_points: req["min_part_points"].as_u64().unwrap() as usize,
+        }
+    }
+
+    pub fn with<R>(&self, f: impl FnOnce(&partdex::engine::Request<'_>) -> R) -> R {
+        let labels: Vec<&str> = self.labels.iter().map(String::as_str).collect();
+        let r = partdex::engine::Request {
+            seed: self.seed,
+            samples_per_part: self.samples,
+            lambda: self.lambda,
+            min_part_points: self.min_part_points,
+            category: "mug",
+            task: "use",
+            part_labels: &labels,
+            points: &self.points,
+            part_mask: &self.mask,
+        };
+        f(&r)
+    }
 }

@@ -43,6 +43,8 @@ PAPER = {
     "share_encoders": False,
 }
 
+# d_model 128 keeps 4 channels per GroupNorm group: with 2 (d_model 64) the normalised pairs are
+# ±1 and the sampler becomes chaotic (a 1e-6 change of the context moves the final grasp by 2e-2).
 TINY = {
     "n_points": 256,
     "sa_npoint": [64, 32, 16, 8],
@@ -55,11 +57,11 @@ TINY = {
     "xattn_dim": 16,
     "text_mask": True,
     "d_x": 61,
-    "d_model": 64,
+    "d_model": 128,
     "time_embed_mult": 2,
     "n_blocks": 2,
     "heads": 2,
-    "dim_head": 16,
+    "dim_head": 32,
     "ff_mult": 2,
     "context_dim": 64,
     "share_encoders": False,

@@ -1,0 +1,272 @@
+//! The engine's request and response types and its typed errors (SPEC §6, §10).
+//!
+//! A [`Request`] borrows everything (the IPC layer builds one over shared memory without
+//! copying). A [`Response`] is allocated once with the engine's capacities and refilled in place.
+
+use crate::engine::MAX_PARTS;
+
+/// Default λ of the consistency measure (m).
+pub const DEFAULT_LAMBDA: f32 = 0.005;
+/// Default minimum number of points for a part to be used.
+pub const DEFAULT_MIN_PART_POINTS: usize = 64;
+/// Largest accepted |coordinate| (m): a sanity bound against garbage clouds.
+pub const MAX_COORD: f32 = 10.0;
+/// Largest accepted λ (m).
+pub const MAX_LAMBDA: f32 = 1.0;
+/// Longest category, task or part label (bytes).
+pub const MAX_LABEL: usize = 63;
+
+/// A fixed-capacity label (category, task) inside errors: no heap; longer names are cut at 32 bytes.
+pub type Label = heapless::String<32>;
+
+fn label(s: &str) -> Label {
+    let mut out = Label::new();
+    for ch in s.chars() {
+        if out.push(ch).is_err() {
+            break;
+        }
+    }
+    out
+}
+
+/// One grasp request. Points in metres; bit n of `part_mask[i]` says point i belongs to part n
+/// (`part_labels[n]`).
+#[derive(Debug, Clone, Copy)]
+pub struct Request<'a> {
+    /// Seed of every random choice (resampling, noise, description variant).
+    pub seed: u64,
+    /// Samples per part (K).
+    pub samples_per_part: usize,
+    /// λ of the consistency measure (m).
+    pub lambda: f32,
+    /// Parts with fewer points are skipped and reported.
+    pub min_part_points: usize,
+    /// Object category (lower-case, as in the bank).
+    pub category: &'a str,
+    /// Task (lower-case).
+    pub task: &'a str,
+    /// Part labels in part-index order (≤ 16).
+    pub part_labels: &'a [&'a str],
+    /// Points.
+    pub points: &'a [[f32; 3]],
+    /// Part mask per point.
+    pub part_mask: &'a [u16],
+}
+
+/// What happened to one part.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PartStatus {
+    /// Encoded and sampled; `points` points.
+    Used {
+        /// Points of the part in the request.
+        points: u32,
+    },
+    /// Skipped: fewer than `min_part_points`.
+    TooFewPoints {
+        /// Points of the part in the request.
+        points: u32,
+    },
+    /// Skipped: the bank has no description of this part label for the category.
+    UnknownLabel,
+}
+
+/// One candidate grasp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// Part index n.
+    pub part: u16,
+    /// Sample index k.
+    pub sample: u16,
+    /// Geometric consistency E in [0, 1].
+    pub e: f32,
+    /// Denormalised grasp (θ 48 | β 10 | τ 3).
+    pub grasp: [f32; 61],
+}
+
+/// Wall time of each stage of the last request, in microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    /// Validation and bank lookups.
+    pub validate_us: u32,
+    /// Part split and resampling.
+    pub resample_us: u32,
+    /// Point encoders.
+    pub encode_us: u32,
+    /// Text cross-attention, context and attn2 keys/values.
+    pub context_us: u32,
+    /// Denoising loop.
+    pub denoise_us: u32,
+    /// Hand model, consistency and selection.
+    pub select_us: u32,
+    /// Whole request.
+    pub total_us: u32,
+}
+
+/// The answer, refilled in place by [`crate::engine::Engine::infer`].
+#[derive(Debug, Clone)]
+pub struct Response {
+    /// Index of the selected candidate in `candidates`.
+    pub best: usize,
+    /// Every candidate, ordered by (part, sample).
+    pub candidates: Vec<Candidate>,
+    /// The selected grasp's 21 joints (m).
+    pub best_joints: [[f32; 3]; 21],
+    /// The selected grasp's hand vertices (m).
+    pub best_vertices: Vec<[f32; 3]>,
+    /// Status of every listed part.
+    pub parts: heapless::Vec<PartStatus, MAX_PARTS>,
+    /// Stage timings.
+    pub timings: Timings,
+    /// The description variant used.
+    pub variant: usize,
+}
+
+impl Response {
+    /// An empty response with room for `max_candidates` candidates and `n_verts` vertices.
+    pub fn with_capacity(max_candidates: usize, n_verts: usize) -> Self {
+        Self {
+            best: 0,
+            candidates: Vec::with_capacity(max_candidates),
+            best_joints: [[0.0; 3]; 21],
+            best_vertices: Vec::with_capacity(n_verts),
+            parts: heapless::Vec::new(),
+            timings: Timings::default(),
+            variant: 0,
+        }
+    }
+
+    /// The selected candidate.
+    pub fn best_candidate(&self) -> Option<&Candidate> {
+        self.candidates.get(self.best)
+    }
+}
+
+/// Why a request was refused (SPEC §10). Every variant names the offending field or value;
+/// none allocates.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InferError {
+    /// No points.
+    #[error("the request has no points")]
+    NoPoints,
+    /// More points than the engine's capacity.
+    #[error("point count {count} exceeds the capacity {max}")]
+    TooManyPoints {
+        /// Points sent.
+        count: usize,
+        /// Capacity.
+        max: usize,
+    },
+    /// `part_mask` and `points` differ in length.
+    #[error("part_mask has {mask} entries for {points} points")]
+    MaskLength {
+        /// Mask entries.
+        mask: usize,
+        /// Points.
+        points: usize,
+    },
+    /// A NaN or infinite coordinate.
+    #[error("point {index} has a non-finite coordinate")]
+    NonFinitePoint {
+        /// Point index.
+        index: usize,
+    },
+    /// A coordinate beyond ±[`MAX_COORD`].
+    #[error("point {index} has coordinate {value} m, beyond ±{MAX_COORD} m")]
+    CoordinateOutOfRange {
+        /// Point index.
+        index: usize,
+        /// The coordinate.
+        value: f32,
+    },
+    /// Mask bits for parts that are not listed.
+    #[error("point {index} has part_mask {mask:#06x} with bits beyond the {parts} listed parts")]
+    MaskBeyondParts {
+        /// Point index.
+        index: usize,
+        /// The mask.
+        mask: u16,
+        /// Parts listed.
+        parts: usize,
+    },
+    /// No part labels.
+    #[error("the request lists no parts")]
+    NoParts,
+    /// More parts than the capacity.
+    #[error("{count} parts exceed the capacity {max}")]
+    TooManyParts {
+        /// Parts listed.
+        count: usize,
+        /// Capacity.
+        max: usize,
+    },
+    /// Samples per part out of range.
+    #[error("samples per part {count} is not in 1..={max}")]
+    BadSamples {
+        /// Samples requested.
+        count: usize,
+        /// Capacity.
+        max: usize,
+    },
+    /// Too many candidates in total.
+    #[error("{parts} usable parts × {samples} samples = {} candidates exceed the capacity {max}", parts * samples)]
+    TooManyCandidates {
+        /// Usable parts.
+        parts: usize,
+        /// Samples per part.
+        samples: usize,
+        /// Capacity.
+        max: usize,
+    },
+    /// λ not finite, ≤ 0 or above [`MAX_LAMBDA`].
+    #[error("lambda {value} must be finite, > 0 and <= {MAX_LAMBDA} m")]
+    BadLambda {
+        /// λ sent.
+        value: f32,
+    },
+    /// `min_part_points` of 0.
+    #[error("min_part_points must be at least 1")]
+    BadMinPartPoints,
+    /// An empty or over-long label.
+    #[error("{field} is empty or longer than {MAX_LABEL} bytes")]
+    BadLabel {
+        /// Which field (`category`, `task` or `part label N`).
+        field: &'static str,
+    },
+    /// The bank has no such category.
+    #[error("unknown category `{0}`")]
+    UnknownCategory(Label),
+    /// The bank has no such task for the category.
+    #[error("unknown task `{task}` for category `{category}`")]
+    UnknownTask {
+        /// Category.
+        category: Label,
+        /// Task.
+        task: Label,
+    },
+    /// No part is usable (all too small or unknown).
+    #[error("no part has a description and at least {min} points")]
+    NoUsablePart {
+        /// `min_part_points` in force.
+        min: usize,
+    },
+    /// The denoiser produced NaN/inf.
+    #[error(
+        "the denoiser produced a non-finite grasp for candidate (part {part}, sample {sample})"
+    )]
+    NonFiniteOutput {
+        /// Part index.
+        part: usize,
+        /// Sample index.
+        sample: usize,
+    },
+}
+
+impl InferError {
+    pub(crate) fn unknown_category(c: &str) -> Self {
+        Self::UnknownCategory(label(c))
+    }
+
+    pub(crate) fn unknown_task(c: &str, t: &str) -> Self {
+        Self::UnknownTask { category: label(c), task: label(t) }
+    }
+}
