@@ -66,7 +66,7 @@ pub fn engine(config: &str, threads: usize) -> partdex::engine::Engine {
 pub struct OwnedRequest {
     pub points: Vec<[f32; 3]>,
     pub mask: Vec<u16>,
-    pub labels: Vec<String>,
+    pub labels: Vec<&'static str>,
     pub seed: u64,
     pub samples: usize,
     pub lambda: f32,
@@ -79,11 +79,12 @@ impl OwnedRequest {
         Self {
             points: points(&f),
             mask: f.int("input.part_mask", None).unwrap().iter().map(|&m| m as u16).collect(),
+            // leaked (test-only) so that requests can borrow labels for any lifetime
             labels: req["part_labels"]
                 .as_array()
                 .unwrap()
                 .iter()
-                .map(|s| s.as_str().unwrap().to_string())
+                .map(|s| &*Box::leak(s.as_str().unwrap().to_string().into_boxed_str()))
                 .collect(),
             seed: req["seed"].as_u64().unwrap(),
             samples: req["samples"].as_u64().unwrap() as usize,
@@ -92,19 +93,21 @@ impl OwnedRequest {
         }
     }
 
-    pub fn with<R>(&self, f: impl FnOnce(&partdex::engine::Request<'_>) -> R) -> R {
-        let labels: Vec<&str> = self.labels.iter().map(String::as_str).collect();
-        let r = partdex::engine::Request {
+    pub fn request(&self) -> partdex::engine::Request<'_> {
+        partdex::engine::Request {
             seed: self.seed,
             samples_per_part: self.samples,
             lambda: self.lambda,
             min_part_points: self.min_part_points,
             category: "mug",
             task: "use",
-            part_labels: &labels,
+            part_labels: &self.labels,
             points: &self.points,
             part_mask: &self.mask,
-        };
-        f(&r)
+        }
+    }
+
+    pub fn with<R>(&self, f: impl FnOnce(&partdex::engine::Request<'_>) -> R) -> R {
+        f(&self.request())
     }
 }

@@ -1,0 +1,77 @@
+//! Bit-identical responses whatever the thread count, across repeated runs, and for a candidate
+//! computed alone or inside a larger batch (SPEC §11).
+
+mod common;
+
+use common::model::{engine, OwnedRequest};
+use partdex::engine::{Engine, Response};
+
+/// Every result byte of a response (timings excluded).
+fn bytes(r: &Response) -> Vec<u8> {
+    let mut out = Vec::new();
+    out.extend_from_slice(&(r.best as u64).to_le_bytes());
+    out.extend_from_slice(&(r.variant as u64).to_le_bytes());
+    for c in &r.candidates {
+        out.extend_from_slice(&c.part.to_le_bytes());
+        out.extend_from_slice(&c.sample.to_le_bytes());
+        out.extend_from_slice(&c.e.to_le_bytes());
+        c.grasp.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
+    }
+    r.best_joints.iter().flatten().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
+    r.best_vertices.iter().flatten().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
+    out.extend_from_slice(format!("{:?}", r.parts).as_bytes());
+    out
+}
+
+fn run(eng: &mut Engine, req: &OwnedRequest) -> Response {
+    let mut resp = eng.response();
+    req.with(|r| eng.infer(r, &mut resp)).unwrap();
+    resp
+}
+
+fn threads_and_repeats(config: &str) {
+    let req = OwnedRequest::from_fixture(config);
+    let mut one = engine(config, 1);
+    let mut two = engine(config, 2);
+    let mut three = engine(config, 3);
+    let a = bytes(&run(&mut one, &req));
+    assert_eq!(a, bytes(&run(&mut two, &req)), "{config}: 1 vs 2 threads");
+    assert_eq!(a, bytes(&run(&mut three, &req)), "{config}: 1 vs 3 threads");
+    assert_eq!(a, bytes(&run(&mut two, &req)), "{config}: repeated run");
+}
+
+#[test]
+fn tiny_threads_and_repeats() {
+    threads_and_repeats("tiny");
+}
+
+#[test]
+fn paper_threads_and_repeats() {
+    threads_and_repeats("paper");
+}
+
+#[test]
+fn candidate_alone_equals_candidate_in_batch() {
+    let full = OwnedRequest::from_fixture("tiny");
+    let mut eng = engine("tiny", 2);
+    let batch = run(&mut eng, &full);
+    assert!(batch.candidates.len() >= 6);
+    // the same object with only part 1's mask bit kept and one sample: a batch of one
+    let mut alone = OwnedRequest::from_fixture("tiny");
+    alone.mask.iter_mut().for_each(|m| *m &= 0b10);
+    alone.samples = 1;
+    let single = run(&mut eng, &alone);
+    assert_eq!(single.candidates.len(), 1);
+    let inside = batch.candidates.iter().find(|c| c.part == 1 && c.sample == 0).unwrap();
+    let c = &single.candidates[0];
+    assert_eq!((c.part, c.sample), (1, 0));
+    assert!(
+        c.grasp.iter().zip(&inside.grasp).all(|(a, b)| a.to_bits() == b.to_bits()),
+        "grasp bits differ"
+    );
+    assert_eq!(c.e.to_bits(), inside.e.to_bits());
+    // and a different seed changes the answer
+    let mut other = OwnedRequest::from_fixture("tiny");
+    other.seed += 1;
+    assert_ne!(bytes(&run(&mut eng, &other)), bytes(&batch));
+}

@@ -1,0 +1,113 @@
+//! After one warm-up request, serving a request performs zero heap allocations and frees
+//! (SPEC §6): a counting global allocator watches every thread during `infer`, for the paper
+//! configuration (MiniLM-width text, as the shipped bank) with 5 parts × 2 samples.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use partdex::bank::Bank;
+use partdex::config::ModelConfig;
+use partdex::engine::{Capacities, Engine, Request};
+use partdex::hand::lbs::HandLbs;
+use partdex::hand::HandModel;
+use partdex::model::{Model, WeightStorage};
+use partdex::ModelWeights;
+
+struct Counting;
+
+static ON: AtomicBool = AtomicBool::new(false);
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+static FREES: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; the counters are plain atomics.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as GlobalAlloc::alloc.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        if ON.load(Ordering::Relaxed) {
+            FREES.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as GlobalAlloc::dealloc.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: same contract as GlobalAlloc::realloc.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn infer_does_not_allocate_after_warm_up() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut cfg = ModelConfig::paper();
+    cfg.text_dim = 384;
+    let w = ModelWeights::synthesize(&cfg, 5, "paper-minilm").unwrap();
+    let model =
+        Arc::new(Model::new(&w, WeightStorage::F16, partdex_kernels::cpu::detect()).unwrap());
+    let bank = Arc::new(Bank::load(&root.join("weights/descriptions-minilm.safetensors")).unwrap());
+    let hand = Arc::new(HandLbs::new(
+        HandModel::load(&root.join("weights/hand-standin-right.safetensors")).unwrap(),
+    ));
+    let mut eng =
+        Engine::new(model, bank, hand, Capacities { threads: 2, ..Default::default() }).unwrap();
+    let pen = partdex::ply::read_ply(&root.join("weights/objects/pen.ply")).unwrap();
+    let labels: Vec<&str> = pen.part_labels.iter().map(String::as_str).collect();
+    assert_eq!(labels.len(), 5);
+    let mask = pen.part_mask.clone().unwrap();
+    let mut resp = eng.response();
+    let mut req = Request {
+        seed: 1,
+        samples_per_part: 2,
+        lambda: 0.005,
+        min_part_points: 64,
+        category: "pen",
+        task: "use",
+        part_labels: &labels,
+        points: &pen.points,
+        part_mask: &mask,
+    };
+    eng.infer(&req, &mut resp).unwrap();
+    assert_eq!(resp.candidates.len(), 10);
+
+    // the counter does see allocations on this thread and on others
+    ON.store(true, Ordering::SeqCst);
+    let probe = std::hint::black_box(vec![1u8; 32]);
+    std::thread::spawn(|| drop(std::hint::black_box(vec![2u8; 32]))).join().unwrap();
+    ON.store(false, Ordering::SeqCst);
+    drop(probe);
+    assert!(ALLOCS.load(Ordering::SeqCst) >= 2, "the counting allocator is not in use");
+
+    req.seed = 2;
+    ALLOCS.store(0, Ordering::SeqCst);
+    FREES.store(0, Ordering::SeqCst);
+    ON.store(true, Ordering::SeqCst);
+    let r = eng.infer(&req, &mut resp);
+    ON.store(false, Ordering::SeqCst);
+    r.unwrap();
+    assert_eq!(resp.candidates.len(), 10);
+    assert_eq!(
+        (ALLOCS.load(Ordering::SeqCst), FREES.load(Ordering::SeqCst)),
+        (0, 0),
+        "allocations/frees during infer"
+    );
+    // an invalid request does not allocate either
+    let bad = Request { lambda: -1.0, ..req };
+    ON.store(true, Ordering::SeqCst);
+    let e = eng.infer(&bad, &mut resp);
+    ON.store(false, Ordering::SeqCst);
+    assert!(e.is_err());
+    assert_eq!(ALLOCS.load(Ordering::SeqCst), 0);
+}
