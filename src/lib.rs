@@ -21,15 +21,18 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bank;
+pub mod cli;
 pub mod config;
 pub mod diffusion;
 pub mod engine;
 pub mod error;
 pub mod hand;
 pub mod inspect;
+pub mod ipc;
 pub mod model;
 pub mod par;
 pub mod ply;
+pub mod render;
 pub mod rng;
 pub mod select;
 pub mod st;

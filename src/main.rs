@@ -1,16 +1,90 @@
-//! `partdex-infer`: the partdex command-line tool.
+//! `partdex-infer`: the partdex command-line tool (see `--help`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use partdex::cli::{EngineFiles, OnceOptions, DEFAULT_BANK, DEFAULT_HAND, DEFAULT_WEIGHTS};
+use partdex::engine::Capacities;
+use partdex::ipc::server::{ServeOptions, WaitMode};
+use partdex::model::WeightStorage;
 
-/// partdex inference runtime for PartDexTOG grasps.
+/// partdex: task-oriented dexterous grasps (PartDexTOG) on the robot.
 #[derive(Parser)]
 #[command(name = "partdex-infer", version, about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Storage {
+    AsStored,
+    F32,
+    F16,
+    Bf16,
+}
+
+#[derive(Args, Clone)]
+struct EngineArgs {
+    /// Model file, or `synth:CONFIG:SEED` for the seeded init of a preset (paper, tiny, compact).
+    #[arg(long, default_value = DEFAULT_WEIGHTS)]
+    weights: String,
+    /// Description bank.
+    #[arg(long, default_value = DEFAULT_BANK)]
+    bank: PathBuf,
+    /// Hand model file (MANO format).
+    #[arg(long, default_value = DEFAULT_HAND)]
+    hand: PathBuf,
+    /// How weights are kept in memory.
+    #[arg(long, value_enum, default_value = "as-stored")]
+    storage: Storage,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Capacity: points per request.
+    #[arg(long, default_value_t = 8192)]
+    max_points: usize,
+    /// Capacity: parts per request (≤ 16).
+    #[arg(long, default_value_t = 16)]
+    max_parts: usize,
+    /// Capacity: samples per part.
+    #[arg(long, default_value_t = 8)]
+    max_samples: usize,
+    /// Capacity: candidates per request.
+    #[arg(long, default_value_t = 64)]
+    max_candidates: usize,
+}
+
+impl EngineArgs {
+    fn files(&self) -> EngineFiles {
+        EngineFiles {
+            weights: self.weights.clone(),
+            bank: self.bank.clone(),
+            hand: self.hand.clone(),
+            storage: match self.storage {
+                Storage::AsStored => WeightStorage::AsStored,
+                Storage::F32 => WeightStorage::F32,
+                Storage::F16 => WeightStorage::F16,
+                Storage::Bf16 => WeightStorage::BF16,
+            },
+            caps: Capacities {
+                max_points: self.max_points,
+                max_parts: self.max_parts,
+                max_samples: self.max_samples,
+                max_candidates: self.max_candidates,
+                threads: self.threads,
+            },
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum Wait {
+    Block,
+    SpinThenBlock,
+    Spin,
 }
 
 #[derive(Subcommand)]
@@ -23,20 +97,93 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Answer one request from a PLY file in-process and print the result as JSON.
+    Once {
+        /// Object point cloud with `part_mask` (PLY, ASCII or binary little-endian).
+        ply: PathBuf,
+        /// Object category (default: the PLY's `comment category`).
+        #[arg(long)]
+        category: Option<String>,
+        /// Task (hold, liftup, use, open, …).
+        #[arg(long)]
+        task: String,
+        /// Seed of every random choice.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Samples per part.
+        #[arg(long, default_value_t = 2)]
+        samples: usize,
+        /// λ of the consistency measure (m).
+        #[arg(long, default_value_t = 0.005)]
+        lambda: f32,
+        /// Parts with fewer points are skipped.
+        #[arg(long, default_value_t = 64)]
+        min_part_points: usize,
+        /// Write object.ply, hand.obj, hand.ply and grasp.png here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
+    /// Run the daemon: serve grasp requests over iceoryx2 until SIGINT/SIGTERM.
+    Serve {
+        /// Service prefix.
+        #[arg(long, default_value = partdex::ipc::DEFAULT_PREFIX)]
+        prefix: String,
+        /// How to wait between requests.
+        #[arg(long, value_enum, default_value = "spin-then-block")]
+        wait: Wait,
+        /// Poll window after each request in spin-then-block mode (µs).
+        #[arg(long, default_value_t = 200)]
+        spin_us: u64,
+        /// Heartbeat period (ms).
+        #[arg(long, default_value_t = 500)]
+        heartbeat_ms: u64,
+        /// Stop after this many requests.
+        #[arg(long)]
+        max_requests: Option<u64>,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
 }
 
 fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG").unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
     let cli = Cli::parse();
-    match cli.command {
-        Command::Inspect { file, json } => match partdex::inspect::report(&file, json) {
-            Ok(text) => {
-                println!("{text}");
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(1)
-            }
-        },
+    let result = match cli.command {
+        Command::Inspect { file, json } => partdex::inspect::report(&file, json).map(|t| println!("{t}")).map_err(|e| e.to_string()),
+        Command::Once { ply, category, task, seed, samples, lambda, min_part_points, out, engine } => {
+            partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
+                let o = OnceOptions { ply, category, task, seed, samples, lambda, min_part_points, out };
+                partdex::cli::once(&mut eng, &o).map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
+            })
+        }
+        Command::Serve { prefix, wait, spin_us, heartbeat_ms, max_requests, engine } => {
+            partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
+                let opts = ServeOptions {
+                    prefix,
+                    wait: match wait {
+                        Wait::Block => WaitMode::Block,
+                        Wait::SpinThenBlock => WaitMode::SpinThenBlock,
+                        Wait::Spin => WaitMode::Spin,
+                    },
+                    spin: Duration::from_micros(spin_us),
+                    heartbeat: Duration::from_millis(heartbeat_ms.max(1)),
+                    max_requests,
+                    ..ServeOptions::default()
+                };
+                partdex::ipc::server::serve(&mut eng, &opts).map(|_| ()).map_err(|e| e.to_string())
+            })
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
     }
 }

@@ -1,0 +1,244 @@
+//! The shared-memory message layouts (SPEC §8). Fixed-size `#[repr(C)]` types with explicit
+//! iceoryx2 type names (which carry the schema version), built in place (`PlacementDefault`),
+//! never copied through the stack.
+
+use iceoryx2::prelude::*;
+
+/// Version of these layouts; a request with another version is answered with
+/// [`Status::SchemaMismatch`].
+pub const SCHEMA_VERSION: u32 = 1;
+/// Points per request.
+pub const MAX_POINTS: usize = 8192;
+/// Parts per request.
+pub const MAX_PARTS: usize = 16;
+/// Samples per part.
+pub const MAX_SAMPLES: usize = 8;
+/// Candidates per response.
+pub const MAX_CANDIDATES: usize = 64;
+/// Hand vertices in a response (MANO's 778).
+pub const N_VERTS: usize = 778;
+/// Bytes of a category/task/part label (UTF-8, NUL-terminated, so at most 31 bytes of text).
+pub const LABEL_BYTES: usize = 32;
+/// Bytes of the error text (UTF-8, NUL-terminated).
+pub const ERROR_BYTES: usize = 128;
+/// Bytes of the model id.
+pub const MODEL_ID_BYTES: usize = 64;
+
+/// A grasp request, written by the controller directly into shared memory.
+#[derive(Debug, ZeroCopySend, PlacementDefault)]
+#[type_name("partdex::GraspRequest.v1")]
+#[repr(C)]
+pub struct GraspRequest {
+    /// Must equal [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Valid entries of `points`/`part_mask`.
+    pub n_points: u32,
+    /// Echoed in the response.
+    pub request_id: u64,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Samples per part (K).
+    pub samples_per_part: u32,
+    /// Valid entries of `part_labels`.
+    pub n_parts: u32,
+    /// λ of the consistency measure (m); 0 means the default 0.005.
+    pub lambda: f32,
+    /// Minimum points of a usable part; 0 means the default 64.
+    pub min_part_points: u32,
+    /// Category, UTF-8, NUL-terminated.
+    pub category: [u8; LABEL_BYTES],
+    /// Task, UTF-8, NUL-terminated.
+    pub task: [u8; LABEL_BYTES],
+    /// Part labels in part-index order, UTF-8, NUL-terminated.
+    pub part_labels: [[u8; LABEL_BYTES]; MAX_PARTS],
+    /// Points (m).
+    pub points: [[f32; 3]; MAX_POINTS],
+    /// Part mask per point (bit n = part n).
+    pub part_mask: [u16; MAX_POINTS],
+}
+
+/// Result codes of a response.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Status {
+    /// A grasp was produced.
+    Ok = 0,
+    /// Schema version mismatch.
+    SchemaMismatch = 1,
+    /// A string field is not NUL-terminated UTF-8, or a count field is out of range.
+    BadField = 2,
+    /// Points: none, too many, non-finite or out of range; mask bits beyond the parts.
+    BadPoints = 3,
+    /// Parts, samples or candidates out of range.
+    BadCounts = 4,
+    /// λ or min_part_points invalid.
+    BadParameter = 5,
+    /// Category, task or every part label unknown to the bank / no usable part.
+    UnknownLabel = 6,
+    /// The model produced a non-finite grasp.
+    NonFiniteOutput = 7,
+    /// Anything else (a bug): the daemon keeps serving.
+    Internal = 8,
+}
+
+impl Status {
+    /// The code as stored in [`GraspResponse::status`].
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The status of a stored code (unknown codes read as `Internal`).
+    pub fn from_code(c: u32) -> Self {
+        match c {
+            0 => Self::Ok,
+            1 => Self::SchemaMismatch,
+            2 => Self::BadField,
+            3 => Self::BadPoints,
+            4 => Self::BadCounts,
+            5 => Self::BadParameter,
+            6 => Self::UnknownLabel,
+            7 => Self::NonFiniteOutput,
+            _ => Self::Internal,
+        }
+    }
+}
+
+/// Per-part status codes in [`GraspResponse::part_status`].
+pub mod part_status {
+    /// Not listed in the request.
+    pub const UNLISTED: u8 = 0;
+    /// Used.
+    pub const USED: u8 = 1;
+    /// Fewer than `min_part_points` points.
+    pub const TOO_FEW_POINTS: u8 = 2;
+    /// No description of this label in the bank.
+    pub const UNKNOWN_LABEL: u8 = 3;
+}
+
+/// One candidate of a response.
+#[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
+#[type_name("partdex::CandidateEntry.v1")]
+#[repr(C)]
+pub struct CandidateEntry {
+    /// Part index n.
+    pub part: u16,
+    /// Sample index k.
+    pub sample: u16,
+    /// Geometric consistency E.
+    pub e: f32,
+    /// Denormalised grasp (θ 48 | β 10 | τ 3).
+    pub grasp: [f32; 61],
+}
+
+/// A grasp response (also published on the results service).
+#[derive(Debug, ZeroCopySend, PlacementDefault)]
+#[type_name("partdex::GraspResponse.v1")]
+#[repr(C)]
+pub struct GraspResponse {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// [`Status`] code.
+    pub status: u32,
+    /// The request's id.
+    pub request_id: u64,
+    /// Error text (empty on success), UTF-8, NUL-terminated.
+    pub error: [u8; ERROR_BYTES],
+    /// Model identifier, UTF-8, NUL-terminated.
+    pub model_id: [u8; MODEL_ID_BYTES],
+    /// Selected candidate's part.
+    pub best_part: u32,
+    /// Selected candidate's sample.
+    pub best_sample: u32,
+    /// Selected candidate's E.
+    pub best_e: f32,
+    /// Valid entries of `candidates`.
+    pub n_candidates: u32,
+    /// Selected grasp (θ 48 | β 10 | τ 3).
+    pub best_grasp: [f32; 61],
+    /// Description variant used.
+    pub variant: u32,
+    /// Selected hand's 21 joints (m).
+    pub best_joints: [[f32; 3]; 21],
+    /// Selected hand's vertices (m).
+    pub best_vertices: [[f32; 3]; N_VERTS],
+    /// Every candidate.
+    pub candidates: [CandidateEntry; MAX_CANDIDATES],
+    /// Listed parts.
+    pub n_parts: u32,
+    /// [`part_status`] code per part.
+    pub part_status: [u8; MAX_PARTS],
+    /// Points per part.
+    pub part_points: [u32; MAX_PARTS],
+    /// Stage timings (µs): validate, resample, encode, context, denoise, select, engine total,
+    /// daemon total (receive to send).
+    pub timings_us: [u32; 8],
+}
+
+/// Heartbeat of the daemon.
+#[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
+#[type_name("partdex::Health.v1")]
+#[repr(C)]
+pub struct Health {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Process id of the daemon.
+    pub pid: u32,
+    /// Milliseconds since the daemon started serving.
+    pub uptime_ms: u64,
+    /// Requests answered.
+    pub served: u64,
+    /// Requests answered with an error status.
+    pub errors: u64,
+    /// Last error text, UTF-8, NUL-terminated.
+    pub last_error: [u8; ERROR_BYTES],
+    /// Model identifier.
+    pub model_id: [u8; MODEL_ID_BYTES],
+}
+
+/// Why a fixed byte string could not be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum StrError {
+    /// No NUL terminator inside the array.
+    #[error("is not NUL-terminated")]
+    Unterminated,
+    /// The bytes before the NUL are not UTF-8.
+    #[error("is not UTF-8")]
+    NotUtf8,
+}
+
+/// The text of a NUL-terminated UTF-8 byte array.
+pub fn read_str(b: &[u8]) -> Result<&str, StrError> {
+    let end = b.iter().position(|&c| c == 0).ok_or(StrError::Unterminated)?;
+    std::str::from_utf8(&b[..end]).map_err(|_| StrError::NotUtf8)
+}
+
+/// Write `s` into `b`, NUL-terminated, cut at a character boundary if it does not fit.
+/// Returns false if it was cut.
+pub fn write_str(b: &mut [u8], s: &str) -> bool {
+    let room = b.len().saturating_sub(1);
+    let mut n = s.len().min(room);
+    while !s.is_char_boundary(n) {
+        n -= 1;
+    }
+    b[..n].copy_from_slice(&s.as_bytes()[..n]);
+    b[n..].fill(0);
+    n == s.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strings() {
+        let mut b = [0u8; 8];
+        assert!(write_str(&mut b, "mug"));
+        assert_eq!(read_str(&b), Ok("mug"));
+        assert!(!write_str(&mut b, "trigger_sprayer"));
+        assert_eq!(read_str(&b), Ok("trigger"));
+        assert!(!write_str(&mut b, "ééééé"));
+        assert_eq!(read_str(&b), Ok("ééé"));
+        assert_eq!(read_str(&[b'a'; 4]), Err(StrError::Unterminated));
+        assert_eq!(read_str(&[0xff, 0xfe, 0]), Err(StrError::NotUtf8));
+    }
+}
