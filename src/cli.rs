@@ -40,7 +40,8 @@ pub struct EngineFiles {
 pub fn load_weights(spec: &str) -> Result<ModelWeights, String> {
     if let Some(rest) = spec.strip_prefix("synth:") {
         let (name, seed) = rest.split_once(':').unwrap_or((rest, "0"));
-        let cfg = ModelConfig::named(name).ok_or_else(|| format!("unknown config `{name}` in `{spec}` (paper, tiny, compact)"))?;
+        let cfg = ModelConfig::named(name)
+            .ok_or_else(|| format!("unknown config `{name}` in `{spec}` (paper, tiny, compact)"))?;
         let seed: u64 = seed.parse().map_err(|_| format!("bad seed in `{spec}`"))?;
         return ModelWeights::synthesize(&cfg, seed, name).map_err(|e| e.to_string());
     }
@@ -55,7 +56,8 @@ pub fn load_engine(f: &EngineFiles) -> Result<Engine, String> {
     let bank = Bank::load(&f.bank).map_err(|e| e.to_string())?;
     let hand = HandModel::load(&f.hand).map_err(|e| e.to_string())?;
     tracing::info!(model = %model.model_id, kernels = %variant, threads = f.caps.threads, "engine ready");
-    Engine::new(Arc::new(model), Arc::new(bank), Arc::new(HandLbs::new(hand)), f.caps).map_err(|e| e.to_string())
+    Engine::new(Arc::new(model), Arc::new(bank), Arc::new(HandLbs::new(hand)), f.caps)
+        .map_err(|e| e.to_string())
 }
 
 /// Options of `once`.
@@ -82,7 +84,11 @@ pub struct OnceOptions {
 /// Run one request from a PLY file; returns the JSON report.
 pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, String> {
     let pc = crate::ply::read_ply(&o.ply).map_err(|e| e.to_string())?;
-    let category = o.category.clone().or(pc.category.clone()).ok_or("the PLY has no `comment category`; pass --category")?;
+    let category = o
+        .category
+        .clone()
+        .or(pc.category.clone())
+        .ok_or("the PLY has no `comment category`; pass --category")?;
     let mask = pc.part_mask.clone().ok_or("the PLY has no part_mask property")?;
     let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
     let req = Request {
@@ -100,7 +106,8 @@ pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, S
     engine.infer(&req, &mut resp).map_err(|e| e.to_string())?;
     let report = report(engine, &req, &resp);
     if let Some(dir) = &o.out {
-        write_outputs(engine, dir, &pc.points, &mask, &resp).map_err(|e| format!("{}: {e}", dir.display()))?;
+        write_outputs(engine, dir, &pc.points, &mask, &resp)
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
     }
     Ok(report)
 }
@@ -135,7 +142,13 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
     })
 }
 
-fn write_outputs(engine: &Engine, dir: &Path, pts: &[[f32; 3]], mask: &[u16], resp: &Response) -> std::io::Result<()> {
+fn write_outputs(
+    engine: &Engine,
+    dir: &Path,
+    pts: &[[f32; 3]],
+    mask: &[u16],
+    resp: &Response,
+) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     let best_part = resp.best_candidate().map_or(u16::MAX, |b| b.part);
     let colour = |i: usize| {
@@ -146,7 +159,11 @@ fn write_outputs(engine: &Engine, dir: &Path, pts: &[[f32; 3]], mask: &[u16], re
             [160, 160, 160]
         } else {
             let c = crate::render::part_colour(m.trailing_zeros() as usize);
-            [(c[0] as u16 / 2 + 100) as u8, (c[1] as u16 / 2 + 100) as u8, (c[2] as u16 / 2 + 100) as u8]
+            [
+                (c[0] as u16 / 2 + 100) as u8,
+                (c[1] as u16 / 2 + 100) as u8,
+                (c[2] as u16 / 2 + 100) as u8,
+            ]
         }
     };
     crate::render::write_points_ply(&dir.join("object.ply"), pts, colour)?;

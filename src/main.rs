@@ -149,18 +149,33 @@ enum Command {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG").unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG")
+                .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Inspect { file, json } => partdex::inspect::report(&file, json).map(|t| println!("{t}")).map_err(|e| e.to_string()),
-        Command::Once { ply, category, task, seed, samples, lambda, min_part_points, out, engine } => {
-            partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
-                let o = OnceOptions { ply, category, task, seed, samples, lambda, min_part_points, out };
-                partdex::cli::once(&mut eng, &o).map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
-            })
-        }
+        Command::Inspect { file, json } => partdex::inspect::report(&file, json)
+            .map(|t| println!("{t}"))
+            .map_err(|e| e.to_string()),
+        Command::Once {
+            ply,
+            category,
+            task,
+            seed,
+            samples,
+            lambda,
+            min_part_points,
+            out,
+            engine,
+        } => partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
+            let o =
+                OnceOptions { ply, category, task, seed, samples, lambda, min_part_points, out };
+            partdex::cli::once(&mut eng, &o)
+                .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
+        }),
         Command::Serve { prefix, wait, spin_us, heartbeat_ms, max_requests, engine } => {
             partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
                 let opts = ServeOptions {

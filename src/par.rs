@@ -96,11 +96,15 @@ fn worker(s: Arc<Shared>, t: usize) {
     loop {
         let start = Instant::now();
         let mut epoch = s.job.load(Ordering::Acquire);
+        let mut spins = 0u32;
         while epoch == seen && !s.stop.load(Ordering::Acquire) {
-            if start.elapsed() < s.spin {
-                std::hint::spin_loop();
-            } else {
+            spins = spins.wrapping_add(1);
+            if start.elapsed() >= s.spin {
                 std::thread::park_timeout(Duration::from_millis(50));
+            } else if spins.is_multiple_of(256) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
             }
             epoch = s.job.load(Ordering::Acquire);
         }
@@ -142,8 +146,15 @@ impl Parallel for Pool {
         }
         f(0);
         let want = self.threads - 1;
+        let mut spins = 0u32;
         while self.shared.done.load(Ordering::Acquire) < want {
-            std::hint::spin_loop();
+            // spin a little, then let a descheduled worker run (matters when cores are shared)
+            spins = spins.saturating_add(1);
+            if spins < 2048 {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
         }
         if let Ok(mut g) = self.shared.slot.lock() {
             *g = None;

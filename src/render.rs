@@ -73,7 +73,13 @@ impl Canvas {
     }
 
     /// Draw points as discs of `radius` pixels, coloured per point.
-    pub fn points(&mut self, v: &View, pts: &[[f32; 3]], colour: impl Fn(usize) -> [u8; 3], radius: i64) {
+    pub fn points(
+        &mut self,
+        v: &View,
+        pts: &[[f32; 3]],
+        colour: impl Fn(usize) -> [u8; 3],
+        radius: i64,
+    ) {
         for (i, p) in pts.iter().enumerate() {
             let (x, y, z) = v.project(*p);
             let c = colour(i);
@@ -94,10 +100,16 @@ impl Canvas {
             let n = cross(sub(b, a), sub(c, a));
             let len = dot(n, n).sqrt().max(1e-12);
             let shade = 0.35 + 0.65 * (dot(n, v.toward) / len).abs();
-            let col = [(base[0] as f32 * shade) as u8, (base[1] as f32 * shade) as u8, (base[2] as f32 * shade) as u8];
+            let col = [
+                (base[0] as f32 * shade) as u8,
+                (base[1] as f32 * shade) as u8,
+                (base[2] as f32 * shade) as u8,
+            ];
             let (p0, p1, p2) = (v.project(a), v.project(b), v.project(c));
-            let (minx, maxx) = (p0.0.min(p1.0).min(p2.0).floor() as i64, p0.0.max(p1.0).max(p2.0).ceil() as i64);
-            let (miny, maxy) = (p0.1.min(p1.1).min(p2.1).floor() as i64, p0.1.max(p1.1).max(p2.1).ceil() as i64);
+            let (minx, maxx) =
+                (p0.0.min(p1.0).min(p2.0).floor() as i64, p0.0.max(p1.0).max(p2.0).ceil() as i64);
+            let (miny, maxy) =
+                (p0.1.min(p1.1).min(p2.1).floor() as i64, p0.1.max(p1.1).max(p2.1).ceil() as i64);
             let area = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
             if area.abs() < 1e-9 || maxx - minx > 4000 || maxy - miny > 4000 {
                 continue;
@@ -181,13 +193,25 @@ fn zlib_stored(data: &[u8]) -> Vec<u8> {
 
 /// Distinct colours for part indices.
 pub fn part_colour(n: usize) -> [u8; 3] {
-    const C: [[u8; 3]; 8] =
-        [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75], [227, 119, 194], [127, 127, 127]];
+    const C: [[u8; 3]; 8] = [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+    ];
     C[n % C.len()]
 }
 
 /// Write points with per-point colours as ASCII PLY.
-pub fn write_points_ply(path: &Path, pts: &[[f32; 3]], colour: impl Fn(usize) -> [u8; 3]) -> std::io::Result<()> {
+pub fn write_points_ply(
+    path: &Path,
+    pts: &[[f32; 3]],
+    colour: impl Fn(usize) -> [u8; 3],
+) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(f, "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z", pts.len())?;
     writeln!(f, "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header")?;
@@ -215,7 +239,11 @@ pub fn write_obj(path: &Path, verts: &[[f32; 3]], faces: &[[u32; 3]]) -> std::io
 pub fn write_mesh_ply(path: &Path, verts: &[[f32; 3]], faces: &[[u32; 3]]) -> std::io::Result<()> {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(f, "ply\nformat ascii 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z", verts.len())?;
-    writeln!(f, "element face {}\nproperty list uchar int vertex_indices\nend_header", faces.len())?;
+    writeln!(
+        f,
+        "element face {}\nproperty list uchar int vertex_indices\nend_header",
+        faces.len()
+    )?;
     for v in verts {
         writeln!(f, "{} {} {}", v[0], v[1], v[2])?;
     }
@@ -227,7 +255,12 @@ pub fn write_mesh_ply(path: &Path, verts: &[[f32; 3]], faces: &[[u32; 3]]) -> st
 
 /// Two views (front: x right, z up; top: x right, y up) of the object points and the hand.
 /// `point_colour(i)` colours object point i.
-pub fn grasp_picture(pts: &[[f32; 3]], point_colour: impl Fn(usize) -> [u8; 3], verts: &[[f32; 3]], faces: &[[u32; 3]]) -> Canvas {
+pub fn grasp_picture(
+    pts: &[[f32; 3]],
+    point_colour: impl Fn(usize) -> [u8; 3],
+    verts: &[[f32; 3]],
+    faces: &[[u32; 3]],
+) -> Canvas {
     let (pw, ph) = (480usize, 480usize);
     let mut c = Canvas::new(2 * pw, ph, [250, 250, 250]);
     let all = pts.iter().chain(verts);
@@ -242,8 +275,22 @@ pub fn grasp_picture(pts: &[[f32; 3]], point_colour: impl Fn(usize) -> [u8; 3], 
     let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.01f32, f32::max);
     let scale = 0.85 * pw as f32 / extent;
     let views = [
-        View { right: [1.0, 0.0, 0.0], up: [0.0, 0.0, 1.0], toward: [0.0, -1.0, 0.0], centre, scale, panel: (0, 0, pw, ph) },
-        View { right: [1.0, 0.0, 0.0], up: [0.0, 1.0, 0.0], toward: [0.0, 0.0, 1.0], centre, scale, panel: (pw, 0, pw, ph) },
+        View {
+            right: [1.0, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+            toward: [0.0, -1.0, 0.0],
+            centre,
+            scale,
+            panel: (0, 0, pw, ph),
+        },
+        View {
+            right: [1.0, 0.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            toward: [0.0, 0.0, 1.0],
+            centre,
+            scale,
+            panel: (pw, 0, pw, ph),
+        },
     ];
     for v in &views {
         c.points(v, pts, &point_colour, 2);
@@ -259,7 +306,14 @@ mod tests {
     #[test]
     fn png_is_well_formed() {
         let mut c = Canvas::new(4, 3, [1, 2, 3]);
-        let v = View { right: [1.0, 0.0, 0.0], up: [0.0, 1.0, 0.0], toward: [0.0, 0.0, 1.0], centre: [0.0; 3], scale: 1.0, panel: (0, 0, 4, 3) };
+        let v = View {
+            right: [1.0, 0.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            toward: [0.0, 0.0, 1.0],
+            centre: [0.0; 3],
+            scale: 1.0,
+            panel: (0, 0, 4, 3),
+        };
         c.points(&v, &[[0.0, 0.0, 0.0]], |_| [9, 9, 9], 0);
         let png = c.png();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");

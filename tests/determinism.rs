@@ -75,3 +75,21 @@ fn candidate_alone_equals_candidate_in_batch() {
     other.seed += 1;
     assert_ne!(bytes(&run(&mut eng, &other)), bytes(&batch));
 }
+
+#[test]
+fn answers_do_not_depend_on_earlier_requests() {
+    let mut fresh = engine("tiny", 2);
+    let mut used = engine("tiny", 2);
+    let mut req = OwnedRequest::from_fixture("tiny");
+    req.samples = 1;
+    for s in [1100u64, 3, 1101, 2000] {
+        req.seed = s;
+        let _ = run(&mut used, &req);
+    }
+    for s in [1100u64, 5] {
+        req.seed = s;
+        let a = bytes(&run(&mut fresh, &req));
+        let b = bytes(&run(&mut used, &req));
+        assert_eq!(a, b, "seed {s}: history-dependent answer");
+    }
+}

@@ -68,6 +68,7 @@ pub struct Client {
     client: IoxClient<ipc::Service, GraspRequest, (), GraspResponse, ()>,
     wake_daemon: iceoryx2::port::notifier::Notifier<ipc::Service>,
     wake_me: iceoryx2::port::listener::Listener<ipc::Service>,
+    health: iceoryx2::port::subscriber::Subscriber<ipc::Service, Health, ()>,
     next_id: std::cell::Cell<u64>,
 }
 
@@ -83,18 +84,48 @@ impl Client {
         let names = ServiceNames::new(prefix);
         let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("create node"))?;
         let start = Instant::now();
-        let name = |n: &str| -> Result<ServiceName, ClientError> { n.try_into().map_err(ipc("service name")) };
+        let name = |n: &str| -> Result<ServiceName, ClientError> {
+            n.try_into().map_err(ipc("service name"))
+        };
         let grasp = loop {
-            match node.service_builder(&name(&names.grasp)?).request_response::<GraspRequest, GraspResponse>().open() {
+            match node
+                .service_builder(&name(&names.grasp)?)
+                .request_response::<GraspRequest, GraspResponse>()
+                .open()
+            {
                 Ok(s) => break s,
-                Err(_) if start.elapsed() < timeout => std::thread::sleep(Duration::from_millis(20)),
-                Err(_) => return Err(ClientError::NoDaemon { prefix: prefix.into(), waited: start.elapsed() }),
+                Err(_) if start.elapsed() < timeout => {
+                    std::thread::sleep(Duration::from_millis(20))
+                }
+                Err(_) => {
+                    return Err(ClientError::NoDaemon {
+                        prefix: prefix.into(),
+                        waited: start.elapsed(),
+                    })
+                }
             }
         };
         let client = grasp.client_builder().create().map_err(ipc("create client"))?;
-        let req_ev = node.service_builder(&name(&names.request_event)?).event().open_or_create().map_err(ipc("open request event"))?;
-        let resp_ev = node.service_builder(&name(&names.response_event)?).event().open_or_create().map_err(ipc("open response event"))?;
+        let req_ev = node
+            .service_builder(&name(&names.request_event)?)
+            .event()
+            .open_or_create()
+            .map_err(ipc("open request event"))?;
+        let resp_ev = node
+            .service_builder(&name(&names.response_event)?)
+            .event()
+            .open_or_create()
+            .map_err(ipc("open response event"))?;
+        let health = node
+            .service_builder(&name(&names.health)?)
+            .publish_subscribe::<Health>()
+            .open()
+            .map_err(ipc("open health service"))?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("create health subscriber"))?;
         Ok(Self {
+            health,
             wake_daemon: req_ev.notifier_builder().create().map_err(ipc("create notifier"))?,
             wake_me: resp_ev.listener_builder().create().map_err(ipc("create listener"))?,
             node,
@@ -106,16 +137,27 @@ impl Client {
     /// Send one request, filled in place by `fill` (which starts from an all-default request
     /// with the schema version, a fresh request id and `lambda = 0`/`min_part_points = 0`, i.e.
     /// the defaults), and wait up to `timeout` for the answer. A non-OK status is an error.
-    pub fn call(&self, timeout: Duration, fill: impl FnOnce(&mut GraspRequest)) -> Result<Reply, ClientError> {
+    pub fn call(
+        &self,
+        timeout: Duration,
+        fill: impl FnOnce(&mut GraspRequest),
+    ) -> Result<Reply, ClientError> {
         let reply = self.call_raw(timeout, fill)?;
         match Status::from_code(reply.status) {
             Status::Ok => Ok(reply),
-            status => Err(ClientError::Status { status, message: read_str(&reply.error).unwrap_or("").to_string() }),
+            status => Err(ClientError::Status {
+                status,
+                message: read_str(&reply.error).unwrap_or("").to_string(),
+            }),
         }
     }
 
     /// Like [`Client::call`] but returns error-status replies too.
-    pub fn call_raw(&self, timeout: Duration, fill: impl FnOnce(&mut GraspRequest)) -> Result<Reply, ClientError> {
+    pub fn call_raw(
+        &self,
+        timeout: Duration,
+        fill: impl FnOnce(&mut GraspRequest),
+    ) -> Result<Reply, ClientError> {
         let loaned = self.client.loan_uninit().map_err(ipc("loan request"))?;
         // SAFETY: placement_default initialises the loaned payload in place (no stack copy).
         let mut req = unsafe {
@@ -153,9 +195,31 @@ impl Client {
         }
     }
 
+    /// The newest heartbeat received so far (waits up to `timeout` for one).
+    pub fn health(&self, timeout: Duration) -> Result<Option<Health>, ClientError> {
+        let start = Instant::now();
+        let mut last = None;
+        loop {
+            while let Some(s) = self.health.receive().map_err(ipc("receive health"))? {
+                last = Some(*s);
+            }
+            if last.is_some() || start.elapsed() >= timeout {
+                return Ok(last);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     /// Fill a request's geometry and labels from a point cloud (helper for controllers).
     /// Returns false if something does not fit the layout (too many points or parts).
-    pub fn fill_cloud(r: &mut GraspRequest, category: &str, task: &str, labels: &[&str], points: &[[f32; 3]], mask: &[u16]) -> bool {
+    pub fn fill_cloud(
+        r: &mut GraspRequest,
+        category: &str,
+        task: &str,
+        labels: &[&str],
+        points: &[[f32; 3]],
+        mask: &[u16],
+    ) -> bool {
         if points.len() > MAX_POINTS || labels.len() > MAX_PARTS || mask.len() != points.len() {
             return false;
         }

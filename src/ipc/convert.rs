@@ -46,16 +46,33 @@ pub struct Refusal {
 }
 
 const PART_FIELDS: [&str; MAX_PARTS] = [
-    "part_labels[0]", "part_labels[1]", "part_labels[2]", "part_labels[3]", "part_labels[4]", "part_labels[5]",
-    "part_labels[6]", "part_labels[7]", "part_labels[8]", "part_labels[9]", "part_labels[10]", "part_labels[11]",
-    "part_labels[12]", "part_labels[13]", "part_labels[14]", "part_labels[15]",
+    "part_labels[0]",
+    "part_labels[1]",
+    "part_labels[2]",
+    "part_labels[3]",
+    "part_labels[4]",
+    "part_labels[5]",
+    "part_labels[6]",
+    "part_labels[7]",
+    "part_labels[8]",
+    "part_labels[9]",
+    "part_labels[10]",
+    "part_labels[11]",
+    "part_labels[12]",
+    "part_labels[13]",
+    "part_labels[14]",
+    "part_labels[15]",
 ];
 
 /// Check the layout-level fields of `r` and call `f` with an engine request borrowing it.
 pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> Result<R, Refusal> {
     let refuse = |status, field, reason| Err(Refusal { status, field, reason });
     if r.schema_version != SCHEMA_VERSION {
-        return refuse(Status::SchemaMismatch, "schema_version", "differs from the daemon's schema version");
+        return refuse(
+            Status::SchemaMismatch,
+            "schema_version",
+            "differs from the daemon's schema version",
+        );
     }
     let np = r.n_points as usize;
     if np > MAX_POINTS {
@@ -85,7 +102,11 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
         seed: r.seed,
         samples_per_part: r.samples_per_part as usize,
         lambda: if r.lambda == 0.0 { DEFAULT_LAMBDA } else { r.lambda },
-        min_part_points: if r.min_part_points == 0 { DEFAULT_MIN_PART_POINTS } else { r.min_part_points as usize },
+        min_part_points: if r.min_part_points == 0 {
+            DEFAULT_MIN_PART_POINTS
+        } else {
+            r.min_part_points as usize
+        },
         category,
         task,
         part_labels: &labels[..nparts],
@@ -99,9 +120,15 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
 pub fn status_of(e: &InferError) -> Status {
     use InferError::*;
     match e {
-        NoPoints | TooManyPoints { .. } | MaskLength { .. } | NonFinitePoint { .. } | CoordinateOutOfRange { .. }
+        NoPoints
+        | TooManyPoints { .. }
+        | MaskLength { .. }
+        | NonFinitePoint { .. }
+        | CoordinateOutOfRange { .. }
         | MaskBeyondParts { .. } => Status::BadPoints,
-        NoParts | TooManyParts { .. } | BadSamples { .. } | TooManyCandidates { .. } => Status::BadCounts,
+        NoParts | TooManyParts { .. } | BadSamples { .. } | TooManyCandidates { .. } => {
+            Status::BadCounts
+        }
         BadLambda { .. } | BadMinPartPoints => Status::BadParameter,
         BadLabel { .. } => Status::BadField,
         UnknownCategory(_) | UnknownTask { .. } | NoUsablePart { .. } => Status::UnknownLabel,
@@ -169,5 +196,13 @@ pub fn succeed(out: &mut GraspResponse, resp: &Response) {
     let nv = resp.best_vertices.len().min(N_VERTS);
     out.best_vertices[..nv].copy_from_slice(&resp.best_vertices[..nv]);
     let t = &resp.timings;
-    out.timings_us[..7].copy_from_slice(&[t.validate_us, t.resample_us, t.encode_us, t.context_us, t.denoise_us, t.select_us, t.total_us]);
+    out.timings_us[..7].copy_from_slice(&[
+        t.validate_us,
+        t.resample_us,
+        t.encode_us,
+        t.context_us,
+        t.denoise_us,
+        t.select_us,
+        t.total_us,
+    ]);
 }

@@ -86,7 +86,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         .map_err(ipc("create node"))?;
     let cleaned = node.try_cleanup_dead_nodes();
     tracing::info!(?cleaned, "removed resources of dead nodes");
-    let svc = |n: &str| -> Result<ServiceName, ServeError> { n.try_into().map_err(ipc("service name")) };
+    let svc =
+        |n: &str| -> Result<ServiceName, ServeError> { n.try_into().map_err(ipc("service name")) };
     let grasp = node
         .service_builder(&svc(&names.grasp)?)
         .request_response::<GraspRequest, GraspResponse>()
@@ -105,7 +106,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         .subscriber_max_buffer_size(4)
         .open_or_create()
         .map_err(ipc("open results service"))?;
-    let results_pub = results.publisher_builder().create().map_err(ipc("create results publisher"))?;
+    let results_pub =
+        results.publisher_builder().create().map_err(ipc("create results publisher"))?;
     let health = node
         .service_builder(&svc(&names.health)?)
         .publish_subscribe::<Health>()
@@ -116,9 +118,17 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         .open_or_create()
         .map_err(ipc("open health service"))?;
     let health_pub = health.publisher_builder().create().map_err(ipc("create health publisher"))?;
-    let req_ev = node.service_builder(&svc(&names.request_event)?).event().open_or_create().map_err(ipc("open request event"))?;
+    let req_ev = node
+        .service_builder(&svc(&names.request_event)?)
+        .event()
+        .open_or_create()
+        .map_err(ipc("open request event"))?;
     let listener = req_ev.listener_builder().create().map_err(ipc("create listener"))?;
-    let resp_ev = node.service_builder(&svc(&names.response_event)?).event().open_or_create().map_err(ipc("open response event"))?;
+    let resp_ev = node
+        .service_builder(&svc(&names.response_event)?)
+        .event()
+        .open_or_create()
+        .map_err(ipc("open response event"))?;
     let notifier = resp_ev.notifier_builder().create().map_err(ipc("create notifier"))?;
 
     let model_id = engine.model().model_id.clone();
@@ -163,7 +173,11 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                     convert::fail(out, &e, &answer)
                 }
                 Err(refusal) => {
-                    tracing::info!(field = refusal.field, reason = refusal.reason, "request refused");
+                    tracing::info!(
+                        field = refusal.field,
+                        reason = refusal.reason,
+                        "request refused"
+                    );
                     convert::refuse(out, &refusal)
                 }
             }
@@ -179,7 +193,11 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                 // loaned payload before assume_init.
                 let copy = unsafe {
                     let mut copy = copy;
-                    std::ptr::copy_nonoverlapping(out as *const GraspResponse, copy.payload_mut().as_mut_ptr(), 1);
+                    std::ptr::copy_nonoverlapping(
+                        out as *const GraspResponse,
+                        copy.payload_mut().as_mut_ptr(),
+                        1,
+                    );
                     copy.assume_init()
                 };
                 let _ = copy.send();
@@ -228,11 +246,14 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         match opts.wait {
             WaitMode::Spin => std::hint::spin_loop(),
             _ => {
-                let timeout = next_beat.saturating_duration_since(Instant::now()).min(Duration::from_millis(100));
+                let timeout = next_beat
+                    .saturating_duration_since(Instant::now())
+                    .min(Duration::from_millis(100));
                 if server.has_requests().unwrap_or(false) {
                     continue;
                 }
-                if let Err(e) = listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100))) {
+                if let Err(e) = listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100)))
+                {
                     tracing::info!(error = ?e, "wait interrupted");
                     if node.wait(Duration::ZERO).is_err() {
                         break;

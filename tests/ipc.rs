@@ -1,0 +1,363 @@
+//! The real `partdex-infer serve` binary as a child process, talked to from this process over
+//! iceoryx2: bit-equal answers to the in-process engine for every sample object, concurrent
+//! clients, a client killed mid-request, a daemon killed and restarted, every bad request
+//! answered with its status, and the heartbeat's served count.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use partdex::cli::{load_engine, EngineFiles};
+use partdex::engine::Capacities;
+use partdex::ipc::types::{read_str, write_str, GraspRequest, Status, MAX_POINTS, SCHEMA_VERSION};
+use partdex::ipc::{Client, ClientError};
+use partdex::model::WeightStorage;
+
+const T: Duration = Duration::from_secs(60);
+
+/// The daemons of these tests run one at a time (they share two cores with the test process).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+struct Daemon(Child);
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(prefix: &str, files: &EngineFiles) -> Daemon {
+    let child = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
+        .current_dir(root())
+        .args(["serve", "--prefix", prefix, "--weights", &files.weights, "--threads", "2"])
+        .arg("--bank")
+        .arg(&files.bank)
+        .arg("--hand")
+        .arg(&files.hand)
+        .env("PARTDEX_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start partdex-infer serve");
+    Daemon(child)
+}
+
+fn default_files() -> EngineFiles {
+    EngineFiles {
+        weights: partdex::cli::DEFAULT_WEIGHTS.into(),
+        bank: root().join(partdex::cli::DEFAULT_BANK),
+        hand: root().join(partdex::cli::DEFAULT_HAND),
+        storage: WeightStorage::AsStored,
+        caps: Capacities::default(),
+    }
+}
+
+fn tiny_files() -> EngineFiles {
+    EngineFiles {
+        weights: common::fixture("tiny-f32.safetensors").display().to_string(),
+        bank: common::fixture("tiny-bank.safetensors"),
+        hand: common::fixture("hand-test.safetensors"),
+        storage: WeightStorage::AsStored,
+        caps: Capacities::default(),
+    }
+}
+
+fn prefix(tag: &str) -> String {
+    format!("partdex-test-{}-{tag}", std::process::id())
+}
+
+fn objects() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("weights/objects"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
+    let _serial = serial();
+    let files = default_files();
+    let p = prefix("objects");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let mut eng = load_engine(&files).unwrap();
+    let mut resp = eng.response();
+    let objs = objects();
+    assert_eq!(objs.len(), 18);
+    for (i, path) in objs.iter().enumerate() {
+        let pc = partdex::ply::read_ply(path).unwrap();
+        let cat = pc.category.clone().unwrap();
+        let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+        let mask = pc.part_mask.clone().unwrap();
+        let task = ["hold", "use", "liftup"][i % 3];
+        let seed = 100 + i as u64;
+        let reply = client
+            .call(T, |r| {
+                assert!(Client::fill_cloud(r, &cat, task, &labels, &pc.points, &mask));
+                r.seed = seed;
+                r.samples_per_part = 1 + (i % 2) as u32;
+            })
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let req = partdex::engine::Request {
+            seed,
+            samples_per_part: 1 + i % 2,
+            lambda: 0.005,
+            min_part_points: 64,
+            category: &cat,
+            task,
+            part_labels: &labels,
+            points: &pc.points,
+            part_mask: &mask,
+        };
+        eng.infer(&req, &mut resp).unwrap();
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(reply.n_candidates as usize, resp.candidates.len(), "{}", path.display());
+        for (a, b) in reply.candidates.iter().zip(&resp.candidates) {
+            assert_eq!((a.part, a.sample, a.e.to_bits()), (b.part, b.sample, b.e.to_bits()));
+            assert_eq!(bits(&a.grasp), bits(&b.grasp), "{}", path.display());
+        }
+        let best = resp.best_candidate().unwrap();
+        assert_eq!((reply.best_part, reply.best_sample), (best.part as u32, best.sample as u32));
+        assert_eq!(bits(reply.best_joints.as_flattened()), bits(resp.best_joints.as_flattened()));
+        assert_eq!(
+            bits(reply.best_vertices.as_flattened()),
+            bits(resp.best_vertices.as_flattened())
+        );
+        assert_eq!(read_str(&reply.model_id).unwrap(), "compact-synth-s0");
+    }
+}
+
+fn tiny_request(r: &mut GraspRequest, req: &common::model::OwnedRequest, seed: u64) {
+    assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
+    r.seed = seed;
+    r.samples_per_part = 1;
+}
+
+#[test]
+fn concurrent_clients_lose_nothing_and_mix_nothing_up() {
+    let _serial = serial();
+    let files = tiny_files();
+    let p = prefix("concurrent");
+    let _d = spawn(&p, &files);
+    Client::connect(&p, T).unwrap();
+    let threads: Vec<_> = (0..4u64)
+        .map(|c| {
+            let p = p.clone();
+            std::thread::spawn(move || {
+                let req = common::model::OwnedRequest::from_fixture("tiny");
+                let client = Client::connect(&p, T).unwrap();
+                let mut seen = Vec::new();
+                for i in 0..250u64 {
+                    let seed = c * 1000 + i;
+                    let reply = client.call(T, |r| tiny_request(r, &req, seed)).unwrap();
+                    // the description variant is seed mod 2: a mixed-up reply would show
+                    assert_eq!(reply.variant as u64, seed % 2);
+                    assert_eq!(reply.n_candidates, 3);
+                    seen.push((reply.request_id, reply.best_grasp[0].to_bits(), seed));
+                }
+                seen
+            })
+        })
+        .collect();
+    let all: Vec<Vec<(u64, u32, u64)>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+    // every reply carried its own request id, in order, and spot checks equal the engine
+    let mut eng = load_engine(&tiny_files()).unwrap();
+    let mut resp = eng.response();
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    for seen in &all {
+        assert_eq!(seen.len(), 250);
+        assert!(seen.iter().enumerate().all(|(i, s)| s.0 == i as u64 + 1));
+        for s in seen.iter().step_by(50) {
+            let mut q = req.request();
+            q.seed = s.2;
+            q.samples_per_part = 1;
+            q.lambda = partdex::engine::request::DEFAULT_LAMBDA; // what lambda = 0 means over IPC
+            eng.infer(&q, &mut resp).unwrap();
+            assert_eq!(resp.best_candidate().unwrap().grasp[0].to_bits(), s.1, "seed {}", s.2);
+        }
+    }
+}
+
+#[test]
+fn child_client_helper() {
+    // Runs only as the child of `killed_client_does_not_stop_the_daemon`: sends a request and
+    // hangs until it is killed.
+    let Ok(p) = std::env::var("PARTDEX_IPC_CHILD_PREFIX") else { return };
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let client = Client::connect(&p, T).unwrap();
+    println!("child connected");
+    let _ = client.call(T, |r| {
+        tiny_request(r, &req, 5);
+        r.samples_per_part = 8;
+    });
+    std::thread::sleep(Duration::from_secs(60));
+}
+
+#[test]
+fn killed_client_does_not_stop_the_daemon() {
+    let _serial = serial();
+    let files = tiny_files();
+    let p = prefix("killclient");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    for round in 0..3 {
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "child_client_helper", "--nocapture"])
+            .env("PARTDEX_IPC_CHILD_PREFIX", &p)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(300 + 200 * round));
+        child.kill().unwrap(); // SIGKILL, possibly mid-request
+        child.wait().unwrap();
+        let reply = client.call(T, |r| tiny_request(r, &req, 9)).unwrap();
+        assert_eq!(reply.n_candidates, 3);
+    }
+}
+
+#[test]
+fn killed_daemon_restarts_and_serves() {
+    let _serial = serial();
+    let files = tiny_files();
+    let p = prefix("restart");
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let mut d = spawn(&p, &files);
+    {
+        let client = Client::connect(&p, T).unwrap();
+        client.call(T, |r| tiny_request(r, &req, 1)).unwrap();
+    }
+    d.0.kill().unwrap(); // SIGKILL: no cleanup
+    d.0.wait().unwrap();
+    drop(d);
+    let _d2 = spawn(&p, &files);
+    let start = std::time::Instant::now();
+    let reply = loop {
+        match Client::connect(&p, T)
+            .and_then(|c| c.call(Duration::from_secs(20), |r| tiny_request(r, &req, 2)))
+        {
+            Ok(r) => break r,
+            Err(e) if start.elapsed() < T => {
+                eprintln!("retrying after restart: {e}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            Err(e) => panic!("restarted daemon does not serve: {e}"),
+        }
+    };
+    assert_eq!(reply.n_candidates, 3);
+}
+
+#[test]
+fn bad_requests_get_their_status_and_the_daemon_keeps_serving() {
+    let _serial = serial();
+    let files = tiny_files();
+    let p = prefix("bad");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    type Edit = Box<dyn Fn(&mut GraspRequest)>;
+    let cases: Vec<(&str, Edit, Status)> = vec![
+        ("schema", Box::new(|r| r.schema_version = SCHEMA_VERSION + 1), Status::SchemaMismatch),
+        ("unterminated", Box::new(|r| r.category = [b'm'; 32]), Status::BadField),
+        (
+            "not utf-8",
+            Box::new(|r| r.task[..3].copy_from_slice(&[0xff, 0xfe, 0])),
+            Status::BadField,
+        ),
+        (
+            "label not utf-8",
+            Box::new(|r| r.part_labels[2][..2].copy_from_slice(&[0xc3, 0x28])),
+            Status::BadField,
+        ),
+        ("nan", Box::new(|r| r.points[3][0] = f32::NAN), Status::BadPoints),
+        ("inf", Box::new(|r| r.points[4][2] = f32::NEG_INFINITY), Status::BadPoints),
+        ("far", Box::new(|r| r.points[4][1] = 50.0), Status::BadPoints),
+        ("zero points", Box::new(|r| r.n_points = 0), Status::BadPoints),
+        ("too many points", Box::new(|r| r.n_points = MAX_POINTS as u32 + 1), Status::BadPoints),
+        ("mask beyond parts", Box::new(|r| r.part_mask[0] = 1 << 9), Status::BadPoints),
+        ("too many parts", Box::new(|r| r.n_parts = 17), Status::BadCounts),
+        ("zero parts", Box::new(|r| r.n_parts = 0), Status::BadCounts),
+        ("zero samples", Box::new(|r| r.samples_per_part = 0), Status::BadCounts),
+        ("too many samples", Box::new(|r| r.samples_per_part = 9), Status::BadCounts),
+        ("negative lambda", Box::new(|r| r.lambda = -1.0), Status::BadParameter),
+        ("nan lambda", Box::new(|r| r.lambda = f32::NAN), Status::BadParameter),
+        (
+            "unknown category",
+            Box::new(|r| {
+                write_str(&mut r.category, "teapot");
+            }),
+            Status::UnknownLabel,
+        ),
+        (
+            "unknown task",
+            Box::new(|r| {
+                write_str(&mut r.task, "juggle");
+            }),
+            Status::UnknownLabel,
+        ),
+        ("no usable part", Box::new(|r| r.min_part_points = 100_000), Status::UnknownLabel),
+    ];
+    for (name, edit, want) in &cases {
+        let reply = client
+            .call_raw(T, |r| {
+                tiny_request(r, &req, 3);
+                edit(r);
+            })
+            .unwrap();
+        assert_eq!(
+            Status::from_code(reply.status),
+            *want,
+            "{name}: {}",
+            read_str(&reply.error).unwrap_or("?")
+        );
+        assert!(!read_str(&reply.error).unwrap().is_empty(), "{name}: empty error text");
+        let ok = client.call(T, |r| tiny_request(r, &req, 3)).unwrap();
+        assert_eq!(ok.n_candidates, 3, "{name}: daemon did not keep serving");
+    }
+    // a typed client error for a status
+    match client.call(T, |r| {
+        tiny_request(r, &req, 3);
+        r.lambda = -1.0;
+    }) {
+        Err(ClientError::Status { status: Status::BadParameter, message }) => {
+            assert!(message.contains("lambda"))
+        }
+        other => panic!("expected a status error, got {other:?}"),
+    }
+    // the heartbeat reports what was served
+    let served = (2 * cases.len() + 1) as u64;
+    let start = std::time::Instant::now();
+    loop {
+        let h = client.health(Duration::from_secs(5)).unwrap().expect("no heartbeat");
+        assert_eq!(read_str(&h.model_id).unwrap(), "tiny-synth-s1");
+        if h.served >= served {
+            assert_eq!(h.served, served);
+            assert_eq!(h.errors, cases.len() as u64 + 1);
+            assert!(read_str(&h.last_error).unwrap().contains("lambda"));
+            break;
+        }
+        assert!(start.elapsed() < T, "heartbeat never reached {served}: {}", h.served);
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn no_daemon_is_a_typed_error() {
+    match Client::connect(&prefix("nobody"), Duration::from_millis(200)) {
+        Err(ClientError::NoDaemon { .. }) => {}
+        other => panic!("expected NoDaemon, got {other:?}"),
+    }
+}
