@@ -200,10 +200,16 @@ impl ModelConfig {
         }
     }
 
-    /// A preset by name (`paper`, `tiny`, `compact`).
+    /// The paper's sizes with a MiniLM (384-wide) bank, like the shipped one.
+    pub fn paper_minilm() -> Self {
+        Self { text_dim: 384, ..Self::paper() }
+    }
+
+    /// A preset by name (`paper`, `paper-minilm`, `tiny`, `compact`).
     pub fn named(name: &str) -> Option<Self> {
         match name {
             "paper" => Some(Self::paper()),
+            "paper-minilm" => Some(Self::paper_minilm()),
             "tiny" => Some(Self::tiny()),
             "compact" => Some(Self::compact()),
             _ => None,

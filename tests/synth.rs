@@ -75,7 +75,7 @@ fn committed_tiny_file_equals_synthesis() {
 fn rust_presets_equal_python_registry() {
     let text = std::fs::read_to_string(common::fixture("configs.json")).unwrap();
     let all: serde_json::Value = serde_json::from_str(&text).unwrap();
-    for name in ["paper", "tiny", "compact"] {
+    for name in ["paper", "paper-minilm", "tiny", "compact"] {
         let py: ModelConfig = serde_json::from_value(all[name].clone()).unwrap();
         assert_eq!(py, ModelConfig::named(name).unwrap(), "{name}");
     }

@@ -89,7 +89,10 @@ COMPACT = {
     "share_encoders": False,
 }
 
-REGISTRY = {"paper": PAPER, "tiny": TINY, "compact": COMPACT}
+# The paper's sizes reading a MiniLM (384-wide) bank, like the shipped one.
+PAPER_MINILM = dict(PAPER, text_dim=384)
+
+REGISTRY = {"paper": PAPER, "paper-minilm": PAPER_MINILM, "tiny": TINY, "compact": COMPACT}
 
 SCHEDULE = {"T": 100, "beta_start": 1e-4, "beta_end": 1e-2, "kind": "linear"}
 
