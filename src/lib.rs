@@ -21,6 +21,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bank;
+pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod diffusion;

@@ -125,6 +125,32 @@ enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
+    /// Latency report (llama-bench style) over a threads × parts × samples sweep.
+    Bench {
+        /// Object to request grasps for.
+        #[arg(long, default_value = "weights/objects/trigger_sprayer.ply")]
+        object: PathBuf,
+        /// Task.
+        #[arg(long, default_value = "use")]
+        task: String,
+        /// Thread counts to run (comma-separated).
+        #[arg(long, default_value = "2")]
+        threads_list: String,
+        /// parts x samples pairs (comma-separated, e.g. 5x1,3x4).
+        #[arg(long, default_value = "1x1,5x1,3x4,5x2")]
+        sweep: String,
+        /// Repetitions per configuration.
+        #[arg(long, default_value_t = 10)]
+        reps: usize,
+        /// Warm-up requests per configuration.
+        #[arg(long, default_value_t = 2)]
+        warmup: usize,
+        /// Print JSON instead of markdown.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Run the daemon: serve grasp requests over iceoryx2 until SIGINT/SIGTERM.
     Serve {
         /// Service prefix.
@@ -145,6 +171,60 @@ enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
+}
+
+#[allow(clippy::too_many_arguments)]
+fn bench(object: &std::path::Path, task: &str, threads: &str, sweep: &str, reps: usize, warmup: usize, json: bool, engine: &EngineArgs) -> Result<(), String> {
+    use partdex::bench::*;
+    let pc = partdex::ply::read_ply(object).map_err(|e| e.to_string())?;
+    let category = pc.category.clone().ok_or("object has no category")?;
+    let mask0 = pc.part_mask.clone().ok_or("object has no part_mask")?;
+    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+    let pairs: Vec<(usize, usize)> = sweep
+        .split(',')
+        .map(|p| {
+            let (a, b) = p.split_once('x').ok_or(format!("bad sweep entry `{p}`"))?;
+            Ok((a.trim().parse().map_err(|_| format!("bad parts in `{p}`"))?, b.trim().parse().map_err(|_| format!("bad samples in `{p}`"))?))
+        })
+        .collect::<Result<_, String>>()?;
+    let opts = BenchOptions { reps, warmup, sweep: pairs };
+    let mut rows = Vec::new();
+    let mut variant = String::new();
+    let mut model_id = String::new();
+    for t in threads.split(',') {
+        let t: usize = t.trim().parse().map_err(|_| format!("bad thread count `{t}`"))?;
+        let mut a = engine.clone();
+        a.threads = t;
+        let mut eng = partdex::cli::load_engine(&a.files())?;
+        variant = eng.variant().name().to_string();
+        model_id = eng.model().model_id.clone();
+        let req = partdex::engine::Request {
+            seed: 0,
+            samples_per_part: 1,
+            lambda: 0.005,
+            min_part_points: 32,
+            category: &category,
+            task,
+            part_labels: &labels,
+            points: &pc.points,
+            part_mask: &mask0,
+        };
+        let mut mask = Vec::with_capacity(mask0.len());
+        for &(p, k) in &opts.sweep {
+            rows.push(measure(&mut eng, &req, &mut mask, p.min(labels.len()), k, &opts)?);
+        }
+    }
+    let machine = serde_json::json!({
+        "cpu": cpu_model(), "kernels": variant, "model": model_id, "object": object.display().to_string(),
+        "storage": format!("{:?}", engine.files().storage), "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&to_json(&rows, machine)).unwrap_or_default());
+    } else {
+        let header = format!("partdex-infer bench — {} | kernels {} | model {} | object {} | {} reps after {} warm-up", machine["cpu"].as_str().unwrap_or("?"), variant, model_id, object.display(), reps, warmup);
+        println!("{}", markdown(&rows, &header));
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -176,6 +256,9 @@ fn main() -> ExitCode {
             partdex::cli::once(&mut eng, &o)
                 .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
         }),
+        Command::Bench { object, task, threads_list, sweep, reps, warmup, json, engine } => {
+            bench(&object, &task, &threads_list, &sweep, reps, warmup, json, &engine)
+        }
         Command::Serve { prefix, wait, spin_us, heartbeat_ms, max_requests, engine } => {
             partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
                 let opts = ServeOptions {

@@ -174,20 +174,19 @@ impl EpsModel {
             });
             let s = format!("{e}.layers.{}", 2 * i + 1);
             let b = format!("{s}.transformer_blocks.0");
-            // attn1 of one token: to_out(to_v(x)) = (W_out·W_v) x + b_out, fused in f64
+            // attn1 of one token: to_out(to_v(x)) = (W_out·W_v) x + b_out, fused once at load
+            // with the GEMM kernel: fused[o][i] = Σ_j W_out[o][j]·W_v[j][i]
             let wv = l.f32(&format!("{b}.attn1.to_v.weight"))?;
             let wo = l.f32(&format!("{b}.attn1.to_out.0.weight"))?;
             let inner = c.inner();
-            let mut fused = vec![0f32; inner * inner];
-            for o in 0..inner {
+            let mut wv_t = vec![0f32; inner * inner];
+            for j in 0..inner {
                 for i2 in 0..inner {
-                    let mut acc = 0f64;
-                    for j in 0..inner {
-                        acc += wo[o * inner + j] as f64 * wv[j * inner + i2] as f64;
-                    }
-                    fused[o * inner + i2] = acc as f32;
+                    wv_t[i2 * inner + j] = wv[j * inner + i2];
                 }
             }
+            let mut fused = vec![0f32; inner * inner];
+            PackedLinear::new(&wv_t, inner, inner, None, Storage::F32).forward(v, wo, inner, inner, &mut fused, inner, Epilogue::None);
             let storage = l.storage_of(&format!("{b}.attn1.to_v.weight"));
             let attn1 = PackedLinear::new(
                 &fused,
