@@ -62,6 +62,9 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> ClientError {
 /// A received response (borrowed from shared memory; derefs to [`GraspResponse`]).
 pub type Reply = iceoryx2::response::Response<ipc::Service, GraspResponse, ()>;
 
+/// Default poll window of a call before it blocks.
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
+
 /// A connection to the daemon.
 pub struct Client {
     node: Node<ipc::Service>,
@@ -70,6 +73,7 @@ pub struct Client {
     wake_me: iceoryx2::port::listener::Listener<ipc::Service>,
     health: iceoryx2::port::subscriber::Subscriber<ipc::Service, Health, ()>,
     next_id: std::cell::Cell<u64>,
+    spin: std::cell::Cell<Duration>,
 }
 
 impl std::fmt::Debug for Client {
@@ -131,7 +135,15 @@ impl Client {
             node,
             client,
             next_id: std::cell::Cell::new(1),
+            spin: std::cell::Cell::new(DEFAULT_SPIN),
         })
+    }
+
+    /// How long a call polls for its answer before blocking on the wake-up event (default
+    /// [`DEFAULT_SPIN`]). Polling saves the wake-up latency (tens to hundreds of µs on a VM) for
+    /// answers that arrive within the window, at the cost of one busy core meanwhile.
+    pub fn set_spin(&self, spin: Duration) {
+        self.spin.set(spin);
     }
 
     /// Send one request, filled in place by `fill` (which starts from an all-default request
@@ -183,7 +195,12 @@ impl Client {
                 }
                 return Err(ClientError::DaemonGone);
             }
-            let left = timeout.saturating_sub(start.elapsed());
+            let elapsed = start.elapsed();
+            if elapsed < self.spin.get() {
+                std::hint::spin_loop();
+                continue;
+            }
+            let left = timeout.saturating_sub(elapsed);
             if left.is_zero() {
                 self.node.try_cleanup_dead_nodes();
                 if !pending.is_connected() {

@@ -1,0 +1,80 @@
+//! Kernels at the paper configuration's real shapes; throughput in FLOP (GEMM, attention) or
+//! elements. `hot` runs on cache-resident data; the GEMM `cold` case cycles through enough
+//! weight copies (≥ 256 MB) that each call streams its weights from memory.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use partdex_kernels::attention::attend;
+use partdex_kernels::cpu::detect;
+use partdex_kernels::fps::fps;
+use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
+use partdex_kernels::norm::group_norm;
+
+fn vals(n: usize, s: u32) -> Vec<f32> {
+    (0..n).map(|i| ((i as u32).wrapping_mul(2654435761).wrapping_add(s) >> 9) as f32 / 4194304.0 - 1.0).collect()
+}
+
+fn gemm(c: &mut Criterion) {
+    let v = detect();
+    let mut g = c.benchmark_group("gemm");
+    g.sample_size(20).measurement_time(std::time::Duration::from_secs(2));
+    // (rows, k, n): denoiser layers at B candidates, and an encoder tile (512 grouped rows)
+    for &(m, k, n, label) in &[
+        (1, 512, 512, "B1 512x512"),
+        (5, 512, 512, "B5 512x512"),
+        (16, 512, 512, "B16 512x512"),
+        (32, 512, 512, "B32 512x512"),
+        (5, 512, 2048, "B5 ff1 512x2048"),
+        (5, 1024, 512, "B5 ff2 1024x512"),
+        (512, 131, 64, "encoder SA2 tile 131x64"),
+        (512, 259, 128, "encoder SA3 tile 259x128"),
+    ] {
+        for storage in [Storage::F32, Storage::BF16, Storage::F16] {
+            let lin = PackedLinear::new(&vals(n * k, 3), n, k, Some(&vals(n, 4)), storage);
+            let x = vals(m * k, 5);
+            let mut out = vec![0f32; m * n];
+            g.throughput(Throughput::Elements((2 * m * k * n) as u64));
+            g.bench_with_input(BenchmarkId::new(format!("{label} hot"), format!("{storage:?}")), &(), |b, _| {
+                b.iter(|| lin.forward(v, &x, k, m, &mut out, n, Epilogue::None))
+            });
+        }
+    }
+    // cold: stream weights from memory
+    let (m, k, n) = (5, 512, 512);
+    let copies: Vec<PackedLinear> = (0..256).map(|i| PackedLinear::new(&vals(n * k, i), n, k, None, Storage::F32)).collect();
+    let x = vals(m * k, 5);
+    let mut out = vec![0f32; m * n];
+    let mut i = 0;
+    g.throughput(Throughput::Bytes((k * n * 4) as u64));
+    g.bench_function("B5 512x512 cold F32 (bytes/s of weights)", |b| {
+        b.iter(|| {
+            i = (i + 1) % copies.len();
+            copies[i].forward(v, &x, k, m, &mut out, n, Epilogue::None)
+        })
+    });
+    g.finish();
+}
+
+fn others(c: &mut Criterion) {
+    let v = detect();
+    let mut g = c.benchmark_group("kernels");
+    g.sample_size(20).measurement_time(std::time::Duration::from_secs(2));
+    let (heads, dh, m) = (8, 64, 232);
+    let (q, kt, vv) = (vals(heads * dh, 1), vals(heads * dh * m, 2), vals(heads * m * dh, 3));
+    let (mut sc, mut out) = (vec![0f32; m], vec![0f32; heads * dh]);
+    g.throughput(Throughput::Elements((4 * heads * dh * m) as u64));
+    g.bench_function("attention 1 query x 232 keys, 8x64", |b| b.iter(|| attend(v, &q, &kt, &vv, heads, dh, m, m, 0.125, &mut sc, &mut out)));
+    let x = vals(16 * 512, 4);
+    let (gm, bt) = (vals(512, 5), vals(512, 6));
+    let mut y = vec![0f32; 16 * 512];
+    g.throughput(Throughput::Elements(16 * 512));
+    g.bench_function("group_norm+silu 16x512", |b| b.iter(|| group_norm(v, &x, &mut y, 16, 512, 32, &gm, &bt, 1e-5, true)));
+    let (px, py, pz) = (vals(2048, 7), vals(2048, 8), vals(2048, 9));
+    let mut dist = vec![0f32; 2048];
+    let mut idx = vec![0u32; 1024];
+    g.throughput(Throughput::Elements(2048 * 1024));
+    g.bench_function("fps 2048 -> 1024", |b| b.iter(|| fps(v, &px, &py, &pz, &mut dist, &mut idx)));
+    g.finish();
+}
+
+criterion_group!(benches, gemm, others);
+criterion_main!(benches);
