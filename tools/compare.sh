@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Side-by-side speed of partdex and the PyTorch baselines on this machine, in one go (SPEC §12).
+# Runs the Rust bench and both baselines alternately for the same requests and prints the ratios.
+#   bash tools/compare.sh [SWEEP] [REPS]          e.g. bash tools/compare.sh 5x1,3x4 5
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+sweep="${1:-5x1}"
+reps="${2:-5}"
+py=tools/.venv/bin/python
+out=$(mktemp -d)
+cargo build --release --quiet --bin partdex-infer
+bin=target/release/partdex-infer
+for round in 1 2; do
+  for storage in f32 bf16; do
+    PARTDEX_LOG=error $bin bench --weights synth:paper-minilm:0 --storage $storage --sweep "$sweep" --reps "$reps" --warmup 1 --json > "$out/rust-$storage-$round.json"
+  done
+  $py tools/bench_torch.py --mode best --compile --sweep "$sweep" --reps "$reps" --json > "$out/best-$round.json"
+  $py tools/bench_torch.py --mode reference --sweep "$sweep" --reps "$(( reps < 3 ? reps : 3 ))" --json > "$out/reference-$round.json"
+done
+$py - "$out" <<'PY'
+import json, sys, glob, statistics
+d = sys.argv[1]
+def load(kind):
+    runs = [json.load(open(f)) for f in sorted(glob.glob(f"{d}/{kind}-*.json"))]
+    rows = {}
+    for r in runs:
+        for row in r["rows"]:
+            rows.setdefault((row["parts"], row["samples"]), []).append(row)
+    return rows
+rust32, rust16, best, ref = load("rust-f32"), load("rust-bf16"), load("best"), load("reference")
+med = lambda rows, k: statistics.median(r[k]["p50"] for r in rows)
+print("| parts x samples | partdex f32 ms | partdex bf16 ms | torch best (b) ms | torch reference (a) ms | (a)/partdex f32 | (b)/partdex f32 | (b)/partdex bf16 | denoise: partdex f32 / (b) ms |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
+for key in sorted(rust32):
+    r32, r16, b, a = med(rust32[key], "total_ms"), med(rust16[key], "total_ms"), med(best[key], "total_ms"), med(ref[key], "total_ms")
+    print(f"| {key[0]} x {key[1]} | {r32:.1f} | {r16:.1f} | {b:.1f} | {a:.1f} | {a/r32:.1f}x | {b/r32:.1f}x | {b/r16:.1f}x | {med(rust32[key], 'denoise_ms'):.1f} / {med(best[key], 'denoise_ms'):.1f} |")
+PY
