@@ -97,9 +97,12 @@ fn worker(s: Arc<Shared>, t: usize) {
         let start = Instant::now();
         let mut epoch = s.job.load(Ordering::Acquire);
         let mut spins = 0u32;
+        let mut parked = false;
         while epoch == seen && !s.stop.load(Ordering::Acquire) {
             spins = spins.wrapping_add(1);
-            if start.elapsed() >= s.spin {
+            // the clock is read only every 1024 polls: reading it costs more than a poll
+            if parked || (spins.is_multiple_of(1024) && start.elapsed() >= s.spin) {
+                parked = true;
                 std::thread::park_timeout(Duration::from_millis(50));
             } else if spins.is_multiple_of(256) {
                 std::thread::yield_now();
