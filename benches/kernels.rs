@@ -76,5 +76,36 @@ fn others(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, gemm, others);
+/// Stream read of a buffer the size of the denoiser's live f32 weights (54.8 MB), one thread
+/// and two: the memory bandwidth the small-batch denoiser step is held against.
+fn stream(c: &mut Criterion) {
+    let n = 13_690_000usize;
+    let buf = vals(n, 11);
+    let sum = |x: &[f32]| {
+        let mut lanes = [0f32; 16];
+        for ch in x.chunks_exact(16) {
+            for l in 0..16 {
+                lanes[l] += ch[l];
+            }
+        }
+        lanes.iter().sum::<f32>()
+    };
+    let mut g = c.benchmark_group("stream");
+    g.sample_size(20).measurement_time(std::time::Duration::from_secs(3));
+    g.throughput(Throughput::Bytes((n * 4) as u64));
+    g.bench_function("read 54.8 MB, 1 thread", |b| b.iter(|| std::hint::black_box(sum(&buf))));
+    g.bench_function("read 54.8 MB, 2 threads", |b| {
+        b.iter(|| {
+            let (a, bb) = buf.split_at(n / 2);
+            std::thread::scope(|s| {
+                let h = s.spawn(|| sum(a));
+                let x = sum(bb);
+                std::hint::black_box(x + h.join().unwrap())
+            })
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, gemm, others, stream);
 criterion_main!(benches);
