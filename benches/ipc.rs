@@ -44,7 +44,9 @@ fn bench(c: &mut Criterion) {
         over.sort_unstable();
         let q = |p: f64| over[((over.len() - 1) as f64 * p) as usize];
         println!("| {mode} | {} | {} | {} | {} | |", q(0.5), q(0.9), q(0.99), over[over.len() - 1]);
-        g.bench_function(format!("round trip, trivial request, {mode}"), |b| b.iter(|| client.call_raw(Duration::from_secs(5), trivial).unwrap()));
+        g.bench_function(format!("round trip, trivial request, {mode}"), |b| {
+            b.iter(|| client.call_raw(Duration::from_secs(5), trivial).unwrap())
+        });
         drop(client);
         let _ = child.kill();
         let _ = child.wait();

@@ -10,7 +10,11 @@ use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
 use partdex_kernels::norm::group_norm;
 
 fn vals(n: usize, s: u32) -> Vec<f32> {
-    (0..n).map(|i| ((i as u32).wrapping_mul(2654435761).wrapping_add(s) >> 9) as f32 / 4194304.0 - 1.0).collect()
+    (0..n)
+        .map(|i| {
+            ((i as u32).wrapping_mul(2654435761).wrapping_add(s) >> 9) as f32 / 4194304.0 - 1.0
+        })
+        .collect()
 }
 
 fn gemm(c: &mut Criterion) {
@@ -33,14 +37,17 @@ fn gemm(c: &mut Criterion) {
             let x = vals(m * k, 5);
             let mut out = vec![0f32; m * n];
             g.throughput(Throughput::Elements((2 * m * k * n) as u64));
-            g.bench_with_input(BenchmarkId::new(format!("{label} hot"), format!("{storage:?}")), &(), |b, _| {
-                b.iter(|| lin.forward(v, &x, k, m, &mut out, n, Epilogue::None))
-            });
+            g.bench_with_input(
+                BenchmarkId::new(format!("{label} hot"), format!("{storage:?}")),
+                &(),
+                |b, _| b.iter(|| lin.forward(v, &x, k, m, &mut out, n, Epilogue::None)),
+            );
         }
     }
     // cold: stream weights from memory
     let (m, k, n) = (5, 512, 512);
-    let copies: Vec<PackedLinear> = (0..256).map(|i| PackedLinear::new(&vals(n * k, i), n, k, None, Storage::F32)).collect();
+    let copies: Vec<PackedLinear> =
+        (0..256).map(|i| PackedLinear::new(&vals(n * k, i), n, k, None, Storage::F32)).collect();
     let x = vals(m * k, 5);
     let mut out = vec![0f32; m * n];
     let mut i = 0;
@@ -62,12 +69,16 @@ fn others(c: &mut Criterion) {
     let (q, kt, vv) = (vals(heads * dh, 1), vals(heads * dh * m, 2), vals(heads * m * dh, 3));
     let (mut sc, mut out) = (vec![0f32; m], vec![0f32; heads * dh]);
     g.throughput(Throughput::Elements((4 * heads * dh * m) as u64));
-    g.bench_function("attention 1 query x 232 keys, 8x64", |b| b.iter(|| attend(v, &q, &kt, &vv, heads, dh, m, m, 0.125, &mut sc, &mut out)));
+    g.bench_function("attention 1 query x 232 keys, 8x64", |b| {
+        b.iter(|| attend(v, &q, &kt, &vv, heads, dh, m, m, 0.125, &mut sc, &mut out))
+    });
     let x = vals(16 * 512, 4);
     let (gm, bt) = (vals(512, 5), vals(512, 6));
     let mut y = vec![0f32; 16 * 512];
     g.throughput(Throughput::Elements(16 * 512));
-    g.bench_function("group_norm+silu 16x512", |b| b.iter(|| group_norm(v, &x, &mut y, 16, 512, 32, &gm, &bt, 1e-5, true)));
+    g.bench_function("group_norm+silu 16x512", |b| {
+        b.iter(|| group_norm(v, &x, &mut y, 16, 512, 32, &gm, &bt, 1e-5, true))
+    });
     let (px, py, pz) = (vals(2048, 7), vals(2048, 8), vals(2048, 9));
     let mut dist = vec![0f32; 2048];
     let mut idx = vec![0u32; 1024];

@@ -17,13 +17,17 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(3));
     for storage in [WeightStorage::F32, WeightStorage::BF16] {
         let m = Model::new(&w, storage, v).unwrap();
-        let pts: Vec<[f32; 3]> = (0..2048).map(|i| {
-            let t = i as f32 * 0.37;
-            [0.04 * t.cos(), 0.04 * t.sin(), 0.1 * (i as f32 / 2048.0)]
-        }).collect();
+        let pts: Vec<[f32; 3]> = (0..2048)
+            .map(|i| {
+                let t = i as f32 * 0.37;
+                [0.04 * t.cos(), 0.04 * t.sin(), 0.1 * (i as f32 / 2048.0)]
+            })
+            .collect();
         let mut ews = m.obj_encoder.workspace();
         if storage == WeightStorage::F32 {
-            g.bench_function("encoder 2048 points", |b| b.iter(|| m.obj_encoder.encode(v, &pts, &mut ews)));
+            g.bench_function("encoder 2048 points", |b| {
+                b.iter(|| m.obj_encoder.encode(v, &pts, &mut ews))
+            });
             m.obj_encoder.encode(v, &pts, &mut ews);
             let geo = ews.feats.last().unwrap().clone();
             let (cat, part) = (vec![0.1f32; 40 * 384], vec![0.2f32; 20 * 384]);
@@ -34,7 +38,9 @@ fn bench(c: &mut Criterion) {
             });
             let mut kv = m.eps.kv_cache(1, m.max_context());
             let mut scratch = vec![0f32; m.eps.kv_scratch_len(m.max_context())];
-            g.bench_function("context k/v, 4 blocks, 72 tokens", |b| b.iter(|| m.eps.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch)));
+            g.bench_function("context k/v, 4 blocks, 72 tokens", |b| {
+                b.iter(|| m.eps.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch))
+            });
         }
         let mut kv = m.eps.kv_cache(1, m.max_context());
         let ctx = vec![0.01f32; m.max_context() * 512];
@@ -47,9 +53,13 @@ fn bench(c: &mut Criterion) {
             let slots = vec![0usize; bsz];
             let mut dws = m.eps.workspace(bsz, m.max_context(), 2);
             g.throughput(Throughput::Elements((2 * m.eps.step_macs() * bsz) as u64));
-            g.bench_with_input(BenchmarkId::new(format!("denoiser step {storage:?}"), bsz), &bsz, |b, &bsz| {
-                b.iter(|| m.eps.forward(v, &pool, &x, bsz, 50, &slots, &kv, &mut dws, &mut eps))
-            });
+            g.bench_with_input(
+                BenchmarkId::new(format!("denoiser step {storage:?}"), bsz),
+                &bsz,
+                |b, &bsz| {
+                    b.iter(|| m.eps.forward(v, &pool, &x, bsz, 50, &slots, &kv, &mut dws, &mut eps))
+                },
+            );
         }
     }
     g.finish();

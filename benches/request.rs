@@ -40,7 +40,9 @@ fn bench(c: &mut Criterion) {
                 points: &pc.points,
                 part_mask: &m,
             };
-            g.bench_function(format!("{parts} parts x {samples} samples {storage:?}"), |b| b.iter(|| eng.infer(&req, &mut resp).unwrap()));
+            g.bench_function(format!("{parts} parts x {samples} samples {storage:?}"), |b| {
+                b.iter(|| eng.infer(&req, &mut resp).unwrap())
+            });
         }
     }
     g.finish();

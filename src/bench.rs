@@ -36,7 +36,12 @@ pub struct BenchRow {
 pub fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
@@ -51,11 +56,23 @@ pub fn quantile_ms(v: &mut [u32], q: f64) -> f64 {
 }
 
 /// Measure `req` restricted to its first `parts` parts with `samples` samples per part.
-pub fn measure(engine: &mut Engine, req: &Request<'_>, mask: &mut Vec<u16>, parts: usize, samples: usize, o: &BenchOptions) -> Result<BenchRow, String> {
+pub fn measure(
+    engine: &mut Engine,
+    req: &Request<'_>,
+    mask: &mut Vec<u16>,
+    parts: usize,
+    samples: usize,
+    o: &BenchOptions,
+) -> Result<BenchRow, String> {
     let keep: u16 = if parts >= 16 { u16::MAX } else { ((1u32 << parts) - 1) as u16 };
     mask.clear();
     mask.extend(req.part_mask.iter().map(|m| m & keep));
-    let r = Request { part_labels: &req.part_labels[..parts.min(req.part_labels.len())], part_mask: mask, samples_per_part: samples, ..*req };
+    let r = Request {
+        part_labels: &req.part_labels[..parts.min(req.part_labels.len())],
+        part_mask: mask,
+        samples_per_part: samples,
+        ..*req
+    };
     let mut resp: Response = engine.response();
     let mut timings = Vec::with_capacity(o.reps);
     for i in 0..o.warmup + o.reps {
@@ -80,7 +97,12 @@ pub fn markdown(rows: &[BenchRow], header: &str) -> String {
     let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let mut tot = stage(r, |t| t.total_us);
-        let (p50, p90, p99, max) = (quantile_ms(&mut tot, 0.5), quantile_ms(&mut tot, 0.9), quantile_ms(&mut tot, 0.99), quantile_ms(&mut tot, 1.0));
+        let (p50, p90, p99, max) = (
+            quantile_ms(&mut tot, 0.5),
+            quantile_ms(&mut tot, 0.9),
+            quantile_ms(&mut tot, 0.99),
+            quantile_ms(&mut tot, 1.0),
+        );
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {p50:.1} | {p90:.1} | {p99:.1} | {max:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",

@@ -174,7 +174,16 @@ enum Command {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn bench(object: &std::path::Path, task: &str, threads: &str, sweep: &str, reps: usize, warmup: usize, json: bool, engine: &EngineArgs) -> Result<(), String> {
+fn bench(
+    object: &std::path::Path,
+    task: &str,
+    threads: &str,
+    sweep: &str,
+    reps: usize,
+    warmup: usize,
+    json: bool,
+    engine: &EngineArgs,
+) -> Result<(), String> {
     use partdex::bench::*;
     let pc = partdex::ply::read_ply(object).map_err(|e| e.to_string())?;
     let category = pc.category.clone().ok_or("object has no category")?;
@@ -184,7 +193,10 @@ fn bench(object: &std::path::Path, task: &str, threads: &str, sweep: &str, reps:
         .split(',')
         .map(|p| {
             let (a, b) = p.split_once('x').ok_or(format!("bad sweep entry `{p}`"))?;
-            Ok((a.trim().parse().map_err(|_| format!("bad parts in `{p}`"))?, b.trim().parse().map_err(|_| format!("bad samples in `{p}`"))?))
+            Ok((
+                a.trim().parse().map_err(|_| format!("bad parts in `{p}`"))?,
+                b.trim().parse().map_err(|_| format!("bad samples in `{p}`"))?,
+            ))
         })
         .collect::<Result<_, String>>()?;
     let opts = BenchOptions { reps, warmup, sweep: pairs };

@@ -186,7 +186,15 @@ impl EpsModel {
                 }
             }
             let mut fused = vec![0f32; inner * inner];
-            PackedLinear::new(&wv_t, inner, inner, None, Storage::F32).forward(v, wo, inner, inner, &mut fused, inner, Epilogue::None);
+            PackedLinear::new(&wv_t, inner, inner, None, Storage::F32).forward(
+                v,
+                wo,
+                inner,
+                inner,
+                &mut fused,
+                inner,
+                Epilogue::None,
+            );
             let storage = l.storage_of(&format!("{b}.attn1.to_v.weight"));
             let attn1 = PackedLinear::new(
                 &fused,
