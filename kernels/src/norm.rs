@@ -6,6 +6,22 @@
 use crate::math::silu;
 use crate::multiversion;
 
+/// Mean and `1/√(var + eps)` of `xs` (biased variance, sums in index order).
+#[inline(always)]
+fn stats(xs: &[f32], eps: f32) -> (f32, f32) {
+    let mut s = 0f32;
+    for v in xs {
+        s += *v;
+    }
+    let mean = s / xs.len() as f32;
+    let mut q = 0f32;
+    for v in xs {
+        let d = *v - mean;
+        q += d * d;
+    }
+    (mean, 1.0 / (q / xs.len() as f32 + eps).sqrt())
+}
+
 multiversion! {
     /// GroupNorm over each row of `x` (`rows × c`, groups of `c/groups` channels), written to
     /// `out`; `silu` applies SiLU after the affine transform. `c` must be a multiple of `groups`.
@@ -15,18 +31,7 @@ multiversion! {
             let xr = &x[r * c..(r + 1) * c];
             let or = &mut out[r * c..(r + 1) * c];
             for gi in 0..groups {
-                let xs = &xr[gi * g..(gi + 1) * g];
-                let mut s = 0f32;
-                for v in xs {
-                    s += *v;
-                }
-                let mean = s / g as f32;
-                let mut q = 0f32;
-                for v in xs {
-                    let d = *v - mean;
-                    q += d * d;
-                }
-                let inv = 1.0 / (q / g as f32 + eps).sqrt();
+                let (mean, inv) = stats(&xr[gi * g..(gi + 1) * g], eps);
                 for j in gi * g..(gi + 1) * g {
                     let y = (xr[j] - mean) * inv * gamma[j] + beta[j];
                     or[j] = if silu_after { silu(y) } else { y };
@@ -41,17 +46,7 @@ multiversion! {
     pub fn layer_norm(x: &[f32], out: &mut [f32], rows: usize, c: usize, gamma: &[f32], beta: &[f32], eps: f32) {
         for r in 0..rows {
             let xr = &x[r * c..(r + 1) * c];
-            let mut s = 0f32;
-            for v in xr {
-                s += *v;
-            }
-            let mean = s / c as f32;
-            let mut q = 0f32;
-            for v in xr {
-                let d = *v - mean;
-                q += d * d;
-            }
-            let inv = 1.0 / (q / c as f32 + eps).sqrt();
+            let (mean, inv) = stats(xr, eps);
             let or = &mut out[r * c..(r + 1) * c];
             for j in 0..c {
                 or[j] = (xr[j] - mean) * inv * gamma[j] + beta[j];
