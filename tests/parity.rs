@@ -220,3 +220,46 @@ fn tiny_whole_request() {
 fn paper_whole_request() {
     whole_request("paper");
 }
+
+/// Reduced-precision weight storage (f16, bf16; compute stays f32) has its own documented
+/// tolerance (docs/ENGINE.md): on `paper`, every final normalised grasp within 2e-3 (f16) /
+/// 2e-2 (bf16) max abs of the f32 reference (measured: 7.1e-4 and 5.2e-3).
+#[test]
+fn reduced_precision_storage_within_its_tolerance() {
+    use common::model::{weights, OwnedRequest};
+    use partdex::model::{Model, WeightStorage};
+    use std::sync::Arc;
+    let config = "paper";
+    let (f, _, bank) = request(config);
+    let w = weights(config);
+    let want = f.f32("grasp_norm", None).unwrap();
+    for (storage, grasp_tol) in [(WeightStorage::F16, 2e-3f32), (WeightStorage::BF16, 2e-2)] {
+        let m = Arc::new(Model::new(&w, storage, partdex_kernels::cpu::detect()).unwrap());
+        let hand =
+            partdex::hand::HandModel::load(&common::fixture("hand-test.safetensors")).unwrap();
+        let mut eng = partdex::engine::Engine::new(
+            m.clone(),
+            Arc::new(bank.clone()),
+            Arc::new(partdex::hand::lbs::HandLbs::new(hand)),
+            Default::default(),
+        )
+        .unwrap();
+        let req = OwnedRequest::from_fixture(config);
+        let mut resp = eng.response();
+        req.with(|r| eng.infer(r, &mut resp)).unwrap();
+        let mut worst = 0f32;
+        for (c, cand) in resp.candidates.iter().enumerate() {
+            for i in 0..61 {
+                let g = (cand.grasp[i] - m.offset[i]) / m.scale[i];
+                worst = worst.max((g - want[c * 61 + i]).abs());
+            }
+        }
+        eprintln!("{storage:?}: final normalised grasps max abs error {worst:e}");
+        assert!(worst <= grasp_tol, "{storage:?}: {worst:e} > {grasp_tol:e}");
+        assert_eq!(
+            resp.best as i64,
+            f.int("best", None).unwrap()[0],
+            "{storage:?}: selected candidate"
+        );
+    }
+}
