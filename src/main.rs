@@ -246,6 +246,7 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
         )
         .with_writer(std::io::stderr)
+        .with_span_events(tracing_subscriber::fmt::format::FmtSpan::CLOSE)
         .init();
     let cli = Cli::parse();
     let result = match cli.command {

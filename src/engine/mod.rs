@@ -246,6 +246,7 @@ impl Engine {
         let t1 = Instant::now();
 
         // --- split into parts, statuses, resampling
+        let span = tracing::debug_span!("resample").entered();
         let ws = &mut self.ws;
         for idx in ws.part_idx.iter_mut().take(n_parts) {
             idx.clear();
@@ -308,7 +309,9 @@ impl Engine {
         let _ = n_points;
         let t2 = Instant::now();
 
+        drop(span);
         // --- encoders: job 0 = object, job 1 + slot = part; whole jobs per thread
+        let span = tracing::debug_span!("encode", jobs = 1 + used.len()).entered();
         let jobs = 1 + used.len();
         let threads = self.pool.threads();
         {
@@ -333,7 +336,9 @@ impl Engine {
         }
         let t3 = Instant::now();
 
+        drop(span);
         // --- text cross-attention, context and attn2 keys/values per part (whole parts per thread)
+        let span = tracing::debug_span!("context").entered();
         {
             let np = used.len();
             let pt = SyncPtr(ws.per_thread.as_mut_ptr());
@@ -381,7 +386,9 @@ impl Engine {
         }
         let t4 = Instant::now();
 
+        drop(span);
         // --- one batched denoising loop over all candidates
+        let span = tracing::debug_span!("denoise").entered();
         let d_x = model.eps.d_x();
         ws.cand.clear();
         ws.slot_of.clear();
@@ -436,7 +443,9 @@ impl Engine {
         }
         let t5 = Instant::now();
 
+        drop(span);
         // --- hand model and consistency per candidate (whole candidates per thread)
+        let span = tracing::debug_span!("hand_and_select").entered();
         {
             let nv = self.hand.hand.n_verts;
             let hand = &*self.hand;
@@ -489,6 +498,7 @@ impl Engine {
         resp.best_joints = ws.joints[best];
         let nv = self.hand.hand.n_verts;
         resp.best_vertices.extend_from_slice(&ws.verts[best * nv..(best + 1) * nv]);
+        drop(span);
         let t6 = Instant::now();
         let us =
             |a: Instant, b: Instant| b.duration_since(a).as_micros().min(u32::MAX as u128) as u32;

@@ -152,7 +152,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
             };
             got = true;
             let t0 = Instant::now();
-            let span = tracing::info_span!("request", id = active.request_id);
+            // debug level: at the default info level no span is recorded, so serving stays allocation-free
+            let span = tracing::debug_span!("request", id = active.request_id);
             let _enter = span.enter();
             let Ok(loaned) = active.loan_uninit() else {
                 tracing::warn!("cannot loan a response; request dropped");
