@@ -364,28 +364,37 @@ mod x86 {
         let mut p = a.p0;
         while p < a.p1 {
             let two = p + 1 < a.p1;
+            let next = p + if two { 2 } else { 1 };
             let mut r = 0;
             while r < a.m {
                 let rows = (a.m - r).min(ROWS);
+                // While a later row block reruns this panel from L2, pull the next panels toward
+                // L2 so the next first block does not wait for memory.
+                let pf = if r > 0 && next < a.p1 {
+                    // SAFETY: panel `next` < p1 ≤ panels lies inside the packed buffer.
+                    unsafe { w.add(next * a.k * PANEL * W::SIZE) }
+                } else {
+                    std::ptr::null()
+                };
                 // SAFETY: forwarded from forward_panels_raw; r + rows ≤ m, panels p(, p+1) < p1.
                 unsafe {
                     match (rows, two) {
-                        (8, true) => block512::<W, 8, 2>(a, w, p, r),
-                        (8, false) => block512::<W, 8, 1>(a, w, p, r),
-                        (7, true) => block512::<W, 7, 2>(a, w, p, r),
-                        (7, false) => block512::<W, 7, 1>(a, w, p, r),
-                        (6, true) => block512::<W, 6, 2>(a, w, p, r),
-                        (6, false) => block512::<W, 6, 1>(a, w, p, r),
-                        (5, true) => block512::<W, 5, 2>(a, w, p, r),
-                        (5, false) => block512::<W, 5, 1>(a, w, p, r),
-                        (4, true) => block512::<W, 4, 2>(a, w, p, r),
-                        (4, false) => block512::<W, 4, 1>(a, w, p, r),
-                        (3, true) => block512::<W, 3, 2>(a, w, p, r),
-                        (3, false) => block512::<W, 3, 1>(a, w, p, r),
-                        (2, true) => block512::<W, 2, 2>(a, w, p, r),
-                        (2, false) => block512::<W, 2, 1>(a, w, p, r),
-                        (_, true) => block512::<W, 1, 2>(a, w, p, r),
-                        (_, false) => block512::<W, 1, 1>(a, w, p, r),
+                        (8, true) => block512::<W, 8, 2>(a, w, p, r, pf),
+                        (8, false) => block512::<W, 8, 1>(a, w, p, r, pf),
+                        (7, true) => block512::<W, 7, 2>(a, w, p, r, pf),
+                        (7, false) => block512::<W, 7, 1>(a, w, p, r, pf),
+                        (6, true) => block512::<W, 6, 2>(a, w, p, r, pf),
+                        (6, false) => block512::<W, 6, 1>(a, w, p, r, pf),
+                        (5, true) => block512::<W, 5, 2>(a, w, p, r, pf),
+                        (5, false) => block512::<W, 5, 1>(a, w, p, r, pf),
+                        (4, true) => block512::<W, 4, 2>(a, w, p, r, pf),
+                        (4, false) => block512::<W, 4, 1>(a, w, p, r, pf),
+                        (3, true) => block512::<W, 3, 2>(a, w, p, r, pf),
+                        (3, false) => block512::<W, 3, 1>(a, w, p, r, pf),
+                        (2, true) => block512::<W, 2, 2>(a, w, p, r, pf),
+                        (2, false) => block512::<W, 2, 1>(a, w, p, r, pf),
+                        (_, true) => block512::<W, 1, 2>(a, w, p, r, pf),
+                        (_, false) => block512::<W, 1, 1>(a, w, p, r, pf),
                     }
                 }
                 r += rows;
@@ -400,6 +409,7 @@ mod x86 {
         w: *const u8,
         p: usize,
         r0: usize,
+        pf: *const u8,
     ) {
         // SAFETY (whole body): rows r0..r0+R < m, panels p..p+P < panels; packed panel p holds
         // k·16 elements; out columns beyond n are masked off.
@@ -411,10 +421,17 @@ mod x86 {
             for (i, x) in xr.iter_mut().enumerate() {
                 *x = a.x.add((r0 + i) * a.ldx);
             }
+            let line = PANEL * W::SIZE; // bytes of one k row of a panel (≤ one cache line)
             for kk in 0..a.k {
+                if !pf.is_null() && (kk * line) % 64 == 0 {
+                    for q in 0..P {
+                        // prefetch is a hint: it never faults; the address is inside the buffer
+                        _mm_prefetch::<_MM_HINT_T1>(pf.add(q * stride + kk * line) as *const i8);
+                    }
+                }
                 let mut wv = [_mm512_setzero_ps(); P];
                 for (q, v) in wv.iter_mut().enumerate() {
-                    *v = W::load16(base.add(q * stride + kk * PANEL * W::SIZE));
+                    *v = W::load16(base.add(q * stride + kk * line));
                 }
                 for i in 0..R {
                     let xb = _mm512_set1_ps(*xr[i].add(kk));
