@@ -423,7 +423,7 @@ mod x86 {
             }
             let line = PANEL * W::SIZE; // bytes of one k row of a panel (≤ one cache line)
             for kk in 0..a.k {
-                if !pf.is_null() && (kk * line) % 64 == 0 {
+                if !pf.is_null() && (kk * line).is_multiple_of(64) {
                     for q in 0..P {
                         // prefetch is a hint: it never faults; the address is inside the buffer
                         _mm_prefetch::<_MM_HINT_T1>(pf.add(q * stride + kk * line) as *const i8);
