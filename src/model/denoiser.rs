@@ -154,6 +154,26 @@ fn par_linear(
     });
 }
 
+/// Run `f(r0, r1, out_rows)` over disjoint row ranges of `out` (`b` rows of `w` floats) on the
+/// pool's threads (one range per thread; serial below 4 rows, where a phase costs more).
+fn par_rows(par: &dyn Parallel, b: usize, w: usize, out: &mut [f32], f: &(dyn Fn(usize, usize, &mut [f32]) + Sync)) {
+    let threads = if b < 4 { 1 } else { par.threads().min(b) };
+    if threads == 1 {
+        return f(0, b, &mut out[..b * w]);
+    }
+    assert!(out.len() >= b * w);
+    let op = SyncPtr(out.as_mut_ptr());
+    par.run(&|t| {
+        if t >= threads {
+            return;
+        }
+        let (r0, r1) = share(b, t, threads);
+        // SAFETY: rows r0..r1 of `out` belong to thread t alone.
+        let rows = unsafe { std::slice::from_raw_parts_mut(op.get().add(r0 * w), (r1 - r0) * w) };
+        f(r0, r1, rows);
+    });
+}
+
 impl EpsModel {
     pub(super) fn load(
         l: &Loader<'_>,
@@ -447,105 +467,45 @@ impl EpsModel {
         let (d, inner, ff) = (self.d, self.inner, self.ff);
         let nb = self.res.len();
         let DenoiserWorkspace { h, t1, t2, z, u, q, a, f, g, scores, .. } = ws;
+        // per-row norms, split over the threads by rows
+        let gn = |src: &[f32], dst: &mut [f32], n: &Norm, eps: f32, act: bool| {
+            par_rows(par, b, d, dst, &|r0, r1, o| {
+                group_norm(v, &src[r0 * d..r1 * d], o, r1 - r0, d, GN_GROUPS, &n.gamma, &n.beta, eps, act)
+            })
+        };
+        let ln = |src: &[f32], dst: &mut [f32], n: &Norm| {
+            par_rows(par, b, inner, dst, &|r0, r1, o| {
+                layer_norm(v, &src[r0 * inner..r1 * inner], o, r1 - r0, inner, &n.gamma, &n.beta, 1e-5)
+            })
+        };
         par_linear(par, v, &self.in_layer, x, b, h, Epilogue::None);
         for i in 0..nb {
             let r = &self.res[i];
-            group_norm(
-                v,
-                &h[..b * d],
-                &mut t1[..b * d],
-                b,
-                d,
-                GN_GROUPS,
-                &r.gn1.gamma,
-                &r.gn1.beta,
-                1e-5,
-                true,
-            );
+            gn(&*h, &mut *t1, &r.gn1, 1e-5, true);
             let emb = &self.emb[(t * nb + i) * d..(t * nb + i + 1) * d];
             for row in t2[..b * d].chunks_exact_mut(d) {
                 row.copy_from_slice(emb);
             }
             par_linear(par, v, &r.lin1, t1, b, t2, Epilogue::Accumulate);
-            group_norm(
-                v,
-                &t2[..b * d],
-                &mut t1[..b * d],
-                b,
-                d,
-                GN_GROUPS,
-                &r.gn2.gamma,
-                &r.gn2.beta,
-                1e-5,
-                true,
-            );
+            gn(&*t2, &mut *t1, &r.gn2, 1e-5, true);
             par_linear(par, v, &r.lin2, t1, b, h, Epilogue::Accumulate);
 
             let s = &self.st[i];
-            group_norm(
-                v,
-                &h[..b * d],
-                &mut t1[..b * d],
-                b,
-                d,
-                GN_GROUPS,
-                &s.gn.gamma,
-                &s.gn.beta,
-                1e-6,
-                false,
-            );
+            gn(&*h, &mut *t1, &s.gn, 1e-6, false);
             par_linear(par, v, &s.proj_in, t1, b, z, Epilogue::None);
-            layer_norm(
-                v,
-                &z[..b * inner],
-                &mut u[..b * inner],
-                b,
-                inner,
-                &s.ln1.gamma,
-                &s.ln1.beta,
-                1e-5,
-            );
+            ln(&*z, &mut *u, &s.ln1);
             par_linear(par, v, &s.attn1, u, b, z, Epilogue::Accumulate);
-            layer_norm(
-                v,
-                &z[..b * inner],
-                &mut u[..b * inner],
-                b,
-                inner,
-                &s.ln2.gamma,
-                &s.ln2.beta,
-                1e-5,
-            );
+            ln(&*z, &mut *u, &s.ln2);
             par_linear(par, v, &s.to_q, u, b, q, Epilogue::None);
             self.attend_all(v, par, q, b, i, slot_of, kv, scores, a);
             par_linear(par, v, &s.to_out, a, b, z, Epilogue::Accumulate);
-            layer_norm(
-                v,
-                &z[..b * inner],
-                &mut u[..b * inner],
-                b,
-                inner,
-                &s.ln3.gamma,
-                &s.ln3.beta,
-                1e-5,
-            );
+            ln(&*z, &mut *u, &s.ln3);
             par_linear(par, v, &s.ff1, u, b, f, Epilogue::None);
-            geglu(v, &f[..b * 2 * ff], &mut g[..b * ff], b, ff);
+            par_rows(par, b, ff, g, &|r0, r1, o| geglu(v, &f[r0 * 2 * ff..r1 * 2 * ff], o, r1 - r0, ff));
             par_linear(par, v, &s.ff2, g, b, z, Epilogue::Accumulate);
             par_linear(par, v, &s.proj_out, z, b, h, Epilogue::Accumulate);
         }
-        group_norm(
-            v,
-            &h[..b * d],
-            &mut t1[..b * d],
-            b,
-            d,
-            GN_GROUPS,
-            &self.out_gn.gamma,
-            &self.out_gn.beta,
-            1e-5,
-            true,
-        );
+        gn(&*h, &mut *t1, &self.out_gn, 1e-5, true);
         par_linear(par, v, &self.out_layer, t1, b, eps, Epilogue::None);
     }
 
