@@ -27,9 +27,11 @@ multiversion! {
                 *sj *= scale;
                 mx = mx.max(*sj);
             }
-            let mut sum = 0f32;
             for sj in s.iter_mut() {
-                *sj = exp(*sj - mx);
+                *sj = exp(*sj - mx); // vectorises: no reduction in this loop
+            }
+            let mut sum = 0f32;
+            for sj in s.iter() {
                 sum += *sj;
             }
             let inv = 1.0 / sum;

@@ -21,14 +21,13 @@ pub fn exp(x: f32) -> f32 {
     let p = p * r + 1.0;
     let p = p * r + 1.0;
     let scaled = p * f32::from_bits(((n as i32 + 127) << 23) as u32);
+    // selects, not branches, so loops over `exp` vectorise
+    let r = if x > 88.7 { f32::INFINITY } else { scaled };
+    let r = if x < -87.3 { 0.0 } else { r };
     if x.is_nan() {
         x
-    } else if x > 88.7 {
-        f32::INFINITY
-    } else if x < -87.3 {
-        0.0
     } else {
-        scaled
+        r
     }
 }
 

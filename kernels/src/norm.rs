@@ -33,8 +33,13 @@ multiversion! {
             for gi in 0..groups {
                 let (mean, inv) = stats(&xr[gi * g..(gi + 1) * g], eps);
                 for j in gi * g..(gi + 1) * g {
-                    let y = (xr[j] - mean) * inv * gamma[j] + beta[j];
-                    or[j] = if silu_after { silu(y) } else { y };
+                    or[j] = (xr[j] - mean) * inv * gamma[j] + beta[j];
+                }
+            }
+            if silu_after {
+                // a separate pass so that the activation vectorises over the whole row
+                for o in or.iter_mut() {
+                    *o = silu(*o);
                 }
             }
         }

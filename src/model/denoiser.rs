@@ -156,7 +156,13 @@ fn par_linear(
 
 /// Run `f(r0, r1, out_rows)` over disjoint row ranges of `out` (`b` rows of `w` floats) on the
 /// pool's threads (one range per thread; serial below 4 rows, where a phase costs more).
-fn par_rows(par: &dyn Parallel, b: usize, w: usize, out: &mut [f32], f: &(dyn Fn(usize, usize, &mut [f32]) + Sync)) {
+fn par_rows(
+    par: &dyn Parallel,
+    b: usize,
+    w: usize,
+    out: &mut [f32],
+    f: &(dyn Fn(usize, usize, &mut [f32]) + Sync),
+) {
     let threads = if b < 4 { 1 } else { par.threads().min(b) };
     if threads == 1 {
         return f(0, b, &mut out[..b * w]);
@@ -470,12 +476,32 @@ impl EpsModel {
         // per-row norms, split over the threads by rows
         let gn = |src: &[f32], dst: &mut [f32], n: &Norm, eps: f32, act: bool| {
             par_rows(par, b, d, dst, &|r0, r1, o| {
-                group_norm(v, &src[r0 * d..r1 * d], o, r1 - r0, d, GN_GROUPS, &n.gamma, &n.beta, eps, act)
+                group_norm(
+                    v,
+                    &src[r0 * d..r1 * d],
+                    o,
+                    r1 - r0,
+                    d,
+                    GN_GROUPS,
+                    &n.gamma,
+                    &n.beta,
+                    eps,
+                    act,
+                )
             })
         };
         let ln = |src: &[f32], dst: &mut [f32], n: &Norm| {
             par_rows(par, b, inner, dst, &|r0, r1, o| {
-                layer_norm(v, &src[r0 * inner..r1 * inner], o, r1 - r0, inner, &n.gamma, &n.beta, 1e-5)
+                layer_norm(
+                    v,
+                    &src[r0 * inner..r1 * inner],
+                    o,
+                    r1 - r0,
+                    inner,
+                    &n.gamma,
+                    &n.beta,
+                    1e-5,
+                )
             })
         };
         par_linear(par, v, &self.in_layer, x, b, h, Epilogue::None);
@@ -501,7 +527,9 @@ impl EpsModel {
             par_linear(par, v, &s.to_out, a, b, z, Epilogue::Accumulate);
             ln(&*z, &mut *u, &s.ln3);
             par_linear(par, v, &s.ff1, u, b, f, Epilogue::None);
-            par_rows(par, b, ff, g, &|r0, r1, o| geglu(v, &f[r0 * 2 * ff..r1 * 2 * ff], o, r1 - r0, ff));
+            par_rows(par, b, ff, g, &|r0, r1, o| {
+                geglu(v, &f[r0 * 2 * ff..r1 * 2 * ff], o, r1 - r0, ff)
+            });
             par_linear(par, v, &s.ff2, g, b, z, Epilogue::Accumulate);
             par_linear(par, v, &s.proj_out, z, b, h, Epilogue::Accumulate);
         }
