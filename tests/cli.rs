@@ -64,3 +64,131 @@ fn inspect_reports_invalid_model_and_refuses_non_safetensors() {
     let (ok, _, err) = inspect(&[q.to_str().unwrap()]);
     assert!(!ok && err.contains("not a valid safetensors file"), "{err}");
 }
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
+    // the README's main job, on the shipped defaults
+    let out = common::scratch_dir("once");
+    let o = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
+        .current_dir(root())
+        .args(["once", "weights/objects/mug.ply", "--task", "use", "--seed", "3", "--out"])
+        .arg(&out)
+        .env("PARTDEX_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["category"], "mug");
+    assert_eq!(v["model_id"], "compact-synth-s0");
+    assert_eq!(v["candidates"].as_array().unwrap().len(), 8); // 4 parts × 2 samples
+    assert_eq!(v["best"]["theta"].as_array().unwrap().len(), 48);
+    assert_eq!(v["best"]["joints"].as_array().unwrap().len(), 21);
+    assert!(v["parts"].as_array().unwrap().iter().all(|p| p["status"] == "used"));
+    let png = std::fs::read(out.join("grasp.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let obj = std::fs::read_to_string(out.join("hand.obj")).unwrap();
+    assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 778);
+    assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), 1538);
+    let ply = partdex::ply::read_ply(&out.join("object.ply")).unwrap();
+    assert_eq!(ply.points.len(), 6000);
+    // same seed, same answer
+    let again = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
+        .current_dir(root())
+        .args(["once", "weights/objects/mug.ply", "--task", "use", "--seed", "3"])
+        .env("PARTDEX_LOG", "error")
+        .output()
+        .unwrap();
+    let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(v["best"], w["best"]);
+    assert_eq!(v["candidates"], w["candidates"]);
+}
+
+#[test]
+fn once_refuses_bad_input_with_a_message() {
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
+            .current_dir(root())
+            .args(args)
+            .env("PARTDEX_LOG", "error")
+            .output()
+            .unwrap()
+    };
+    let o = run(&["once", "weights/objects/mug.ply", "--task", "juggle"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown task `juggle`"));
+    let o = run(&["once", "weights/objects/mug.ply", "--task", "use", "--lambda=-1"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("lambda"));
+    let o = run(&["once", "no/such.ply", "--task", "use"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no/such.ply"));
+    let o = run(&["once", "weights/objects/mug.ply", "--task", "use", "--weights", "synth:huge:1"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown config `huge`"));
+}
+
+#[test]
+fn bench_prints_a_table_and_json() {
+    // the fixture request as a PLY, so that its labels match the tiny fixture bank
+    let f = partdex::st::StFile::open(&common::fixture("tiny-request.safetensors")).unwrap();
+    let pts = f.f32("input.points", None).unwrap();
+    let mask = f.int("input.part_mask", None).unwrap();
+    let mut ply = String::from("ply\nformat ascii 1.0\ncomment category mug\n");
+    for (n, l) in ["body", "handle", "rim", "logo"].iter().enumerate() {
+        ply += &format!("comment part {n} {l}\n");
+    }
+    ply += &format!("element vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty ushort part_mask\nend_header\n", mask.len());
+    for (p, m) in pts.chunks_exact(3).zip(&mask) {
+        ply += &format!("{} {} {} {m}\n", p[0], p[1], p[2]);
+    }
+    let obj = common::scratch_dir("bench").join("mug.ply");
+    std::fs::write(&obj, ply).unwrap();
+    let fx = root().join("tests/fixtures");
+    let base = |json: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_partdex-infer"));
+        c.current_dir(root())
+            .args([
+                "bench",
+                "--sweep",
+                "1x1,3x2",
+                "--reps",
+                "2",
+                "--warmup",
+                "1",
+                "--threads-list",
+                "1,2",
+                "--object",
+            ])
+            .arg(&obj)
+            .arg("--weights")
+            .arg(fx.join("tiny-f32.safetensors"))
+            .arg("--bank")
+            .arg(fx.join("tiny-bank.safetensors"))
+            .arg("--hand")
+            .arg(fx.join("hand-test.safetensors"))
+            .env("PARTDEX_LOG", "error");
+        if json {
+            c.arg("--json");
+        }
+        c.output().unwrap()
+    };
+    let o = base(false);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        t.contains("| threads | parts | samples |")
+            && t.contains("p99 ms")
+            && t.contains("kernels"),
+        "{t}"
+    );
+    assert_eq!(t.lines().filter(|l| l.starts_with("| 1 |") || l.starts_with("| 2 |")).count(), 4);
+    let j = base(true);
+    assert!(j.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&j.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    assert!(rows.iter().all(|r| r["reps"] == 2 && r["total_ms"]["p50"].as_f64().unwrap() > 0.0));
+    assert_eq!(rows[1]["parts"], 3);
+    assert_eq!(v["machine"]["model"], "tiny-synth-s1");
+}

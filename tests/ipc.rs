@@ -361,3 +361,36 @@ fn no_daemon_is_a_typed_error() {
         other => panic!("expected NoDaemon, got {other:?}"),
     }
 }
+
+#[test]
+fn sigterm_and_sigint_shut_the_daemon_down_gracefully() {
+    let _serial = serial();
+    for signal in ["-TERM", "-INT"] {
+        let p = prefix(&format!("signal{signal}"));
+        let mut d = spawn(&p, &tiny_files());
+        let req = common::model::OwnedRequest::from_fixture("tiny");
+        {
+            let client = Client::connect(&p, T).unwrap();
+            client.call(T, |r| tiny_request(r, &req, 1)).unwrap();
+        }
+        let pid = d.0.id().to_string();
+        assert!(Command::new("kill").args([signal, &pid]).status().unwrap().success());
+        let start = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = d.0.try_wait().unwrap() {
+                break s;
+            }
+            assert!(start.elapsed() < Duration::from_secs(10), "daemon ignored {signal}");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        assert!(status.success(), "{signal}: exit status {status:?}");
+        // its services are gone with it
+        assert!(
+            matches!(
+                Client::connect(&p, Duration::from_millis(200)),
+                Err(ClientError::NoDaemon { .. })
+            ),
+            "{signal}"
+        );
+    }
+}
