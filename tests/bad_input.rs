@@ -218,3 +218,35 @@ fn mismatched_weights_file_is_refused_naming_the_tensor() {
     let e = partdex::engine::Engine::new(m, bank, hand, Default::default()).unwrap_err();
     assert!(e.to_string().contains("text_dim 768"), "{e}");
 }
+
+#[test]
+fn non_finite_hand_is_a_status_not_a_grasp() {
+    // finite but absurd shape blend shapes: finite grasps, overflowing vertices
+    use common::Parts;
+    let mut parts = Parts::read(&common::fixture("hand-test.safetensors"));
+    let i = parts.find("shapedirs");
+    for c in parts.tensors[i].3.chunks_exact_mut(4) {
+        c.copy_from_slice(&3.0e38f32.to_le_bytes());
+    }
+    let path = common::scratch_dir("nonfinite-hand").join("hand.safetensors");
+    parts.write(&path);
+    let hand = partdex::hand::HandModel::load(&path).unwrap(); // finite, so accepted
+    let m = std::sync::Arc::new(common::model::model("tiny"));
+    let bank = std::sync::Arc::new(
+        partdex::bank::Bank::load(&common::fixture("tiny-bank.safetensors")).unwrap(),
+    );
+    let mut eng = partdex::engine::Engine::new(
+        m,
+        bank,
+        std::sync::Arc::new(partdex::hand::lbs::HandLbs::new(hand)),
+        Default::default(),
+    )
+    .unwrap();
+    let mut resp = eng.response();
+    let req = OwnedRequest::from_fixture("tiny");
+    assert!(matches!(
+        req.with(|q| eng.infer(q, &mut resp)),
+        Err(InferError::NonFiniteOutput { .. })
+    ));
+    assert!(resp.best_vertices.iter().flatten().all(|v| v.is_finite()));
+}

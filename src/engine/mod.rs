@@ -483,6 +483,19 @@ impl Engine {
                 }
             });
         }
+        // nothing non-finite reaches the controller: the hand of every candidate is checked too
+        // (finite grasps can still overflow a vertex for absurd translations)
+        let nv = self.hand.hand.n_verts;
+        for c in 0..b {
+            let finite_hand = ws.joints[c].iter().flatten().all(|v| v.is_finite())
+                && ws.verts[c * nv..(c + 1) * nv].iter().flatten().all(|v| v.is_finite());
+            if !finite_hand || !ws.e[c].is_finite() {
+                return Err(InferError::NonFiniteOutput {
+                    part: ws.cand[c].0,
+                    sample: ws.cand[c].1,
+                });
+            }
+        }
         let best = crate::select::select(&ws.e[..b]).unwrap_or(0);
         for c in 0..b {
             let mut grasp = [0f32; 61];
@@ -496,7 +509,6 @@ impl Engine {
         }
         resp.best = best;
         resp.best_joints = ws.joints[best];
-        let nv = self.hand.hand.n_verts;
         resp.best_vertices.extend_from_slice(&ws.verts[best * nv..(best + 1) * nv]);
         drop(span);
         let t6 = Instant::now();
