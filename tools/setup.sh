@@ -8,7 +8,7 @@ if [ ! -x "$here/.venv/bin/python" ]; then
   "$py" -m venv "$here/.venv"
 fi
 "$here/.venv/bin/python" -m pip install --quiet --upgrade pip
-"$here/.venv/bin/python" -m pip install --quiet -r "$here/requirements.txt"
+"$here/.venv/bin/python" -m pip install --quiet -r "$here/requirements.txt" -c "$here/constraints.txt"
 "$here/.venv/bin/python" - <<'PY'
 import torch, numpy, safetensors
 print(f"tools/.venv ready: torch {torch.__version__}, numpy {numpy.__version__}, safetensors {safetensors.__version__}")
