@@ -263,7 +263,6 @@ def _tube(bld, base_loop, joints, dirs, first, r, n, stations, name, J, first_no
         total = axial
         ring = bld.add_ring(pts, owner, name, axial=axial, centre=centre)
         if frac == 0.0:
-            bld.info[ring[0]]["joint_ring"] = j
             for vi in ring:
                 bld.info[vi]["joint_ring"] = j
         bld.zipper(prev, ring)

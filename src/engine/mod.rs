@@ -283,7 +283,6 @@ impl Engine {
                 max: self.caps.max_candidates,
             });
         }
-        let n_points = model.config.n_points;
         let all = req.points.len();
         resample_indices(
             stream_seed(req.seed, TAG_RESAMPLE_OBJECT, 0, 0),
@@ -306,7 +305,6 @@ impl Engine {
                 *o = req.points[idx[i as usize] as usize];
             }
         }
-        let _ = n_points;
         let t2 = Instant::now();
 
         drop(span);

@@ -132,6 +132,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
     let notifier = resp_ev.notifier_builder().create().map_err(ipc("create notifier"))?;
 
     let model_id = engine.model().model_id.clone();
+    let mut model_id_bytes = [0u8; MODEL_ID_BYTES];
+    write_str(&mut model_id_bytes, &model_id);
     let mut answer = engine.response();
     let mut stats = ServeStats::default();
     let mut last_error = [0u8; ERROR_BYTES];
@@ -218,11 +220,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                     served: stats.served,
                     errors: stats.errors,
                     last_error,
-                    model_id: {
-                        let mut b = [0u8; MODEL_ID_BYTES];
-                        write_str(&mut b, &model_id);
-                        b
-                    },
+                    model_id: model_id_bytes,
                 });
                 let _ = h.send();
             }

@@ -94,11 +94,11 @@ impl PointEncoder {
                     }
                     bf[o] = (b[o] as f64 - mean[o] as f64 * s) as f32;
                 }
-                let storage = match l.storage_of(&wname) {
-                    // encoders are compute-bound: keep them f32 unless asked otherwise
-                    Storage::F32 => Storage::F32,
-                    s if l.storage != super::WeightStorage::AsStored => s,
-                    _ => Storage::F32,
+                // encoders are compute-bound: f32 unless a storage is asked for explicitly
+                let storage = if l.storage == super::WeightStorage::AsStored {
+                    Storage::F32
+                } else {
+                    l.storage_of(&wname)
                 };
                 mlp.push(PackedLinear::new(&wf, c_out, c_in, Some(&bf), storage));
                 c_in = c_out;

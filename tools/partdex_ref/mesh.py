@@ -42,7 +42,7 @@ def signed_volume(v: np.ndarray, faces: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
-def close_loop(loop, boundary_dir_faces=True):
+def close_loop(loop):
     """Fan of triangles closing a boundary loop (orientation consistent with the surface)."""
     return np.array([(loop[0], loop[i + 1], loop[i]) for i in range(1, len(loop) - 1)], dtype=np.int64)
 
