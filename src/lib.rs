@@ -14,6 +14,7 @@
 //! - [`st`]: memory-mapped safetensors access shared by every file reader;
 //! - [`inspect`]: the report behind `partdex-infer inspect`;
 //! - [`ply`]: PLY point clouds with part masks;
+//! - [`eval`]: the held-out evaluation behind `partdex-infer eval` (hand-mesh penetration, contact, part selection);
 //! - [`error`]: typed load errors.
 
 #![warn(missing_docs)]
@@ -27,6 +28,7 @@ pub mod config;
 pub mod diffusion;
 pub mod engine;
 pub mod error;
+pub mod eval;
 pub mod hand;
 pub mod inspect;
 pub mod ipc;

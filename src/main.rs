@@ -151,6 +151,30 @@ enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
+    /// Evaluate the model on the held-out set (part selection, contact, penetration, diversity,
+    /// distance to ground truth) against random part selection; prints a Markdown table.
+    Eval {
+        /// The set folder (PLY objects + ground-truth.safetensors, from tools/make_dataset.py).
+        #[arg(long, default_value = partdex::eval::DEFAULT_SET)]
+        set: PathBuf,
+        /// Seeds per object and task (0..n).
+        #[arg(long, default_value_t = 4)]
+        seeds: u64,
+        /// Samples per part.
+        #[arg(long, default_value_t = 4)]
+        samples: usize,
+        /// λ of the consistency measure (m).
+        #[arg(long, default_value_t = 0.005)]
+        lambda: f32,
+        /// Only objects whose name contains this.
+        #[arg(long)]
+        only: Option<String>,
+        /// Also write the report as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Run the daemon: serve grasp requests over iceoryx2 until SIGINT/SIGTERM.
     Serve {
         /// Service prefix.
@@ -271,6 +295,18 @@ fn main() -> ExitCode {
         }),
         Command::Bench { object, task, threads_list, sweep, reps, warmup, json, engine } => {
             bench(&object, &task, &threads_list, &sweep, reps, warmup, json, &engine)
+        }
+        Command::Eval { set, seeds, samples, lambda, only, json, engine } => {
+            partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
+                let o = partdex::eval::EvalOptions { set, seeds, samples, lambda, filter: only };
+                let rep = partdex::eval::run(&mut eng, &o, |l| eprintln!("{l}"))?;
+                println!("{}", partdex::eval::markdown(&rep));
+                if let Some(path) = json {
+                    let text = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+                    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+                }
+                Ok(())
+            })
         }
         Command::Serve { prefix, wait, spin_us, heartbeat_ms, max_requests, engine } => {
             partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {

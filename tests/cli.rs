@@ -192,3 +192,67 @@ fn bench_prints_a_table_and_json() {
     assert_eq!(rows[1]["parts"], 3);
     assert_eq!(v["machine"]["model"], "tiny-synth-s1");
 }
+
+fn eval_cmd(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
+        .current_dir(root())
+        .arg("eval")
+        .args(args)
+        .env("PARTDEX_LOG", "error")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
+    let dir = common::scratch_dir("eval");
+    let json = dir.join("eval.json");
+    let args = ["--only", "test-mug-00", "--seeds", "2", "--samples", "1", "--json", json.to_str().unwrap()];
+    let o = eval_cmd(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    for s in ["| split | selection |", "| held-out object | consistency |", "| held-out object | random part |", "| all | ground truth |"] {
+        assert!(table.contains(s), "missing `{s}` in\n{table}");
+    }
+    let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(rep["objects"], 1);
+    let rows = rep["rows"].as_array().unwrap();
+    let row = |split: &str, sel: &str| {
+        rows.iter().find(|r| r["split"] == split && r["selection"] == sel).unwrap().clone()
+    };
+    // one mug: 3 tasks × 2 seeds answered by the engine
+    assert_eq!(row("held-out object", "consistency")["requests"], 6);
+    assert_eq!(row("held-out object", "random part")["requests"], 6);
+    for r in rows {
+        for k in ["part_accuracy", "part_accuracy_within", "on_part_contact", "contact_ratio"] {
+            let v = r[k].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&v), "{k} = {v}");
+        }
+        assert!(r["penetration_depth_mm"].as_f64().unwrap() >= 0.0);
+        assert!(r["penetration_volume_cm3"].as_f64().unwrap() >= 0.0);
+    }
+    // the generator's grasps, measured exactly: on the task's part, touching, shallow
+    let gt = row("all", "ground truth");
+    assert_eq!(gt["part_accuracy"], 1.0);
+    assert!(gt["requests"].as_u64().unwrap() >= 3);
+    assert!(gt["contact_ratio"].as_f64().unwrap() >= 0.9, "{gt}");
+    assert!(gt["on_part_contact"].as_f64().unwrap() >= 0.9, "{gt}");
+    assert!(gt["penetration_depth_mm"].as_f64().unwrap() < 8.0, "{gt}");
+    // deterministic
+    let again = eval_cmd(&args);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), table);
+}
+
+#[test]
+fn eval_refuses_a_missing_or_foreign_set() {
+    let o = eval_cmd(&["--set", "no/such/set"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no/such/set/ground-truth.safetensors"), "{err}");
+    let dir = common::scratch_dir("eval-foreign");
+    std::fs::copy(common::fixture("tiny-f32.safetensors"), dir.join("ground-truth.safetensors")).unwrap();
+    let o = eval_cmd(&["--set", dir.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("expected `partdex-eval/1`"), "{err}");
+}

@@ -221,14 +221,21 @@ VARIANTS = [(1.0, 1.0, 1.0), (0.85, 1.15, 1.1), (1.15, 0.85, 0.9)]
 
 
 def make_object(category: str, variant: int, n_points: int):
+    """Shipped sample object ``variant`` (0, 1, 2) of ``category``: (points f32, mask u16, labels)."""
     seed = 1000 * (CATEGORIES.index(category) + 1) + variant
+    return make_object_k(category, VARIANTS[variant], seed, n_points)
+
+
+def make_object_k(category: str, k, seed: int, n_points: int):
+    """An object of ``category`` with proportion factors ``k`` (3 floats, 1 = base size), its
+    surface points drawn from ``np.random.default_rng(seed)``: (points f32, mask u16, labels)."""
     s = Sampler(np.random.default_rng(seed))
-    out = BUILDERS[category](s, VARIANTS[variant])
+    out = BUILDERS[category](s, k)
     labels, fine = out[0], out[1]
     pts, coarse = s.sample(n_points)
     if category == "pen":  # the nib cone was built on the x axis: lift it onto the barrel axis
         nib = np.array([c == "nib" for c in coarse])
-        r = 0.0055 * VARIANTS[variant][1]
+        r = 0.0055 * k[1]
         pts[nib, 2] += r
     coarse = np.array(coarse)
     mask = np.zeros(len(pts), dtype=np.uint16)

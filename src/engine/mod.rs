@@ -214,6 +214,11 @@ impl Engine {
         &self.hand
     }
 
+    /// The hand, shared (for callers that keep it while the engine serves requests).
+    pub fn hand_shared(&self) -> Arc<HandLbs> {
+        Arc::clone(&self.hand)
+    }
+
     /// The kernel variant in use.
     pub fn variant(&self) -> Variant {
         self.model.variant

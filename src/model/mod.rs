@@ -66,6 +66,8 @@ pub struct Model {
     pub scale: Vec<f32>,
     /// Model identifier (from the weights' metadata).
     pub model_id: String,
+    /// What the weights were trained on (the metadata's `trained_on`).
+    pub trained_on: String,
 }
 
 pub(crate) struct Loader<'a> {
@@ -134,6 +136,7 @@ impl Model {
             offset: l.f32("normalizer.offset")?.to_vec(),
             scale: l.f32("normalizer.scale")?.to_vec(),
             model_id: w.meta.model_id.clone(),
+            trained_on: w.meta.trained_on.clone(),
         })
     }
 

@@ -1,0 +1,461 @@
+//! `partdex-infer eval`: the model's grasps on a held-out set, measured on the stand-in hand.
+//!
+//! The set (`weights/eval/`, written by `tools/make_dataset.py`) is a folder of PLY objects and
+//! `ground-truth.safetensors`: metadata `format = "partdex-eval/1"`, `objects` (JSON list of
+//! `{name, file, category, split, tasks: {task: part_label}}`) and one `[G, 61]` f32 tensor of
+//! ground-truth grasps per `{name}/{task}`.
+//!
+//! For every object × task × seed the engine answers one request; the answer is measured twice:
+//! as the engine selects it (geometric consistency, SPEC §5) and with a *random part* instead (the
+//! paper's ablation: a part drawn from the seed among the used parts, its first sample). The
+//! ground-truth grasps themselves are measured too, as the reference row. Metrics
+//! (definitions in `docs/RESULTS.md`):
+//! - part-selection accuracy: the selected part is the task's part (strict), or a part whose
+//!   points lie ≥ 90 % inside the task's part (a fine part of it, e.g. a mug's rim of its body);
+//! - on-part contact: the hand comes within 5 mm of a point of the task's part;
+//! - contact ratio: the hand comes within 5 mm of the object or holds an object point inside;
+//! - penetration depth: the largest distance to the hand surface of an object point inside the
+//!   wrist-closed hand mesh (mm; 0 when none);
+//! - penetration volume: the volume of the object's voxel solid (3 mm voxels) inside the hand (cm³);
+//! - diversity: per object × task, the variance over seeds of each grasp parameter, averaged over
+//!   the 48 pose parameters (rad²) and the 3 translation parameters (cm²);
+//! - nearest ground truth: the mean distance of the 21 joints to those of the closest
+//!   ground-truth grasp of the same object and task (cm).
+
+pub mod mesh;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::engine::{Engine, PartStatus, Request};
+use crate::hand::lbs::HandLbs;
+use crate::rng::{stream_seed, Xoshiro256pp};
+use crate::st::StFile;
+use mesh::{ClosedMesh, VoxelSolid};
+
+/// Default location of the evaluation set.
+pub const DEFAULT_SET: &str = "weights/eval";
+/// Contact distance of the contact metrics (m).
+pub const CONTACT_M: f32 = 0.005;
+/// Voxel edge of the object solids (m).
+pub const VOXEL_M: f32 = 0.003;
+/// Stream tag of the random-part ablation's draw.
+const TAG_RANDOM_PART: u64 = 0x72_616e_6470; // "randp"
+
+/// One object of the set, as listed in the metadata.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+pub struct SetObject {
+    /// Unique name.
+    pub name: String,
+    /// PLY file, relative to the set folder.
+    pub file: String,
+    /// Category.
+    pub category: String,
+    /// "held-out object" or "held-out category".
+    pub split: String,
+    /// Task → the part label the task calls for.
+    pub tasks: BTreeMap<String, String>,
+}
+
+/// Options of one evaluation run.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// The set folder.
+    pub set: PathBuf,
+    /// Seeds per object × task (seeds 0..n).
+    pub seeds: u64,
+    /// Samples per part.
+    pub samples: usize,
+    /// λ of the consistency measure (m).
+    pub lambda: f32,
+    /// Keep only objects whose name contains this.
+    pub filter: Option<String>,
+}
+
+/// Sums of one (split, selection) cell of the table.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Cell {
+    /// Requests measured.
+    pub n: usize,
+    /// Selected part is the task's part.
+    pub part_strict: usize,
+    /// Selected part is the task's part or lies inside it.
+    pub part_within: usize,
+    /// The hand touches the task's part.
+    pub on_part: usize,
+    /// The hand touches the object.
+    pub contact: usize,
+    /// Sum of penetration depths (m).
+    pub pen_depth: f64,
+    /// Sum of penetration volumes (m³).
+    pub pen_volume: f64,
+    /// Sum of nearest-ground-truth joint distances (m) and how many requests had ground truth.
+    pub gt_dist: f64,
+    /// Requests with ground truth.
+    pub gt_n: usize,
+    /// Sums of per-(object, task) diversities: pose (rad²), translation (m²), and their count.
+    pub div_theta: f64,
+    /// See `div_theta`.
+    pub div_tau: f64,
+    /// See `div_theta`.
+    pub div_n: usize,
+}
+
+/// One row of the result table (means).
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// "held-out object", "held-out category" or "all".
+    pub split: String,
+    /// "consistency" (the engine's selection) or "random part".
+    pub selection: String,
+    /// Requests.
+    pub requests: usize,
+    /// Part-selection accuracy, strict.
+    pub part_accuracy: f64,
+    /// Part-selection accuracy counting fine parts of the task's part.
+    pub part_accuracy_within: f64,
+    /// Share of grasps touching the task's part.
+    pub on_part_contact: f64,
+    /// Contact ratio.
+    pub contact_ratio: f64,
+    /// Mean penetration depth (mm).
+    pub penetration_depth_mm: f64,
+    /// Mean penetration volume (cm³).
+    pub penetration_volume_cm3: f64,
+    /// Mean per-parameter pose variance (rad²).
+    pub diversity_theta: f64,
+    /// Mean per-axis translation variance (cm²).
+    pub diversity_translation_cm2: f64,
+    /// Mean joint distance to the nearest ground-truth grasp (cm).
+    pub nearest_gt_cm: f64,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Model id of the weights.
+    pub model_id: String,
+    /// `trained_on` of the weights.
+    pub trained_on: String,
+    /// Seeds per object × task.
+    pub seeds: u64,
+    /// Samples per part.
+    pub samples: usize,
+    /// Objects evaluated.
+    pub objects: usize,
+    /// Table rows.
+    pub rows: Vec<Row>,
+}
+
+struct Measured {
+    grasp: [f32; 61],
+    strict: bool,
+    within: bool,
+    on_part: bool,
+    contact: bool,
+    depth: f32,
+    volume: f64,
+    gt: Option<f32>,
+}
+
+/// Read the set's object list.
+pub fn read_set(set: &Path) -> Result<(StFile, Vec<SetObject>), String> {
+    let gt_path = set.join("ground-truth.safetensors");
+    let st = StFile::open(&gt_path).map_err(|e| e.to_string())?;
+    let fmt = st.meta("format").map_err(|e| e.to_string())?;
+    if fmt != "partdex-eval/1" {
+        return Err(format!("{}: format `{fmt}`, expected `partdex-eval/1`", gt_path.display()));
+    }
+    let objs: Vec<SetObject> = serde_json::from_str(st.meta("objects").map_err(|e| e.to_string())?)
+        .map_err(|e| format!("{}: metadata `objects`: {e}", gt_path.display()))?;
+    Ok((st, objs))
+}
+
+/// Run the evaluation; `progress` receives one line per object.
+pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str)) -> Result<Report, String> {
+    let (st, objs) = read_set(&o.set)?;
+    let hand_arc = engine.hand_shared();
+    let hand: &HandLbs = &hand_arc;
+    let nv = hand.hand.n_verts;
+    let faces = hand.hand.faces.clone();
+    let wrist = hand.hand.wrist_boundary;
+    let mut hws = hand.workspace();
+    let mut verts = vec![[0f32; 3]; nv];
+    let mut joints = [[0f32; 3]; 21];
+    let mut cells: BTreeMap<(String, &'static str), Cell> = BTreeMap::new();
+    let mut resp = engine.response();
+    let mut n_objects = 0;
+    for obj in &objs {
+        if o.filter.as_deref().is_some_and(|f| !obj.name.contains(f)) {
+            continue;
+        }
+        n_objects += 1;
+        let path = o.set.join(&obj.file);
+        let pc = crate::ply::read_ply(&path).map_err(|e| e.to_string())?;
+        let mask = pc.part_mask.clone().ok_or_else(|| format!("{}: no part_mask", path.display()))?;
+        let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+        let solid = VoxelSolid::new(&pc.points, VOXEL_M);
+        let mut line = format!("{:<26}", obj.name);
+        for (task, part) in &obj.tasks {
+            let target = labels
+                .iter()
+                .position(|l| l == part)
+                .ok_or_else(|| format!("{}: task `{task}` names part `{part}` the object lacks", obj.name))?;
+            let (gt_grasps, gt_joints) = ground_truth(&st, &format!("{}/{}", obj.name, task), hand)?;
+            for g in &gt_grasps {
+                hand.forward(g, &mut hws, &mut verts, &mut joints);
+                let m = measure(
+                    &pc.points, &mask, target, target, &verts, &joints, &faces, &wrist, &solid, &[], *g,
+                );
+                for split in [obj.split.as_str(), "all"] {
+                    add(cells.entry((split.to_string(), MODES[2])).or_default(), &m);
+                }
+            }
+            if gt_grasps.len() >= 2 {
+                let (dt, dtau) = diversity(&gt_grasps);
+                for split in [obj.split.as_str(), "all"] {
+                    let c = cells.entry((split.to_string(), MODES[2])).or_default();
+                    c.div_theta += dt;
+                    c.div_tau += dtau;
+                    c.div_n += 1;
+                }
+            }
+            let mut picked: [Vec<[f32; 61]>; 2] = [Vec::new(), Vec::new()];
+            let mut ok = [0usize; 2];
+            for seed in 0..o.seeds {
+                let req = Request {
+                    seed,
+                    samples_per_part: o.samples,
+                    lambda: o.lambda,
+                    min_part_points: crate::engine::request::DEFAULT_MIN_PART_POINTS,
+                    category: &obj.category,
+                    task,
+                    part_labels: &labels,
+                    points: &pc.points,
+                    part_mask: &mask,
+                };
+                engine.infer(&req, &mut resp).map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+                let used: Vec<u16> = resp
+                    .parts
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| matches!(s, PartStatus::Used { .. }))
+                    .map(|(n, _)| n as u16)
+                    .collect();
+                let mut rng = Xoshiro256pp::new(stream_seed(seed, TAG_RANDOM_PART, 0, 0));
+                let rand_part = used[(rng.next_u64() % used.len().max(1) as u64) as usize];
+                let choices = [
+                    resp.best_candidate().map(|c| (c.part, c.grasp)),
+                    resp.candidates.iter().find(|c| c.part == rand_part && c.sample == 0).map(|c| (c.part, c.grasp)),
+                ];
+                for (mode, ch) in choices.into_iter().enumerate() {
+                    let Some((part_n, grasp)) = ch else { continue };
+                    hand.forward(&grasp, &mut hws, &mut verts, &mut joints);
+                    let m = measure(
+                        &pc.points, &mask, part_n as usize, target, &verts, &joints, &faces, &wrist, &solid,
+                        &gt_joints, grasp,
+                    );
+                    ok[mode] += m.strict as usize;
+                    picked[mode].push(m.grasp);
+                    for split in [obj.split.as_str(), "all"] {
+                        let c = cells.entry((split.to_string(), MODES[mode])).or_default();
+                        add(c, &m);
+                    }
+                }
+            }
+            for (mode, grasps) in picked.iter().enumerate() {
+                if grasps.len() >= 2 {
+                    let (dt, dtau) = diversity(grasps);
+                    for split in [obj.split.as_str(), "all"] {
+                        let c = cells.entry((split.to_string(), MODES[mode])).or_default();
+                        c.div_theta += dt;
+                        c.div_tau += dtau;
+                        c.div_n += 1;
+                    }
+                }
+            }
+            let _ = write!(line, " {task}:{}/{}", ok[0], o.seeds);
+        }
+        progress(&line);
+    }
+    let model = engine.model();
+    let mut rows = Vec::new();
+    for split in ["held-out object", "held-out category", "all"] {
+        for mode in MODES {
+            if let Some(c) = cells.get(&(split.to_string(), mode)) {
+                rows.push(row(split, mode, c));
+            }
+        }
+    }
+    Ok(Report {
+        model_id: model.model_id.clone(),
+        trained_on: model.trained_on.clone(),
+        seeds: o.seeds,
+        samples: o.samples,
+        objects: n_objects,
+        rows,
+    })
+}
+
+/// Selection modes, in table order: the engine's answer, the random-part ablation, and the
+/// ground-truth grasps themselves (the data's own quality under the same measures).
+const MODES: [&str; 3] = ["consistency", "random part", "ground truth"];
+
+/// Ground-truth grasps of `key` and their 21 joints (empty when the pair has none).
+type GroundTruth = (Vec<[f32; 61]>, Vec<[[f32; 3]; 21]>);
+
+fn ground_truth(st: &StFile, key: &str, hand: &HandLbs) -> Result<GroundTruth, String> {
+    let Ok(e) = st.entry(key) else { return Ok((Vec::new(), Vec::new())) };
+    if e.shape.len() != 2 || e.shape[1] != 61 {
+        return Err(format!("ground truth `{key}`: shape {:?}, expected [G, 61]", e.shape));
+    }
+    let g = st.f32(key, None).map_err(|e| e.to_string())?;
+    let mut ws = hand.workspace();
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let (mut grasps, mut joints) = (Vec::new(), Vec::new());
+    for row in g.chunks_exact(61) {
+        let mut j = [[0f32; 3]; 21];
+        hand.forward(row, &mut ws, &mut verts, &mut j);
+        grasps.push(std::array::from_fn(|k| row[k]));
+        joints.push(j);
+    }
+    Ok((grasps, joints))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn measure(
+    pts: &[[f32; 3]],
+    mask: &[u16],
+    part_n: usize,
+    target: usize,
+    verts: &[[f32; 3]],
+    joints: &[[f32; 3]; 21],
+    faces: &[[u32; 3]],
+    wrist: &[u32],
+    solid: &VoxelSolid,
+    gt: &[[[f32; 3]; 21]],
+    grasp: [f32; 61],
+) -> Measured {
+    let bit = |i: usize, n: usize| (mask[i] >> n) & 1 == 1;
+    let strict = part_n == target;
+    let (mut in_sel, mut n_sel) = (0usize, 0usize);
+    for i in 0..pts.len() {
+        if bit(i, part_n) {
+            n_sel += 1;
+            in_sel += bit(i, target) as usize;
+        }
+    }
+    let within = strict || (n_sel > 0 && in_sel as f64 >= 0.9 * n_sel as f64);
+    let closed = ClosedMesh::hand(verts, faces, wrist);
+    let (mut contact, mut on_part, mut depth) = (false, false, 0f32);
+    for (i, p) in pts.iter().enumerate() {
+        if !closed.near_box(*p, CONTACT_M) {
+            continue;
+        }
+        let inside = closed.contains(*p);
+        let d = closed.distance(*p);
+        if inside {
+            depth = depth.max(d);
+        }
+        if inside || d < CONTACT_M {
+            contact = true;
+            on_part |= bit(i, target);
+        }
+    }
+    let volume = solid.volume_where(closed.lo(), closed.hi(), |c| closed.contains(c));
+    let gt_d = gt
+        .iter()
+        .map(|g| {
+            let s: f32 = (0..21)
+                .map(|j| {
+                    let d: [f32; 3] = std::array::from_fn(|k| joints[j][k] - g[j][k]);
+                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+                })
+                .sum();
+            s / 21.0
+        })
+        .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))));
+    Measured { grasp, strict, within, on_part, contact, depth, volume, gt: gt_d }
+}
+
+fn add(c: &mut Cell, m: &Measured) {
+    c.n += 1;
+    c.part_strict += m.strict as usize;
+    c.part_within += m.within as usize;
+    c.on_part += m.on_part as usize;
+    c.contact += m.contact as usize;
+    c.pen_depth += m.depth as f64;
+    c.pen_volume += m.volume;
+    if let Some(d) = m.gt {
+        c.gt_dist += d as f64;
+        c.gt_n += 1;
+    }
+}
+
+/// Mean per-parameter variance over `grasps` of the pose (48) and translation (3) parameters.
+fn diversity(grasps: &[[f32; 61]]) -> (f64, f64) {
+    let n = grasps.len() as f64;
+    let var = |k: usize| {
+        let mean = grasps.iter().map(|g| g[k] as f64).sum::<f64>() / n;
+        grasps.iter().map(|g| (g[k] as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    };
+    let theta = (0..48).map(var).sum::<f64>() / 48.0;
+    let tau = (58..61).map(var).sum::<f64>() / 3.0;
+    (theta, tau)
+}
+
+fn row(split: &str, mode: &str, c: &Cell) -> Row {
+    let r = |a: usize| if c.n == 0 { 0.0 } else { a as f64 / c.n as f64 };
+    let m = |a: f64, n: usize| if n == 0 { f64::NAN } else { a / n as f64 };
+    Row {
+        split: split.to_string(),
+        selection: mode.to_string(),
+        requests: c.n,
+        part_accuracy: r(c.part_strict),
+        part_accuracy_within: r(c.part_within),
+        on_part_contact: r(c.on_part),
+        contact_ratio: r(c.contact),
+        penetration_depth_mm: m(c.pen_depth, c.n) * 1e3,
+        penetration_volume_cm3: m(c.pen_volume, c.n) * 1e6,
+        diversity_theta: m(c.div_theta, c.div_n),
+        diversity_translation_cm2: m(c.div_tau, c.div_n) * 1e4,
+        nearest_gt_cm: m(c.gt_dist, c.gt_n) * 1e2,
+    }
+}
+
+/// The report as a Markdown table.
+pub fn markdown(r: &Report) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "model `{}` ({}); {} objects, seeds 0..{}, {} samples per part\n",
+        r.model_id, r.trained_on, r.objects, r.seeds, r.samples
+    );
+    let _ = writeln!(
+        s,
+        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for w in &r.rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.4} | {:.2} | {:.2} |",
+            w.split,
+            w.selection,
+            w.requests,
+            100.0 * w.part_accuracy,
+            100.0 * w.part_accuracy_within,
+            100.0 * w.on_part_contact,
+            100.0 * w.contact_ratio,
+            w.penetration_depth_mm,
+            w.penetration_volume_cm3,
+            w.diversity_theta,
+            w.diversity_translation_cm2,
+            w.nearest_gt_cm
+        );
+    }
+    s
+}

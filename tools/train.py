@@ -1,0 +1,390 @@
+#!/usr/bin/env python3
+"""Train PartDexTOG (the PyTorch reference) on the synthetic dataset of ``tools/make_dataset.py``.
+
+  tools/.venv/bin/python tools/train.py [--data tools/data] [--run tools/data/run] [--minutes 120]
+                                        [--resume] [--config compact] [--batch 64] [--lr 1e-4]
+
+Recipe (SPEC §3): ε-prediction with the L1 loss and antithetic t, Adam at 1e-4, batch 64,
+dropout on as in the reference modules. Each ground-truth grasp — found on the part its task calls
+for — is paired with the object, the category/task description and *one part of the object drawn
+uniformly* (its geometry and its description), the task's part or any other: the network learns
+where the task puts the hand from the object and the task text, whatever part it is conditioned
+on, so at inference every part's candidates land on the task's part and the geometric-consistency
+measure (SPEC §5), not the supervision, decides which candidate wins. Description variants are
+drawn at random per sample, as the paper does.
+
+Speed: the FPS and ball-query indices depend only on the points, so every object and part cloud is
+resampled (``--resamples`` seeded draws, as the runtime resamples, SPEC §6) and indexed once,
+cached in ``{data}/prep-{config}.pt``; a step then only gathers and runs the networks. The
+normaliser (``normalizer.offset``/``scale``) is the training grasps' per-dimension mean and
+standard deviation (at least 1e-2). An exponential moving average of the weights (decay 0.999) is
+kept and is what gets exported.
+
+Checkpoints (``{run}/ckpt.pt``, every ``--ckpt-minutes`` and at the end; not committed) hold the
+model, EMA, optimiser and RNG states: ``--resume`` continues a run where it stopped. The loss is
+logged to ``{run}/loss.csv`` (step, seconds, train loss, held-out loss), and ``--curve`` writes the
+training curve PNG. ``--export`` writes the f16 model file through ``tools/export.py``'s writer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from partdex_ref import rng as prng  # noqa: E402
+from partdex_ref.config import get_config  # noqa: E402
+from partdex_ref.diffusion import Schedule, training_loss  # noqa: E402
+from partdex_ref.io import read_bank, write_model  # noqa: E402
+from partdex_ref.model import PartDexTOG, ball_query, fps, pad_tokens  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+MIN_PART_POINTS = 64
+
+
+# ---------------------------------------------------------------------------------------------
+# Data
+
+
+def index_cloud(xyz: np.ndarray, cfg: dict, radii) -> list:
+    """FPS/ball-query indices of every SA layer for one cloud [n_points, 3] (reference functions)."""
+    out, cur = [], xyz[None].astype(np.float32)
+    for npoint, r, ns in zip(cfg["sa_npoint"], radii, cfg["sa_nsample"]):
+        fidx = fps(cur, npoint)
+        centres = cur[np.arange(1)[:, None], fidx]
+        gidx = ball_query(cur, centres, r, ns)
+        out.append((torch.from_numpy(fidx[0]).to(torch.int16 if cur.shape[1] < 32768 else torch.int32),
+                    torch.from_numpy(gidx[0]).to(torch.int16)))
+        cur = centres
+    return out
+
+
+def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log) -> dict:
+    """Resampled clouds and their SA indices for every object and usable part, cached."""
+    cache = data / f"prep-{cfg_name}-r{resamples}.pt"
+    if cache.exists():
+        return torch.load(cache, weights_only=False)
+    index = json.loads((data / "index.json").read_text())
+    arrays = np.load(data / "dataset.npz")
+    n = cfg["n_points"]
+    objects = []
+    t0 = time.time()
+    for oi, o in enumerate(index):
+        pts = arrays[f"{o['name']}/points"]
+        mask = arrays[f"{o['name']}/mask"].astype(np.uint32)
+        clouds = {"object": [], "parts": {}}
+        for r in range(resamples):
+            seed = 1_000_003 * (oi + 1) + r
+            sel = prng.resample_indices(prng.stream_seed(seed, prng.TAG_RESAMPLE_OBJECT), len(pts), n)
+            xyz = pts[sel]
+            clouds["object"].append((torch.from_numpy(xyz), index_cloud(xyz, cfg, cfg["sa_radius"])))
+        for pn, label in enumerate(o["labels"]):
+            avail = np.flatnonzero((mask >> pn) & 1)
+            if len(avail) < MIN_PART_POINTS:
+                continue
+            lst = []
+            for r in range(resamples):
+                seed = 1_000_003 * (oi + 1) + r
+                sel = prng.resample_indices(prng.stream_seed(seed, prng.TAG_RESAMPLE_PART, pn), len(avail), n)
+                xyz = pts[avail[sel]]
+                lst.append((torch.from_numpy(xyz), index_cloud(xyz, cfg, cfg["sa_radius_part"])))
+            clouds["parts"][label] = lst
+        grasps = {t: torch.from_numpy(arrays[f"{o['name']}/grasps/{t}"]) for t in o["tasks"]}
+        objects.append({**o, "clouds": clouds, "grasps": grasps})
+        if oi % 20 == 0:
+            log(f"prepared {oi + 1}/{len(index)} objects ({time.time() - t0:.0f} s)")
+    torch.save(objects, cache)
+    return objects
+
+
+class Texts:
+    """Description-bank tokens, padded to text_len, with their validity masks."""
+
+    def __init__(self, path: Path, text_len: int):
+        _, entries = read_bank(path)
+        self.padded = {k: tuple(map(torch.from_numpy, pad_tokens(v, text_len))) for k, v in entries.items()}
+        self.variants = {}
+        for k in entries:
+            base, _, var = k.rpartition("/")
+            self.variants.setdefault(base, []).append(k)
+
+    def draw(self, base: str, gen: np.random.Generator):
+        keys = self.variants[base]
+        return self.padded[keys[int(gen.integers(len(keys)))]]
+
+
+def make_batch(objects, texts, samples, gen: np.random.Generator, batch: int, group: int):
+    """A batch of ``batch`` grasps in ``batch // group`` groups: a group is one draw of (object,
+    task, conditioning part, resampled clouds, description variants) with ``group`` of that
+    (object, task)'s ground-truth grasps, so each encoder runs once per group."""
+    rows = []
+    for p in gen.integers(len(samples), size=max(1, batch // group)):
+        oi, task = samples[p][0], samples[p][1]
+        o = objects[oi]
+        labels = list(o["clouds"]["parts"].keys())
+        label = labels[int(gen.integers(len(labels)))]
+        obj = o["clouds"]["object"][int(gen.integers(len(o["clouds"]["object"])))]
+        part = o["clouds"]["parts"][label][int(gen.integers(len(o["clouds"]["parts"][label])))]
+        f_cat, cat_valid = texts.draw(f"cat/{o['category']}/{task}", gen)
+        f_part, part_valid = texts.draw(f"part/{o['category']}/{label}", gen)
+        g = o["grasps"][task]
+        gi = torch.from_numpy(gen.integers(len(g), size=group))
+        rows.append((g[gi], obj, part, f_cat, cat_valid, f_part, part_valid))
+    return rows
+
+
+def stack_clouds(clouds):
+    xyz = torch.stack([c[0] for c in clouds])
+    layers = []
+    for k in range(len(clouds[0][1])):
+        layers.append((torch.stack([c[1][k][0] for c in clouds]).long(),
+                       torch.stack([c[1][k][1] for c in clouds]).long()))
+    return xyz, layers
+
+
+def encode(encoder, xyz, layers):
+    """The reference encoder's forward with precomputed indices: the same function (checked
+    against it at start-up), computed channels-last, where CPU BatchNorm is several times faster."""
+    feats = None
+    rows = torch.arange(xyz.shape[0])[:, None]
+    for sa, (fidx, gidx) in zip(encoder.sa, layers):
+        new_xyz = xyz[rows, fidx]
+        r3 = rows[:, :, None]
+        grouped = xyz[r3, gidx] - new_xyz[:, :, None, :]
+        if feats is not None:
+            grouped = torch.cat([grouped, feats[r3, gidx]], dim=-1)
+        b, m, ns, c = grouped.shape
+        h = grouped.reshape(b * m * ns, c)
+        for layer in sa.mlp:  # ConvBN as linear + BatchNorm over rows: the same function, channels last
+            bn = layer.bn
+            h = F.linear(h, layer.conv.weight[:, :, 0, 0])
+            h = F.relu(F.batch_norm(h, bn.running_mean, bn.running_var, bn.weight, bn.bias,
+                                    bn.training, bn.momentum, bn.eps))
+            if bn.training:
+                bn.num_batches_tracked.add_(1)
+        feats = h.reshape(b, m, ns, -1).max(dim=2).values
+        xyz = new_xyz
+    return feats
+
+
+def batch_loss(model, schedule, rows, gen_t):
+    group = rows[0][0].shape[0]
+    g = torch.cat([r[0] for r in rows])
+    oxyz, olayers = stack_clouds([r[1] for r in rows])
+    pxyz, players = stack_clouds([r[2] for r in rows])
+    obj_geo = encode(model.obj_encoder, oxyz, olayers)
+    enc = model.obj_encoder if model.part_encoder is None else model.part_encoder
+    part_geo = encode(enc, pxyz, players)
+    f_cat = torch.stack([r[3] for r in rows])
+    cat_valid = torch.stack([r[4] for r in rows])
+    f_part = torch.stack([r[5] for r in rows])
+    part_valid = torch.stack([r[6] for r in rows])
+    ctx, mask, _ = model.condition(obj_geo, part_geo, f_cat, f_part, cat_valid, part_valid)
+    ctx, mask = ctx.repeat_interleave(group, dim=0), mask.repeat_interleave(group, dim=0)
+    return training_loss(model.eps_model, schedule, model.normalizer.normalize(g), ctx, mask, gen_t)
+
+
+# ---------------------------------------------------------------------------------------------
+# Run
+
+
+def plot_curve(csv_path: Path, png: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps, tr, te = [], [], []
+    with open(csv_path) as f:
+        for row in csv.DictReader(f):
+            steps.append(int(row["step"]))
+            tr.append(float(row["train_loss"]))
+            te.append(float(row["heldout_loss"]) if row["heldout_loss"] else float("nan"))
+    w = 20
+    smooth = np.convolve(tr, np.ones(w) / w, mode="valid") if len(tr) > w else np.array(tr)
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    ax.plot(steps, tr, color="#bbbbbb", lw=0.6, label="train (per logged step)")
+    ax.plot(steps[len(steps) - len(smooth):], smooth, color="#1f77b4", lw=1.5, label=f"train ({w}-point mean)")
+    pts = [(s, v) for s, v in zip(steps, te) if not math.isnan(v)]
+    if pts:
+        ax.plot(*zip(*pts), "o-", color="#d62728", ms=3, lw=1.2, label="held-out objects (fixed t, ε)")
+    ax.set_xlabel("step (batch 64)")
+    ax.set_ylabel("L1(ε̂, ε)")
+    ax.set_title("PartDexTOG compact on the synthetic set")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(png)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT / "tools" / "data")
+    ap.add_argument("--run", type=Path, default=None, help="run folder (default {data}/run)")
+    ap.add_argument("--bank", type=Path, default=ROOT / "weights" / "descriptions-minilm.safetensors")
+    ap.add_argument("--config", default="compact")
+    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--group", type=int, default=4, help="grasps per (object, task, part) draw")
+    ap.add_argument("--lr", type=float, default=1e-4)
+    ap.add_argument("--ema", type=float, default=0.999)
+    ap.add_argument("--minutes", type=float, default=120.0, help="stop after this much training time")
+    ap.add_argument("--max-steps", type=int, default=10 ** 9)
+    ap.add_argument("--resamples", type=int, default=3)
+    ap.add_argument("--ckpt-minutes", type=float, default=5.0)
+    ap.add_argument("--eval-every", type=int, default=250)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--curve", type=Path, default=None, help="write the training curve PNG and exit")
+    ap.add_argument("--export", type=Path, default=None, help="write the f16 model file from the EMA and exit")
+    ap.add_argument("--model-id", default="compact-synth-trained")
+    args = ap.parse_args(argv)
+    run = args.run or args.data / "run"
+    run.mkdir(parents=True, exist_ok=True)
+    ckpt_path = run / "ckpt.pt"
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    t_start = time.time()
+    log = lambda s: print(f"[{time.time() - t_start:8.1f}s] {s}", flush=True)  # noqa: E731
+
+    if args.curve:
+        plot_curve(run / "loss.csv", args.curve)
+        print(f"wrote {args.curve}")
+        return 0
+    if args.export:
+        return export(ckpt_path, args)
+
+    cfg = get_config(args.config)
+    schedule = Schedule()
+    objects = prepare(args.data, args.config, cfg, args.resamples, log)
+    texts = Texts(args.bank, cfg["text_len"])
+    train = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] == "train"
+             for t, g in o["grasps"].items() for gi in range(len(g))]
+    held = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] != "train"
+            for t, g in o["grasps"].items() for gi in range(len(g))]
+    log(f"{len(train)} training grasps on {sum(o['split'] == 'train' for o in objects)} objects, "
+        f"{len(held)} held-out grasps")
+
+    torch.manual_seed(args.seed)
+    model = PartDexTOG(cfg)
+    g_all = torch.cat([objects[oi]["grasps"][t][gi:gi + 1] for oi, t, gi in train]).double()
+    model.normalizer.offset.copy_(g_all.mean(0).float())
+    model.normalizer.scale.copy_(g_all.std(0).clamp(min=1e-2).float())
+    self_check(model, objects, cfg)
+    ema = copy.deepcopy(model).eval()
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    step, trained_s = 0, 0.0
+    gen = np.random.default_rng(args.seed)
+    gen_t = torch.Generator().manual_seed(args.seed)
+    if args.resume and ckpt_path.exists():
+        ck = torch.load(ckpt_path, weights_only=False)
+        model.load_state_dict(ck["state_dict"])
+        ema.load_state_dict(ck["ema"])
+        opt.load_state_dict(ck["opt"])
+        step, trained_s = ck["step"], ck["trained_s"]
+        gen.bit_generator.state = ck["np_state"]
+        gen_t.set_state(ck["torch_state"])
+        log(f"resumed at step {step} ({trained_s / 60:.1f} min trained)")
+    elif not args.resume:
+        with open(run / "loss.csv", "w") as f:
+            f.write("step,seconds,train_loss,heldout_loss\n")
+
+    # fixed held-out batch: fixed pairing, t and ε, so its loss is comparable across steps
+    hgen = np.random.default_rng(12345)
+    held_rows = make_batch(objects, texts, held, hgen, 128, args.group) if held else []
+
+    def save():
+        torch.save({"state_dict": model.state_dict(), "ema": ema.state_dict(), "opt": opt.state_dict(),
+                    "step": step, "trained_s": trained_s, "np_state": gen.bit_generator.state,
+                    "torch_state": gen_t.get_state(), "config": args.config,
+                    "trained_on": trained_on(objects, step, args)}, ckpt_path)
+
+    last_ckpt = time.time()
+    budget = args.minutes * 60
+    model.train()
+    logf = open(run / "loss.csv", "a")
+    while trained_s < budget and step < args.max_steps:
+        t0 = time.time()
+        rows = make_batch(objects, texts, train, gen, args.batch, args.group)
+        loss = batch_loss(model, schedule, rows, gen_t)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            for pe, pm in zip(ema.parameters(), model.parameters()):
+                pe.mul_(args.ema).add_(pm.detach(), alpha=1 - args.ema)
+            for be, bm in zip(ema.buffers(), model.buffers()):
+                be.copy_(bm)
+        step += 1
+        trained_s += time.time() - t0
+        held_loss = ""
+        if held_rows and step % args.eval_every == 0:
+            with torch.no_grad():
+                ema.eval()
+                held_loss = f"{batch_loss(ema, schedule, held_rows, torch.Generator().manual_seed(7)).item():.5f}"
+        if step % 10 == 0 or held_loss:
+            logf.write(f"{step},{trained_s:.1f},{loss.item():.5f},{held_loss}\n")
+            logf.flush()
+        if step % 50 == 0:
+            log(f"step {step}  loss {loss.item():.4f}  {held_loss and 'held-out ' + held_loss}  "
+                f"{trained_s / step:.2f} s/step, {trained_s / 60:.1f}/{args.minutes:.0f} min")
+        if time.time() - last_ckpt > args.ckpt_minutes * 60:
+            save()
+            last_ckpt = time.time()
+    save()
+    log(f"done: {step} steps, {trained_s / 60:.1f} min; checkpoint {ckpt_path}")
+    return 0
+
+
+def trained_on(objects, step, args) -> str:
+    n_obj = sum(o["split"] == "train" for o in objects)
+    n_g = sum(len(g) for o in objects if o["split"] == "train" for g in o["grasps"].values())
+    cats = sorted({o["category"] for o in objects if o["split"] == "train"})
+    return (f"synthetic task-oriented grasps (tools/make_dataset.py): {n_g} grasps on {n_obj} objects of "
+            f"{', '.join(cats)}; stand-in hand; tools/train.py {step} steps, batch {args.batch}, "
+            f"Adam {args.lr:g}, EMA {args.ema}")
+
+
+def self_check(model, objects, cfg):
+    """The index-cached encoder equals the reference encoder on one cloud (eval mode)."""
+    model.eval()
+    xyz, layers = stack_clouds([objects[0]["clouds"]["object"][0]])
+    with torch.no_grad():
+        a = encode(model.obj_encoder, xyz, layers)
+        b = model.encode_object(xyz)
+    model.train()
+    err = (a - b).abs().max().item()
+    if err > 1e-5:
+        raise RuntimeError(f"cached-index encoder differs from the reference by {err}")
+
+
+def export(ckpt_path: Path, args) -> int:
+    ck = torch.load(ckpt_path, weights_only=False)
+    cfg = get_config(ck["config"])
+    tensors = {k: v.detach().float().numpy() for k, v in ck["ema"].items()
+               if not k.endswith("num_batches_tracked")}
+    import hashlib
+
+    src = hashlib.sha256(ckpt_path.read_bytes()).hexdigest()
+    rows = write_model(args.export, cfg, tensors, dtype="f16", text_encoder="all-MiniLM-L6-v2",
+                       trained_on=ck["trained_on"], source_sha256=src, model_id=args.model_id,
+                       extra={"config_name": ck["config"], "train_steps": str(ck["step"]),
+                              "normalizer": "per-dimension mean / std (>= 1e-2) of the training grasps"})
+    print(f"wrote {args.export}: model_id {args.model_id}, {len(rows)} tensors, step {ck['step']}")
+    print(f"  trained_on {ck['trained_on']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
