@@ -14,8 +14,11 @@ use crate::hand::HandModel;
 use crate::model::{Model, WeightStorage};
 use crate::weights::{LoadOptions, ModelWeights};
 
-/// Default model: the seeded init of the `compact` config (until a trained model is shipped).
-pub const DEFAULT_WEIGHTS: &str = "synth:compact:0";
+/// Default model: the `compact` config trained on the synthetic task-oriented grasps
+/// (`tools/make_dataset.py`, `tools/train.py`; `docs/RESULTS.md`), stored f16.
+pub const DEFAULT_WEIGHTS: &str = "weights/partdex-compact-synth.safetensors";
+/// Model id of the default model.
+pub const DEFAULT_MODEL_ID: &str = "partdex-compact-synth";
 /// Default description bank.
 pub const DEFAULT_BANK: &str = "weights/descriptions-minilm.safetensors";
 /// Default hand.

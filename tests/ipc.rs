@@ -136,7 +136,7 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
             bits(reply.best_vertices.as_flattened()),
             bits(resp.best_vertices.as_flattened())
         );
-        assert_eq!(read_str(&reply.model_id).unwrap(), "compact-synth-s0");
+        assert_eq!(read_str(&reply.model_id).unwrap(), partdex::cli::DEFAULT_MODEL_ID);
     }
 }
 

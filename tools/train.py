@@ -15,7 +15,11 @@ drawn at random per sample, as the paper does.
 
 Speed: the FPS and ball-query indices depend only on the points, so every object and part cloud is
 resampled (``--resamples`` seeded draws, as the runtime resamples, SPEC §6) and indexed once,
-cached in ``{data}/prep-{config}.pt``; a step then only gathers and runs the networks. The
+cached in ``{data}/prep-{config}-r{resamples}.pt``; a step then only gathers and runs the
+networks. A batch is ``batch / group`` draws of (object, task, conditioning part, clouds,
+descriptions), each with ``--group`` ground-truth grasps of that (object, task): the encoders run
+once per draw and attn2 projects each draw's context once (both checked against the reference
+functions at start-up). About 0.37 s per step of 64 on 2 cores. The
 normaliser (``normalizer.offset``/``scale``) is the training grasps' per-dimension mean and
 standard deviation (at least 1e-2). An exponential moving average of the weights (decay 0.999) is
 kept and is what gets exported.
@@ -178,6 +182,36 @@ def encode(encoder, xyz, layers):
     return feats
 
 
+def _attn2_grouped(self, x, context=None, mask=None):
+    """CrossAttention.forward for a context shared by consecutive groups of ``self._group`` rows
+    of x: k/v are projected once per group, then repeated — the same function as repeating the
+    context first, without the repeated projections."""
+    b, n, _ = x.shape
+    h, g = self.heads, self._group
+
+    def split(t):  # head-major channels: c = h·dim_head + j
+        return t.reshape(t.shape[0], t.shape[1], h, -1).permute(0, 2, 1, 3)
+
+    q = split(self.to_q(x))
+    k = split(self.to_k(context)).repeat_interleave(g, dim=0)
+    v = split(self.to_v(context)).repeat_interleave(g, dim=0)
+    sim = (q @ k.transpose(-1, -2)) * self.scale
+    if mask is not None:
+        sim = sim.masked_fill(~mask.repeat_interleave(g, dim=0)[:, None, None, :], float("-inf"))
+    out = sim.softmax(dim=-1) @ v
+    return self.to_out(out.permute(0, 2, 1, 3).reshape(b, n, -1))
+
+
+def share_context_projections(model, group: int):
+    """Make every attn2 take a per-group context (see ``_attn2_grouped``)."""
+    import types
+
+    for layer in model.eps_model.layers:
+        for blk in getattr(layer, "transformer_blocks", []):
+            blk.attn2._group = group
+            blk.attn2.forward = types.MethodType(_attn2_grouped, blk.attn2)
+
+
 def batch_loss(model, schedule, rows, gen_t):
     group = rows[0][0].shape[0]
     g = torch.cat([r[0] for r in rows])
@@ -191,7 +225,7 @@ def batch_loss(model, schedule, rows, gen_t):
     f_part = torch.stack([r[5] for r in rows])
     part_valid = torch.stack([r[6] for r in rows])
     ctx, mask, _ = model.condition(obj_geo, part_geo, f_cat, f_part, cat_valid, part_valid)
-    ctx, mask = ctx.repeat_interleave(group, dim=0), mask.repeat_interleave(group, dim=0)
+    share_context_projections(model, group)
     return training_loss(model.eps_model, schedule, model.normalizer.normalize(g), ctx, mask, gen_t)
 
 
@@ -235,7 +269,7 @@ def main(argv=None) -> int:
     ap.add_argument("--bank", type=Path, default=ROOT / "weights" / "descriptions-minilm.safetensors")
     ap.add_argument("--config", default="compact")
     ap.add_argument("--batch", type=int, default=64)
-    ap.add_argument("--group", type=int, default=4, help="grasps per (object, task, part) draw")
+    ap.add_argument("--group", type=int, default=8, help="grasps per (object, task, part) draw")
     ap.add_argument("--lr", type=float, default=1e-4)
     ap.add_argument("--ema", type=float, default=0.999)
     ap.add_argument("--minutes", type=float, default=120.0, help="stop after this much training time")
@@ -248,13 +282,14 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--curve", type=Path, default=None, help="write the training curve PNG and exit")
     ap.add_argument("--export", type=Path, default=None, help="write the f16 model file from the EMA and exit")
-    ap.add_argument("--model-id", default="compact-synth-trained")
+    ap.add_argument("--model-id", default="partdex-compact-synth")
     args = ap.parse_args(argv)
     run = args.run or args.data / "run"
     run.mkdir(parents=True, exist_ok=True)
     ckpt_path = run / "ckpt.pt"
     if args.threads:
         torch.set_num_threads(args.threads)
+    keep_heap()
     t_start = time.time()
     log = lambda s: print(f"[{time.time() - t_start:8.1f}s] {s}", flush=True)  # noqa: E731
 
@@ -347,6 +382,19 @@ def main(argv=None) -> int:
     return 0
 
 
+def keep_heap():
+    """glibc: serve the encoders' ~30 MB activations from a heap kept across steps instead of fresh
+    mmaps (whose page faults took half of every step's CPU time here)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 32 * 1024 * 1024)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, 1 << 34)  # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):
+        pass
+
+
 def trained_on(objects, step, args) -> str:
     n_obj = sum(o["split"] == "train" for o in objects)
     n_g = sum(len(g) for o in objects if o["split"] == "train" for g in o["grasps"].values())
@@ -363,10 +411,28 @@ def self_check(model, objects, cfg):
     with torch.no_grad():
         a = encode(model.obj_encoder, xyz, layers)
         b = model.encode_object(xyz)
-    model.train()
     err = (a - b).abs().max().item()
     if err > 1e-5:
         raise RuntimeError(f"cached-index encoder differs from the reference by {err}")
+    # grouped attn2 == attn2 on the repeated context
+    gen = torch.Generator().manual_seed(0)
+    m_tok = 32 + cfg["text_len"]
+    ctx = torch.randn(2, m_tok, cfg["context_dim"], generator=gen)
+    mask = torch.ones(2, m_tok, dtype=torch.bool)
+    mask[:, 40:] = False
+    x = torch.randn(8, cfg["d_x"], generator=gen)
+    t = torch.tensor([0, 5, 17, 33, 50, 71, 90, 99])
+    with torch.no_grad():
+        ref = model.eps_model(x, t, ctx.repeat_interleave(4, dim=0), mask.repeat_interleave(4, dim=0))
+        share_context_projections(model, 4)
+        got = model.eps_model(x, t, ctx, mask)
+    for layer in model.eps_model.layers:
+        for blk in getattr(layer, "transformer_blocks", []):
+            del blk.attn2.forward
+    model.train()
+    err = (ref - got).abs().max().item()
+    if err > 1e-5:
+        raise RuntimeError(f"grouped attn2 differs from the reference by {err}")
 
 
 def export(ckpt_path: Path, args) -> int:

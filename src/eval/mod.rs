@@ -442,7 +442,7 @@ pub fn markdown(r: &Report) -> String {
     for w in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.4} | {:.2} | {:.2} |",
+            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.4} | {:.2} | {} |",
             w.split,
             w.selection,
             w.requests,
@@ -454,7 +454,7 @@ pub fn markdown(r: &Report) -> String {
             w.penetration_volume_cm3,
             w.diversity_theta,
             w.diversity_translation_cm2,
-            w.nearest_gt_cm
+            if w.nearest_gt_cm.is_nan() { "—".to_string() } else { format!("{:.2}", w.nearest_gt_cm) }
         );
     }
     s

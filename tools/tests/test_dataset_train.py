@@ -1,0 +1,62 @@
+"""Synthetic grasp generator and the training loop's shortcuts."""
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import make_dataset
+import train
+from make_objects import make_object_k
+from partdex_ref.config import get_config
+from partdex_ref.hand import rodrigues
+from partdex_ref.model import PartDexTOG
+
+ROOT = Path(__file__).resolve().parents[2]
+HAND = ROOT / "weights" / "hand-standin-right.safetensors"
+
+
+def test_rotation_to_axis_angle_round_trips():
+    rng = np.random.default_rng(0)
+    q = np.linalg.qr(rng.normal(size=(64, 3, 3)))[0]
+    q *= np.sign(np.linalg.det(q))[:, None, None]
+    R = torch.from_numpy(q).float()
+    back = rodrigues(make_dataset.rot_to_axis_angle(R).double()).float()
+    assert (back - R).abs().max() < 1e-5
+    # near π, where the naive log map breaks
+    flip = torch.diag(torch.tensor([1.0, -1.0, -1.0]))[None]
+    assert (rodrigues(make_dataset.rot_to_axis_angle(flip).double()).float() - flip).abs().max() < 1e-5
+
+
+def test_accepted_grasps_hold_the_target_part():
+    hand = make_dataset.Hand(HAND)
+    pts, mask, labels = make_object_k("knife", (1.0, 1.0, 1.0), 12345, 3000)
+    bit = labels.index("handle")
+    g, st = make_dataset.synthesize_grasps(hand, pts, mask, bit, np.random.default_rng(3))
+    assert len(g) >= 2 and st["accepted"] == len(g)
+    assert all(p <= 1000 * make_dataset.MAX_PEN + 1e-6 for p in st["pen_mm"])
+    assert all(s >= make_dataset.ON_TARGET for s in st["on_target"])
+    # the hand really is at the handle: its vertices are within 5 mm of handle points
+    verts, _ = hand.model.forward(torch.from_numpy(g))
+    handle = torch.from_numpy(pts[((mask >> bit) & 1) == 1])
+    for v in verts:
+        assert torch.cdist(v.float(), handle).min() < 0.005
+
+
+def test_grasps_do_not_depend_on_worker_count():
+    spec = ("t-mug", "mug", np.array([1.0, 1.1, 0.9]), 777, 1)
+    make_dataset._init_worker(HAND)
+    a = make_dataset._one_object(spec)
+    b = make_dataset._one_object(spec)
+    for key in a[1]:
+        assert np.array_equal(a[1][key], b[1][key])
+
+
+def test_cached_index_encoder_and_grouped_attention_equal_the_reference(tmp_path):
+    cfg = get_config("compact")
+    pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), 5, 3000)
+    xyz = pts[:1024]
+    obj = {"clouds": {"object": [(torch.from_numpy(xyz), train.index_cloud(xyz, cfg, cfg["sa_radius"]))]}}
+    torch.manual_seed(0)
+    model = PartDexTOG(cfg)
+    train.self_check(model, [obj], cfg)  # raises if either shortcut differs
