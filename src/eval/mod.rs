@@ -12,8 +12,9 @@
 //! (definitions in `docs/RESULTS.md`):
 //! - part-selection accuracy: the selected part is the task's part (strict), or a part whose
 //!   points lie ≥ 90 % inside the task's part (a fine part of it, e.g. a mug's rim of its body);
-//! - on-part contact: the hand comes within 5 mm of a point of the task's part;
-//! - contact ratio: the hand comes within 5 mm of the object or holds an object point inside;
+//! - on-part contact: a point of the task's part lies within 5 mm of a hand surface point (the
+//!   778 vertices and the face centroids, as E) or inside the hand;
+//! - contact ratio: the same for any object point;
 //! - penetration depth: the largest distance to the hand surface of an object point inside the
 //!   wrist-closed hand mesh (mm; 0 when none);
 //! - penetration volume: the volume of the object's voxel solid (3 mm voxels) inside the hand (cm³);
@@ -35,11 +36,15 @@ use crate::hand::lbs::HandLbs;
 use crate::rng::{stream_seed, Xoshiro256pp};
 use crate::st::StFile;
 use mesh::{ClosedMesh, VoxelSolid};
+use partdex_kernels::neighbors::RadiusGrid;
 
 /// Default location of the evaluation set.
 pub const DEFAULT_SET: &str = "weights/eval";
 /// Contact distance of the contact metrics (m).
 pub const CONTACT_M: f32 = 0.005;
+/// No point inside the stand-in hand is farther than this from its surface points (m): the
+/// palm, its thickest part, is about 32 mm thick.
+pub const INTERIOR_M: f32 = 0.025;
 /// Voxel edge of the object solids (m).
 pub const VOXEL_M: f32 = 0.003;
 /// Stream tag of the random-part ablation's draw.
@@ -223,6 +228,7 @@ pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str))
                     c.div_n += 1;
                 }
             }
+            let pair_key = fnv1a(&format!("{}/{task}", obj.name));
             let mut picked: [Vec<[f32; 61]>; 2] = [Vec::new(), Vec::new()];
             let mut ok = [0usize; 2];
             for seed in 0..o.seeds {
@@ -245,7 +251,7 @@ pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str))
                     .filter(|(_, s)| matches!(s, PartStatus::Used { .. }))
                     .map(|(n, _)| n as u16)
                     .collect();
-                let mut rng = Xoshiro256pp::new(stream_seed(seed, TAG_RANDOM_PART, 0, 0));
+                let mut rng = Xoshiro256pp::new(stream_seed(seed, TAG_RANDOM_PART, pair_key, 0));
                 let rand_part = used[(rng.next_u64() % used.len().max(1) as u64) as usize];
                 let choices = [
                     resp.best_candidate().map(|c| (c.part, c.grasp)),
@@ -350,22 +356,32 @@ fn measure(
     }
     let within = strict || (n_sel > 0 && in_sel as f64 >= 0.9 * n_sel as f64);
     let closed = ClosedMesh::hand(verts, faces, wrist);
+    // hand surface points (vertices and face centroids, as E uses): contact is "within 5 mm of
+    // one"; no point farther than the hand's half-thickness bound from all of them is inside
+    let mut surf = verts.to_vec();
+    surf.extend(faces.iter().map(|f| {
+        let [a, b, c] = f.map(|i| verts[i as usize]);
+        std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0)
+    }));
+    let mut near = RadiusGrid::with_capacity(surf.len());
+    let mut shell = RadiusGrid::with_capacity(surf.len());
+    near.build(&surf, CONTACT_M);
+    shell.build(&surf, INTERIOR_M);
     let (mut contact, mut on_part, mut depth) = (false, false, 0f32);
     for (i, p) in pts.iter().enumerate() {
-        if !closed.near_box(*p, CONTACT_M) {
+        if !shell.any_within(p) {
             continue;
         }
         let inside = closed.contains(*p);
-        let d = closed.distance(*p);
         if inside {
-            depth = depth.max(d);
+            depth = depth.max(closed.distance(*p));
         }
-        if inside || d < CONTACT_M {
+        if inside || near.any_within(p) {
             contact = true;
             on_part |= bit(i, target);
         }
     }
-    let volume = solid.volume_where(closed.lo(), closed.hi(), |c| closed.contains(c));
+    let volume = solid.volume_where(closed.lo(), closed.hi(), |c| shell.any_within(&c) && closed.contains(c));
     let gt_d = gt
         .iter()
         .map(|g| {
@@ -379,6 +395,11 @@ fn measure(
         })
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))));
     Measured { grasp, strict, within, on_part, contact, depth, volume, gt: gt_d }
+}
+
+/// FNV-1a of a string: the random-part draw depends on the object and task, not only the seed.
+fn fnv1a(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }
 
 fn add(c: &mut Cell, m: &Measured) {
