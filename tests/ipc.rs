@@ -55,7 +55,7 @@ fn spawn(prefix: &str, files: &EngineFiles) -> Daemon {
 
 fn default_files() -> EngineFiles {
     EngineFiles {
-        weights: partdex::cli::DEFAULT_WEIGHTS.into(),
+        weights: root().join(partdex::cli::DEFAULT_WEIGHTS).display().to_string(),
         bank: root().join(partdex::cli::DEFAULT_BANK),
         hand: root().join(partdex::cli::DEFAULT_HAND),
         storage: WeightStorage::AsStored,

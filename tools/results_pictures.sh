@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Pictures of docs/RESULTS.md: `partdex-infer once` on shipped sample objects with the default
+# model (seed 0, default samples), one PNG per object × task in docs/results/.
+# Usage: bash tools/results_pictures.sh   (after cargo build --release)
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+bin=target/release/partdex-infer
+out=docs/results
+mkdir -p "$out"
+tmp=$(mktemp -d)
+for pair in mug:use mug:hold knife:use scissors:use pen:hold trigger_sprayer:hold bottle:hold bottle:use; do
+  obj=${pair%%:*}; task=${pair##*:}
+  "$bin" once "weights/objects/$obj.ply" --task "$task" --out "$tmp/$obj-$task" > "$tmp/$obj-$task.json" 2>/dev/null
+  cp "$tmp/$obj-$task/grasp.png" "$out/$obj-$task.png"
+  python3 - "$tmp/$obj-$task.json" "$obj" "$task" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+b = d["best"]
+print(f"| {sys.argv[2]} | {sys.argv[3]} | {b['label']} | {b['e']:.3f} | " +
+      ", ".join(f"{c['label']} {c['e']:.2f}" for c in d["candidates"]) + " |")
+PY
+done
+rm -rf "$tmp"
