@@ -110,8 +110,8 @@ enum Command {
         /// Seed of every random choice.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Samples per part.
-        #[arg(long, default_value_t = 2)]
+        /// Samples per part (more samples: more chances that a candidate holds the task's part).
+        #[arg(long, default_value_t = 8)]
         samples: usize,
         /// λ of the consistency measure (m).
         #[arg(long, default_value_t = 0.005)]

@@ -69,22 +69,27 @@ fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `partdex-infer once weights/objects/mug.ply --task use ARGS…` in the project root.
+fn once_mug_use(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
+        .current_dir(root())
+        .args(["once", "weights/objects/mug.ply", "--task", "use"])
+        .args(args)
+        .env("PARTDEX_LOG", "error")
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
     // the README's main job, on the shipped defaults
     let out = common::scratch_dir("once");
-    let o = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
-        .current_dir(root())
-        .args(["once", "weights/objects/mug.ply", "--task", "use", "--seed", "3", "--out"])
-        .arg(&out)
-        .env("PARTDEX_LOG", "error")
-        .output()
-        .unwrap();
+    let o = once_mug_use(&["--seed", "3", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["category"], "mug");
     assert_eq!(v["model_id"], partdex::cli::DEFAULT_MODEL_ID);
-    assert_eq!(v["candidates"].as_array().unwrap().len(), 8); // 4 parts × 2 samples
+    assert_eq!(v["candidates"].as_array().unwrap().len(), 32); // 4 parts × 8 samples (default)
     assert_eq!(v["best"]["theta"].as_array().unwrap().len(), 48);
     assert_eq!(v["best"]["joints"].as_array().unwrap().len(), 21);
     assert!(v["parts"].as_array().unwrap().iter().all(|p| p["status"] == "used"));
@@ -96,12 +101,7 @@ fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
     let ply = partdex::ply::read_ply(&out.join("object.ply")).unwrap();
     assert_eq!(ply.points.len(), 6000);
     // same seed, same answer
-    let again = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
-        .current_dir(root())
-        .args(["once", "weights/objects/mug.ply", "--task", "use", "--seed", "3"])
-        .env("PARTDEX_LOG", "error")
-        .output()
-        .unwrap();
+    let again = once_mug_use(&["--seed", "3"]);
     let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(v["best"], w["best"]);
     assert_eq!(v["candidates"], w["candidates"]);
@@ -207,11 +207,25 @@ fn eval_cmd(args: &[&str]) -> std::process::Output {
 fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     let dir = common::scratch_dir("eval");
     let json = dir.join("eval.json");
-    let args = ["--only", "test-mug-00", "--seeds", "2", "--samples", "1", "--json", json.to_str().unwrap()];
+    let args = [
+        "--only",
+        "test-mug-00",
+        "--seeds",
+        "2",
+        "--samples",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+    ];
     let o = eval_cmd(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout).to_string();
-    for s in ["| split | selection |", "| held-out object | consistency |", "| held-out object | random part |", "| all | ground truth |"] {
+    for s in [
+        "| split | selection |",
+        "| held-out object | consistency |",
+        "| held-out object | random part |",
+        "| all | ground truth |",
+    ] {
         assert!(table.contains(s), "missing `{s}` in\n{table}");
     }
     let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
@@ -250,9 +264,22 @@ fn eval_refuses_a_missing_or_foreign_set() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no/such/set/ground-truth.safetensors"), "{err}");
     let dir = common::scratch_dir("eval-foreign");
-    std::fs::copy(common::fixture("tiny-f32.safetensors"), dir.join("ground-truth.safetensors")).unwrap();
+    std::fs::copy(common::fixture("tiny-f32.safetensors"), dir.join("ground-truth.safetensors"))
+        .unwrap();
     let o = eval_cmd(&["--set", dir.to_str().unwrap()]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("expected `partdex-eval/1`"), "{err}");
+}
+
+#[test]
+fn readme_main_job_grasps_the_mug_by_its_handle() {
+    // README quick start, first command: the shipped model, a shipped mug, task `use`
+    let out = common::scratch_dir("readme-main-job");
+    let o = once_mug_use(&["--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["best"]["label"], "handle", "{}", v["candidates"]);
+    assert!(v["best"]["e"].as_f64().unwrap() > 0.1, "{}", v["best"]["e"]);
+    assert!(out.join("grasp.png").exists());
 }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Pictures of docs/RESULTS.md: `partdex-infer once` on shipped sample objects with the default
-# model (seed 0, default samples), one PNG per object × task in docs/results/.
+# model (seed 0, default samples): one PNG per object × task in docs/results/, and a Markdown row
+# of the selected part and every candidate's E on stdout.
 # Usage: bash tools/results_pictures.sh   (after cargo build --release)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -11,7 +12,7 @@ tmp=$(mktemp -d)
 for pair in mug:use mug:hold knife:use scissors:use pen:hold trigger_sprayer:hold bottle:hold bottle:use; do
   obj=${pair%%:*}; task=${pair##*:}
   "$bin" once "weights/objects/$obj.ply" --task "$task" --out "$tmp/$obj-$task" > "$tmp/$obj-$task.json" 2>/dev/null
-  cp "$tmp/$obj-$task/grasp.png" "$out/$obj-$task.png"
+  case "$pair" in mug:hold|bottle:use) ;; *) cp "$tmp/$obj-$task/grasp.png" "$out/$obj-$task.png" ;; esac
   python3 - "$tmp/$obj-$task.json" "$obj" "$task" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
@@ -21,3 +22,10 @@ print(f"| {sys.argv[2]} | {sys.argv[3]} | {b['label']} | {b['e']:.3f} | " +
 PY
 done
 rm -rf "$tmp"
+# palette-compress (the runtime writes plain PNGs): ~20 KB instead of ~1.4 MB each
+tools/.venv/bin/python - <<'PY'
+import glob
+from PIL import Image
+for f in glob.glob("docs/results/*.png"):
+    Image.open(f).convert("RGB").quantize(colors=128).save(f, optimize=True)
+PY

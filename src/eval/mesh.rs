@@ -37,9 +37,8 @@ impl ClosedMesh {
         }
         let ci = v.len() as u32;
         v.push(c);
-        let cap: Vec<[u32; 3]> = (0..wrist.len())
-            .map(|i| [wrist[i], wrist[(i + 1) % wrist.len()], ci])
-            .collect();
+        let cap: Vec<[u32; 3]> =
+            (0..wrist.len()).map(|i| [wrist[i], wrist[(i + 1) % wrist.len()], ci]).collect();
         f.extend_from_slice(&cap);
         let mut m = Self { verts: v, faces: f, lo: [0.0; 3], hi: [0.0; 3] };
         if m.signed_volume() < 0.0 {
@@ -178,7 +177,11 @@ fn point_triangle_sq(p: [f64; 3], a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 
             let denom = 1.0 / (va + vb + vc);
             let v = vb * denom;
             let w = vc * denom;
-            [a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w]
+            [
+                a[0] + ab[0] * v + ac[0] * w,
+                a[1] + ab[1] * v + ac[1] * w,
+                a[2] + ab[2] * v + ac[2] * w,
+            ]
         }
     };
     let d = sub(p, q);
@@ -221,9 +224,8 @@ impl VoxelSolid {
         let idx = |x: usize, y: usize, z: usize| (z * dims[1] + y) * dims[0] + x;
         let mut occ = vec![false; n];
         for p in points {
-            let c: [usize; 3] = std::array::from_fn(|k| {
-                (((p[k] - origin[k]) / voxel) as usize).min(dims[k] - 1)
-            });
+            let c: [usize; 3] =
+                std::array::from_fn(|k| (((p[k] - origin[k]) / voxel) as usize).min(dims[k] - 1));
             for dz in -1i64..=1 {
                 for dy in -1i64..=1 {
                     for dx in -1i64..=1 {
@@ -314,10 +316,16 @@ impl VoxelSolid {
 
     /// Volume (m³) of the solid voxels whose centres `inside` accepts, visiting only voxels whose
     /// centres lie in the box `lo..hi` (m).
-    pub fn volume_where(&self, lo: [f32; 3], hi: [f32; 3], mut inside: impl FnMut([f32; 3]) -> bool) -> f64 {
+    pub fn volume_where(
+        &self,
+        lo: [f32; 3],
+        hi: [f32; 3],
+        mut inside: impl FnMut([f32; 3]) -> bool,
+    ) -> f64 {
         let range = |k: usize| {
             let a = ((lo[k] - self.origin[k]) / self.voxel).floor().max(0.0) as usize;
-            let b = (((hi[k] - self.origin[k]) / self.voxel).ceil().max(0.0) as usize).min(self.dims[k]);
+            let b = (((hi[k] - self.origin[k]) / self.voxel).ceil().max(0.0) as usize)
+                .min(self.dims[k]);
             a..b
         };
         let mut n = 0usize;

@@ -180,7 +180,11 @@ pub fn read_set(set: &Path) -> Result<(StFile, Vec<SetObject>), String> {
 }
 
 /// Run the evaluation; `progress` receives one line per object.
-pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str)) -> Result<Report, String> {
+pub fn run(
+    engine: &mut Engine,
+    o: &EvalOptions,
+    mut progress: impl FnMut(&str),
+) -> Result<Report, String> {
     let (st, objs) = read_set(&o.set)?;
     let hand_arc = engine.hand_shared();
     let hand: &HandLbs = &hand_arc;
@@ -200,20 +204,31 @@ pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str))
         n_objects += 1;
         let path = o.set.join(&obj.file);
         let pc = crate::ply::read_ply(&path).map_err(|e| e.to_string())?;
-        let mask = pc.part_mask.clone().ok_or_else(|| format!("{}: no part_mask", path.display()))?;
+        let mask =
+            pc.part_mask.clone().ok_or_else(|| format!("{}: no part_mask", path.display()))?;
         let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
         let solid = VoxelSolid::new(&pc.points, VOXEL_M);
         let mut line = format!("{:<26}", obj.name);
         for (task, part) in &obj.tasks {
-            let target = labels
-                .iter()
-                .position(|l| l == part)
-                .ok_or_else(|| format!("{}: task `{task}` names part `{part}` the object lacks", obj.name))?;
-            let (gt_grasps, gt_joints) = ground_truth(&st, &format!("{}/{}", obj.name, task), hand)?;
+            let target = labels.iter().position(|l| l == part).ok_or_else(|| {
+                format!("{}: task `{task}` names part `{part}` the object lacks", obj.name)
+            })?;
+            let (gt_grasps, gt_joints) =
+                ground_truth(&st, &format!("{}/{}", obj.name, task), hand)?;
             for g in &gt_grasps {
                 hand.forward(g, &mut hws, &mut verts, &mut joints);
                 let m = measure(
-                    &pc.points, &mask, target, target, &verts, &joints, &faces, &wrist, &solid, &[], *g,
+                    &pc.points,
+                    &mask,
+                    target,
+                    target,
+                    &verts,
+                    &joints,
+                    &faces,
+                    &wrist,
+                    &solid,
+                    &[],
+                    *g,
                 );
                 for split in [obj.split.as_str(), "all"] {
                     add(cells.entry((split.to_string(), MODES[2])).or_default(), &m);
@@ -243,7 +258,9 @@ pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str))
                     points: &pc.points,
                     part_mask: &mask,
                 };
-                engine.infer(&req, &mut resp).map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+                engine
+                    .infer(&req, &mut resp)
+                    .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
                 let used: Vec<u16> = resp
                     .parts
                     .iter()
@@ -255,14 +272,26 @@ pub fn run(engine: &mut Engine, o: &EvalOptions, mut progress: impl FnMut(&str))
                 let rand_part = used[(rng.next_u64() % used.len().max(1) as u64) as usize];
                 let choices = [
                     resp.best_candidate().map(|c| (c.part, c.grasp)),
-                    resp.candidates.iter().find(|c| c.part == rand_part && c.sample == 0).map(|c| (c.part, c.grasp)),
+                    resp.candidates
+                        .iter()
+                        .find(|c| c.part == rand_part && c.sample == 0)
+                        .map(|c| (c.part, c.grasp)),
                 ];
                 for (mode, ch) in choices.into_iter().enumerate() {
                     let Some((part_n, grasp)) = ch else { continue };
                     hand.forward(&grasp, &mut hws, &mut verts, &mut joints);
                     let m = measure(
-                        &pc.points, &mask, part_n as usize, target, &verts, &joints, &faces, &wrist, &solid,
-                        &gt_joints, grasp,
+                        &pc.points,
+                        &mask,
+                        part_n as usize,
+                        target,
+                        &verts,
+                        &joints,
+                        &faces,
+                        &wrist,
+                        &solid,
+                        &gt_joints,
+                        grasp,
                     );
                     ok[mode] += m.strict as usize;
                     picked[mode].push(m.grasp);
@@ -381,7 +410,8 @@ fn measure(
             on_part |= bit(i, target);
         }
     }
-    let volume = solid.volume_where(closed.lo(), closed.hi(), |c| shell.any_within(&c) && closed.contains(c));
+    let volume = solid
+        .volume_where(closed.lo(), closed.hi(), |c| shell.any_within(&c) && closed.contains(c));
     let gt_d = gt
         .iter()
         .map(|g| {
