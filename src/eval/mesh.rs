@@ -52,15 +52,7 @@ impl ClosedMesh {
     }
 
     fn bounds(&mut self) {
-        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-        for p in &self.verts {
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-        self.lo = lo;
-        self.hi = hi;
+        (self.lo, self.hi) = bounds(&self.verts);
     }
 
     /// Signed volume (m³) by the divergence theorem; positive for an outward-oriented closed mesh.
@@ -129,6 +121,18 @@ impl ClosedMesh {
         }
         best.sqrt() as f32
     }
+}
+
+/// Axis-aligned bounding box (lower, upper corner) of `points`.
+fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -205,17 +209,7 @@ pub struct VoxelSolid {
 impl VoxelSolid {
     /// Build the solid of `points` (m) with voxel edge `voxel` (m, > 0).
     pub fn new(points: &[[f32; 3]], voxel: f32) -> Self {
-        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-        for p in points {
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-        if points.is_empty() {
-            lo = [0.0; 3];
-            hi = [0.0; 3];
-        }
+        let (lo, hi) = if points.is_empty() { ([0.0; 3], [0.0; 3]) } else { bounds(points) };
         let pad = 3.0 * voxel;
         let origin = lo.map(|l| l - pad);
         let dims: [usize; 3] =

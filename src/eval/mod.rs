@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::engine::{Engine, PartStatus, Request};
-use crate::hand::lbs::HandLbs;
+use crate::hand::lbs::{HandLbs, HandWorkspace};
 use crate::rng::{stream_seed, Xoshiro256pp};
 use crate::st::StFile;
 use mesh::{ClosedMesh, VoxelSolid};
@@ -156,7 +156,7 @@ pub struct Report {
 }
 
 struct Measured {
-    grasp: [f32; 61],
+    joints: [[f32; 3]; 21],
     strict: bool,
     within: bool,
     on_part: bool,
@@ -188,13 +188,9 @@ pub fn run(
     let (st, objs) = read_set(&o.set)?;
     let hand_arc = engine.hand_shared();
     let hand: &HandLbs = &hand_arc;
-    let nv = hand.hand.n_verts;
-    let faces = hand.hand.faces.clone();
-    let wrist = hand.hand.wrist_boundary;
     let mut hws = hand.workspace();
-    let mut verts = vec![[0f32; 3]; nv];
-    let mut joints = [[0f32; 3]; 21];
-    let mut cells: BTreeMap<(String, &'static str), Cell> = BTreeMap::new();
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let mut cells: Cells = BTreeMap::new();
     let mut resp = engine.response();
     let mut n_objects = 0;
     for obj in &objs {
@@ -207,42 +203,25 @@ pub fn run(
         let mask =
             pc.part_mask.clone().ok_or_else(|| format!("{}: no part_mask", path.display()))?;
         let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
-        let solid = VoxelSolid::new(&pc.points, VOXEL_M);
+        let scene = Scene {
+            hand,
+            points: &pc.points,
+            mask: &mask,
+            solid: VoxelSolid::new(&pc.points, VOXEL_M),
+        };
         let mut line = format!("{:<26}", obj.name);
         for (task, part) in &obj.tasks {
             let target = labels.iter().position(|l| l == part).ok_or_else(|| {
                 format!("{}: task `{task}` names part `{part}` the object lacks", obj.name)
             })?;
-            let (gt_grasps, gt_joints) =
-                ground_truth(&st, &format!("{}/{}", obj.name, task), hand)?;
+            let gt_grasps = ground_truth(&st, &format!("{}/{}", obj.name, task))?;
+            let mut gt_joints = Vec::with_capacity(gt_grasps.len());
             for g in &gt_grasps {
-                hand.forward(g, &mut hws, &mut verts, &mut joints);
-                let m = measure(
-                    &pc.points,
-                    &mask,
-                    target,
-                    target,
-                    &verts,
-                    &joints,
-                    &faces,
-                    &wrist,
-                    &solid,
-                    &[],
-                    *g,
-                );
-                for split in [obj.split.as_str(), "all"] {
-                    add(cells.entry((split.to_string(), MODES[2])).or_default(), &m);
-                }
+                let m = scene.measure(&mut hws, &mut verts, target, target, g, &[]);
+                gt_joints.push(m.joints);
+                record(&mut cells, &obj.split, MODES[2], &m);
             }
-            if gt_grasps.len() >= 2 {
-                let (dt, dtau) = diversity(&gt_grasps);
-                for split in [obj.split.as_str(), "all"] {
-                    let c = cells.entry((split.to_string(), MODES[2])).or_default();
-                    c.div_theta += dt;
-                    c.div_tau += dtau;
-                    c.div_n += 1;
-                }
-            }
+            record_diversity(&mut cells, &obj.split, MODES[2], &gt_grasps);
             let pair_key = fnv1a(&format!("{}/{task}", obj.name));
             let mut picked: [Vec<[f32; 61]>; 2] = [Vec::new(), Vec::new()];
             let mut ok = [0usize; 2];
@@ -279,38 +258,21 @@ pub fn run(
                 ];
                 for (mode, ch) in choices.into_iter().enumerate() {
                     let Some((part_n, grasp)) = ch else { continue };
-                    hand.forward(&grasp, &mut hws, &mut verts, &mut joints);
-                    let m = measure(
-                        &pc.points,
-                        &mask,
+                    let m = scene.measure(
+                        &mut hws,
+                        &mut verts,
                         part_n as usize,
                         target,
-                        &verts,
-                        &joints,
-                        &faces,
-                        &wrist,
-                        &solid,
+                        &grasp,
                         &gt_joints,
-                        grasp,
                     );
                     ok[mode] += m.strict as usize;
-                    picked[mode].push(m.grasp);
-                    for split in [obj.split.as_str(), "all"] {
-                        let c = cells.entry((split.to_string(), MODES[mode])).or_default();
-                        add(c, &m);
-                    }
+                    picked[mode].push(grasp);
+                    record(&mut cells, &obj.split, MODES[mode], &m);
                 }
             }
             for (mode, grasps) in picked.iter().enumerate() {
-                if grasps.len() >= 2 {
-                    let (dt, dtau) = diversity(grasps);
-                    for split in [obj.split.as_str(), "all"] {
-                        let c = cells.entry((split.to_string(), MODES[mode])).or_default();
-                        c.div_theta += dt;
-                        c.div_tau += dtau;
-                        c.div_n += 1;
-                    }
-                }
+                record_diversity(&mut cells, &obj.split, MODES[mode], grasps);
             }
             let _ = write!(line, " {task}:{}/{}", ok[0], o.seeds);
         }
@@ -339,26 +301,76 @@ pub fn run(
 /// ground-truth grasps themselves (the data's own quality under the same measures).
 const MODES: [&str; 3] = ["consistency", "random part", "ground truth"];
 
-/// Ground-truth grasps of `key` and their 21 joints (empty when the pair has none).
-type GroundTruth = (Vec<[f32; 61]>, Vec<[[f32; 3]; 21]>);
-
-fn ground_truth(st: &StFile, key: &str, hand: &HandLbs) -> Result<GroundTruth, String> {
-    let Ok(e) = st.entry(key) else { return Ok((Vec::new(), Vec::new())) };
+/// Ground-truth grasps of `key` (empty when the pair has none).
+fn ground_truth(st: &StFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
+    let Ok(e) = st.entry(key) else { return Ok(Vec::new()) };
     if e.shape.len() != 2 || e.shape[1] != 61 {
         return Err(format!("ground truth `{key}`: shape {:?}, expected [G, 61]", e.shape));
     }
     let g = st.f32(key, None).map_err(|e| e.to_string())?;
-    let mut ws = hand.workspace();
-    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
-    let (mut grasps, mut joints) = (Vec::new(), Vec::new());
-    for row in g.chunks_exact(61) {
-        let mut j = [[0f32; 3]; 21];
-        hand.forward(row, &mut ws, &mut verts, &mut j);
-        grasps.push(std::array::from_fn(|k| row[k]));
-        joints.push(j);
-    }
-    Ok((grasps, joints))
+    Ok(g.chunks_exact(61).map(|row| std::array::from_fn(|k| row[k])).collect())
 }
+
+/// One object of the set with what every measurement of it needs.
+struct Scene<'a> {
+    hand: &'a HandLbs,
+    points: &'a [[f32; 3]],
+    mask: &'a [u16],
+    solid: VoxelSolid,
+}
+
+impl Scene<'_> {
+    /// Pose the hand for `grasp` and measure it against the object (`part_n` selected, `target`
+    /// the task's part, `gt` the ground-truth joints of the pair).
+    fn measure(
+        &self,
+        ws: &mut HandWorkspace,
+        verts: &mut [[f32; 3]],
+        part_n: usize,
+        target: usize,
+        grasp: &[f32; 61],
+        gt: &[[[f32; 3]; 21]],
+    ) -> Measured {
+        let mut joints = [[0f32; 3]; 21];
+        self.hand.forward(grasp, ws, verts, &mut joints);
+        let h = &self.hand.hand;
+        measure(
+            self.points,
+            self.mask,
+            part_n,
+            target,
+            verts,
+            joints,
+            &h.faces,
+            &h.wrist_boundary,
+            &self.solid,
+            gt,
+        )
+    }
+}
+
+/// Add `m` to the cells of `split` and of "all" for `mode`.
+fn record(cells: &mut Cells, split: &str, mode: &'static str, m: &Measured) {
+    for s in [split, "all"] {
+        add(cells.entry((s.to_string(), mode)).or_default(), m);
+    }
+}
+
+/// Add the diversity of one (object, task)'s `grasps` (if ≥ 2) to `split` and "all" for `mode`.
+fn record_diversity(cells: &mut Cells, split: &str, mode: &'static str, grasps: &[[f32; 61]]) {
+    if grasps.len() < 2 {
+        return;
+    }
+    let (dt, dtau) = diversity(grasps);
+    for s in [split, "all"] {
+        let c = cells.entry((s.to_string(), mode)).or_default();
+        c.div_theta += dt;
+        c.div_tau += dtau;
+        c.div_n += 1;
+    }
+}
+
+type Cells = BTreeMap<(String, &'static str), Cell>;
 
 #[allow(clippy::too_many_arguments)]
 fn measure(
@@ -367,12 +379,11 @@ fn measure(
     part_n: usize,
     target: usize,
     verts: &[[f32; 3]],
-    joints: &[[f32; 3]; 21],
+    joints: [[f32; 3]; 21],
     faces: &[[u32; 3]],
     wrist: &[u32],
     solid: &VoxelSolid,
     gt: &[[[f32; 3]; 21]],
-    grasp: [f32; 61],
 ) -> Measured {
     let bit = |i: usize, n: usize| (mask[i] >> n) & 1 == 1;
     let strict = part_n == target;
@@ -424,7 +435,7 @@ fn measure(
             s / 21.0
         })
         .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))));
-    Measured { grasp, strict, within, on_part, contact, depth, volume, gt: gt_d }
+    Measured { joints, strict, within, on_part, contact, depth, volume, gt: gt_d }
 }
 
 /// FNV-1a of a string: the random-part draw depends on the object and task, not only the seed.
