@@ -55,6 +55,7 @@ from partdex_ref.model import PartDexTOG, ball_query, fps, pad_tokens  # noqa: E
 
 ROOT = Path(__file__).resolve().parent.parent
 MIN_PART_POINTS = 64
+HELD_GROUP = 8  # grasps per draw in the fixed held-out batch
 
 
 # ---------------------------------------------------------------------------------------------
@@ -215,11 +216,15 @@ def share_context_projections(model, group: int):
 def batch_loss(model, schedule, rows, gen_t):
     group = rows[0][0].shape[0]
     g = torch.cat([r[0] for r in rows])
-    oxyz, olayers = stack_clouds([r[1] for r in rows])
-    pxyz, players = stack_clouds([r[2] for r in rows])
-    obj_geo = encode(model.obj_encoder, oxyz, olayers)
-    enc = model.obj_encoder if model.part_encoder is None else model.part_encoder
-    part_geo = encode(enc, pxyz, players)
+    if len(rows[0][1]) == 3:  # frozen encoders: features cached by freeze_encoders
+        obj_geo = torch.stack([r[1][2] for r in rows])
+        part_geo = torch.stack([r[2][2] for r in rows])
+    else:
+        oxyz, olayers = stack_clouds([r[1] for r in rows])
+        pxyz, players = stack_clouds([r[2] for r in rows])
+        obj_geo = encode(model.obj_encoder, oxyz, olayers)
+        enc = model.obj_encoder if model.part_encoder is None else model.part_encoder
+        part_geo = encode(enc, pxyz, players)
     f_cat = torch.stack([r[3] for r in rows])
     cat_valid = torch.stack([r[4] for r in rows])
     f_part = torch.stack([r[5] for r in rows])
@@ -233,7 +238,8 @@ def batch_loss(model, schedule, rows, gen_t):
 # Run
 
 
-def plot_curve(csv_path: Path, png: Path):
+def plot_curve(csv_path: Path, png: Path, phases=()):
+    """The loss curve; a dashed line marks where each later phase of the run began."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -253,6 +259,9 @@ def plot_curve(csv_path: Path, png: Path):
     pts = [(s, v) for s, v in zip(steps, te) if not math.isnan(v)]
     if pts:
         ax.plot(*zip(*pts), "o-", color="#d62728", ms=3, lw=1.2, label="held-out objects (fixed t, ε)")
+    for k, (s0, text) in enumerate(phases[1:], start=2):
+        ax.axvline(s0, color="#555555", ls="--", lw=0.8)
+        ax.text(s0, ax.get_ylim()[1], f" phase {k}", va="top", fontsize=7, color="#555555")
     ax.set_xlabel("step (batch 64)")
     ax.set_ylabel("L1(ε̂, ε)")
     ax.set_title("PartDexTOG compact on the synthetic set")
@@ -271,7 +280,13 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=64)
     ap.add_argument("--group", type=int, default=8, help="grasps per (object, task, part) draw")
     ap.add_argument("--lr", type=float, default=1e-4)
+    ap.add_argument("--text-lr", type=float, default=None,
+                    help="learning rate of text_xattn and cond_proj (default: --lr)")
+    ap.add_argument("--decay-minutes", type=float, default=0.0,
+                    help="decay the learning rates linearly to 10%% over the last M minutes of --minutes")
     ap.add_argument("--ema", type=float, default=0.999)
+    ap.add_argument("--freeze-encoders", action="store_true",
+                    help="phase 2: freeze the point encoders (the EMA's) and cache their features")
     ap.add_argument("--minutes", type=float, default=120.0, help="stop after this much training time")
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
     ap.add_argument("--resamples", type=int, default=3)
@@ -294,7 +309,8 @@ def main(argv=None) -> int:
     log = lambda s: print(f"[{time.time() - t_start:8.1f}s] {s}", flush=True)  # noqa: E731
 
     if args.curve:
-        plot_curve(run / "loss.csv", args.curve)
+        phases = torch.load(ckpt_path, weights_only=False).get("phases", []) if ckpt_path.exists() else []
+        plot_curve(run / "loss.csv", args.curve, phases)
         print(f"wrote {args.curve}")
         return 0
     if args.export:
@@ -318,39 +334,54 @@ def main(argv=None) -> int:
     model.normalizer.scale.copy_(g_all.std(0).clamp(min=1e-2).float())
     self_check(model, objects, cfg)
     ema = copy.deepcopy(model).eval()
-    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    opt = make_optimizer(model, args)
     step, trained_s = 0, 0.0
+    phases = []
     gen = np.random.default_rng(args.seed)
     gen_t = torch.Generator().manual_seed(args.seed)
     if args.resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, weights_only=False)
         model.load_state_dict(ck["state_dict"])
         ema.load_state_dict(ck["ema"])
-        opt.load_state_dict(ck["opt"])
+        load_optimizer(opt, model, ck["opt"], args)
         step, trained_s = ck["step"], ck["trained_s"]
         gen.bit_generator.state = ck["np_state"]
         gen_t.set_state(ck["torch_state"])
         log(f"resumed at step {step} ({trained_s / 60:.1f} min trained)")
+        # runs from before phases were recorded: the recipe's defaults
+        phases = ck.get("phases") or [[0, "batch 64, group 8, Adam 0.0001, EMA 0.999"]]
     elif not args.resume:
         with open(run / "loss.csv", "w") as f:
             f.write("step,seconds,train_loss,heldout_loss\n")
 
+    if args.freeze_encoders:
+        freeze_encoders(model, ema, objects, log)
+    phase = phase_text(args)
+    if not phases or phases[-1][1] != phase:
+        phases.append([step, phase])
+
     # fixed held-out batch: fixed pairing, t and ε, so its loss is comparable across steps
+    # (always in groups of 8, whatever --group is, so that phases are comparable)
     hgen = np.random.default_rng(12345)
-    held_rows = make_batch(objects, texts, held, hgen, 128, args.group) if held else []
+    held_rows = make_batch(objects, texts, held, hgen, 128, HELD_GROUP) if held else []
 
     def save():
         torch.save({"state_dict": model.state_dict(), "ema": ema.state_dict(), "opt": opt.state_dict(),
                     "step": step, "trained_s": trained_s, "np_state": gen.bit_generator.state,
-                    "torch_state": gen_t.get_state(), "config": args.config,
-                    "trained_on": trained_on(objects, step, args)}, ckpt_path)
+                    "torch_state": gen_t.get_state(), "config": args.config, "phases": phases,
+                    "trained_on": trained_on(objects, step, phases)}, ckpt_path)
 
     last_ckpt = time.time()
     budget = args.minutes * 60
     model.train()
     logf = open(run / "loss.csv", "a")
+    base_lrs = [g["lr"] for g in opt.param_groups]
     while trained_s < budget and step < args.max_steps:
         t0 = time.time()
+        if args.decay_minutes > 0:
+            left = min(1.0, max(0.0, (budget - trained_s) / (args.decay_minutes * 60)))
+            for g, lr in zip(opt.param_groups, base_lrs):
+                g["lr"] = lr * (0.1 + 0.9 * left)
         rows = make_batch(objects, texts, train, gen, args.batch, args.group)
         loss = batch_loss(model, schedule, rows, gen_t)
         opt.zero_grad(set_to_none=True)
@@ -382,6 +413,64 @@ def main(argv=None) -> int:
     return 0
 
 
+def freeze_encoders(model, ema, objects, log):
+    """Second phase of a run: the point encoders stop training. The model takes the EMA's
+    encoders (weights and BatchNorm statistics, so training and the exported EMA see the same
+    features), both are frozen in eval mode, and every cloud's 16 tokens are computed once and
+    cached beside it (a 3-tuple ``(xyz, indices, features)``): a step then runs only the text path
+    and the denoiser, about 4× faster than a step that trains the encoders."""
+    encoders = ["obj_encoder"] + (["part_encoder"] if model.part_encoder is not None else [])
+    for name in encoders:
+        getattr(model, name).load_state_dict(getattr(ema, name).state_dict())
+        for m in (model, ema):
+            getattr(m, name).eval().requires_grad_(False)
+    part_enc = model.obj_encoder if model.part_encoder is None else model.part_encoder
+    t0 = time.time()
+
+    def cached(encoder, clouds):
+        xyz, layers = stack_clouds(clouds)
+        feats = encode(encoder, xyz, layers)
+        return [(c[0], c[1], f) for c, f in zip(clouds, feats)]
+
+    with torch.no_grad():
+        for o in objects:
+            c = o["clouds"]
+            c["object"] = cached(model.obj_encoder, c["object"])
+            for label in c["parts"]:
+                c["parts"][label] = cached(part_enc, c["parts"][label])
+    log(f"encoders frozen; features of {len(objects)} objects' clouds cached ({time.time() - t0:.0f} s)")
+
+
+def text_params(model):
+    """The text path (category–part cross-attention and its projection), for ``--text-lr``."""
+    return list(model.text_xattn.parameters()) + list(model.cond_proj.parameters())
+
+
+def make_optimizer(model, args):
+    """Adam over two groups: the text path at ``--text-lr``, everything else at ``--lr``."""
+    text = {id(p) for p in text_params(model)}
+    rest = [p for p in model.parameters() if id(p) not in text]
+    text_lr = args.lr if args.text_lr is None else args.text_lr
+    return torch.optim.Adam([{"params": rest, "lr": args.lr},
+                             {"params": text_params(model), "lr": text_lr}])
+
+
+def load_optimizer(opt, model, state, args):
+    """Restore Adam's moments from a checkpoint, also one saved with a single parameter group
+    (runs before ``--text-lr``): moments are matched per parameter; learning rates come from the
+    command line."""
+    old = torch.optim.Adam(model.parameters(), lr=args.lr)
+    if len(state["param_groups"]) == 1:
+        old.load_state_dict(state)
+        for p, st in old.state.items():
+            opt.state[p] = st
+    else:
+        lrs = [g["lr"] for g in opt.param_groups]
+        opt.load_state_dict(state)
+        for g, lr in zip(opt.param_groups, lrs):
+            g["lr"] = lr
+
+
 def keep_heap():
     """glibc: serve the encoders' ~30 MB activations from a heap kept across steps instead of fresh
     mmaps (whose page faults took half of every step's CPU time here)."""
@@ -395,13 +484,21 @@ def keep_heap():
         pass
 
 
-def trained_on(objects, step, args) -> str:
+def phase_text(args) -> str:
+    """One phase of a run (its settings), as recorded in the checkpoint and ``trained_on``."""
+    return (f"batch {args.batch}, group {args.group}, Adam {args.lr:g}"
+            + (f" (text path {args.text_lr:g})" if args.text_lr is not None else "")
+            + (f", decay to 10% over the last {args.decay_minutes:g} min" if args.decay_minutes else "")
+            + (", encoders frozen" if args.freeze_encoders else "") + f", EMA {args.ema}")
+
+
+def trained_on(objects, step, phases) -> str:
     n_obj = sum(o["split"] == "train" for o in objects)
     n_g = sum(len(g) for o in objects if o["split"] == "train" for g in o["grasps"].values())
     cats = sorted({o["category"] for o in objects if o["split"] == "train"})
+    runs = "; ".join(f"from step {s}: {p}" for s, p in phases)
     return (f"synthetic task-oriented grasps (tools/make_dataset.py): {n_g} grasps on {n_obj} objects of "
-            f"{', '.join(cats)}; stand-in hand; tools/train.py {step} steps, batch {args.batch}, "
-            f"Adam {args.lr:g}, EMA {args.ema}")
+            f"{', '.join(cats)}; stand-in hand; tools/train.py {step} steps ({runs})")
 
 
 def self_check(model, objects, cfg):

@@ -60,3 +60,32 @@ def test_cached_index_encoder_and_grouped_attention_equal_the_reference(tmp_path
     torch.manual_seed(0)
     model = PartDexTOG(cfg)
     train.self_check(model, [obj], cfg)  # raises if either shortcut differs
+
+
+def test_single_group_checkpoint_resumes_into_the_two_group_optimizer():
+    """A run saved before --text-lr (one Adam group) resumes with its moments matched per
+    parameter, and the command line's learning rates win."""
+    cfg = get_config("tiny")
+    torch.manual_seed(0)
+    model = PartDexTOG(cfg)
+    old = torch.optim.Adam(model.parameters(), lr=1e-4)
+    loss = sum(p.square().sum() for p in model.parameters())
+    loss.backward()
+    old.step()
+    args = type("A", (), {"lr": 3e-4, "text_lr": 1e-3})()
+    opt = train.make_optimizer(model, args)
+    assert [g["lr"] for g in opt.param_groups] == [3e-4, 1e-3]
+    text = {id(p) for p in train.text_params(model)}
+    assert {id(p) for p in opt.param_groups[1]["params"]} == text
+    train.load_optimizer(opt, model, old.state_dict(), args)
+    for p in model.parameters():
+        assert torch.equal(opt.state[p]["exp_avg"], old.state[p]["exp_avg"])
+    assert [g["lr"] for g in opt.param_groups] == [3e-4, 1e-3]
+    # and a two-group checkpoint round-trips, keeping the new rates
+    state = opt.state_dict()
+    args2 = type("A", (), {"lr": 1e-4, "text_lr": 5e-4})()
+    opt2 = train.make_optimizer(model, args2)
+    train.load_optimizer(opt2, model, state, args2)
+    assert [g["lr"] for g in opt2.param_groups] == [1e-4, 5e-4]
+    p0 = next(model.parameters())
+    assert torch.equal(opt2.state[p0]["exp_avg_sq"], old.state[p0]["exp_avg_sq"])
