@@ -113,6 +113,47 @@ def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log) -> dict:
     return objects
 
 
+def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
+    """For every ground-truth grasp, whether the consistency measure (SPEC §5: λ = 5 mm, parts
+    of ≥ 64 points, ties to the lowest part) run on that grasp alone picks the part its task calls
+    for. A body grasp of a mug usually scores higher on the rim or the base it also touches (a
+    larger share of a smaller part), so it teaches candidates a grasp the selection then assigns
+    to another part. ``{name}/grasps/{task}`` → bool tensor; cached in ``{data}/consistent.pt``."""
+    cache = data / "consistent.pt"
+    if cache.exists():
+        return torch.load(cache, weights_only=False)
+    from partdex_ref.hand import HandModel
+    from partdex_ref.io import read_hand
+
+    _, arrays = read_hand(hand_path)
+    hand = HandModel(arrays, dtype=torch.float32)
+    index = json.loads((data / "index.json").read_text())
+    arrays = np.load(data / "dataset.npz")
+    out, t0 = {}, time.time()
+    for o in index:
+        pts = torch.from_numpy(arrays[f"{o['name']}/points"]).float()
+        mask = arrays[f"{o['name']}/mask"].astype(np.int64)
+        parts = [np.flatnonzero((mask >> b) & 1) for b in range(len(o["labels"]))]
+        for task, target in o["tasks"].items():
+            key = f"{o['name']}/grasps/{task}"
+            g = torch.from_numpy(arrays[key]).float()
+            ok = torch.zeros(len(g), dtype=torch.bool)
+            if len(g):
+                verts, _ = hand.forward(g)
+                surf = hand.surface_points(verts)
+                tb = o["labels"].index(target)
+                for i in range(len(g)):
+                    d = torch.cdist(pts, surf[i]).min(dim=1).values.numpy()
+                    e = [float((d[p] < 0.005).mean()) if len(p) >= MIN_PART_POINTS else -1.0 for p in parts]
+                    ok[i] = int(np.argmax(e)) == tb  # argmax: first index on ties
+            out[key] = ok
+    n = sum(int(v.sum()) for v in out.values())
+    log(f"consistency of the ground truth: {n} of {sum(len(v) for v in out.values())} grasps pick their "
+        f"own part ({time.time() - t0:.0f} s)")
+    torch.save(out, cache)
+    return out
+
+
 class Texts:
     """Description-bank tokens, padded to text_len, with their validity masks."""
 
@@ -285,6 +326,9 @@ def main(argv=None) -> int:
     ap.add_argument("--decay-minutes", type=float, default=0.0,
                     help="decay the learning rates linearly to 10%% over the last M minutes of --minutes")
     ap.add_argument("--ema", type=float, default=0.999)
+    ap.add_argument("--consistent-only", action="store_true",
+                    help="train only on ground-truth grasps the consistency measure assigns to their own part")
+    ap.add_argument("--hand", type=Path, default=ROOT / "weights" / "hand-standin-right.safetensors")
     ap.add_argument("--freeze-encoders", action="store_true",
                     help="phase 2: freeze the point encoders (the EMA's) and cache their features")
     ap.add_argument("--minutes", type=float, default=120.0, help="stop after this much training time")
@@ -324,6 +368,13 @@ def main(argv=None) -> int:
              for t, g in o["grasps"].items() for gi in range(len(g))]
     held = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] != "train"
             for t, g in o["grasps"].items() for gi in range(len(g))]
+    if args.consistent_only:
+        ok = consistent_grasps(args.data, args.hand, log)
+        for o in objects:  # draw only consistent grasps of an (object, task)
+            if o["split"] == "train":
+                o["grasps"] = {t: g[ok[f"{o['name']}/grasps/{t}"]] for t, g in o["grasps"].items()}
+        train = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] == "train"
+                 for t, g in o["grasps"].items() for gi in range(len(g))]
     log(f"{len(train)} training grasps on {sum(o['split'] == 'train' for o in objects)} objects, "
         f"{len(held)} held-out grasps")
 
@@ -489,7 +540,8 @@ def phase_text(args) -> str:
     return (f"batch {args.batch}, group {args.group}, Adam {args.lr:g}"
             + (f" (text path {args.text_lr:g})" if args.text_lr is not None else "")
             + (f", decay to 10% over the last {args.decay_minutes:g} min" if args.decay_minutes else "")
-            + (", encoders frozen" if args.freeze_encoders else "") + f", EMA {args.ema}")
+            + (", encoders frozen" if args.freeze_encoders else "")
+            + (", consistent ground truth only" if args.consistent_only else "") + f", EMA {args.ema}")
 
 
 def trained_on(objects, step, phases) -> str:

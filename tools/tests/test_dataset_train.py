@@ -89,3 +89,37 @@ def test_single_group_checkpoint_resumes_into_the_two_group_optimizer():
     assert [g["lr"] for g in opt2.param_groups] == [1e-4, 5e-4]
     p0 = next(model.parameters())
     assert torch.equal(opt2.state[p0]["exp_avg_sq"], old.state[p0]["exp_avg_sq"])
+
+
+def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
+    """The training filter marks a ground-truth grasp iff SPEC §5's measure (reference
+    implementation, partdex_ref.select) picks the grasp's own part among the object's parts."""
+    import json
+
+    from partdex_ref.hand import HandModel
+    from partdex_ref.io import read_hand
+    from partdex_ref.select import consistency, min_distances, select
+
+    hand = make_dataset.Hand(HAND)
+    pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), 4242, 3000)
+    grasps = {}
+    for task, part in (("hold", "body"), ("use", "handle")):
+        g, _ = make_dataset.synthesize_grasps(hand, pts, mask, labels.index(part), np.random.default_rng(9))
+        grasps[task] = g[:6]
+    name = "t-mug"
+    tasks = {"hold": "body", "use": "handle"}
+    (tmp_path / "index.json").write_text(json.dumps([{"name": name, "labels": labels, "tasks": tasks}]))
+    np.savez(tmp_path / "dataset.npz", **{f"{name}/points": pts, f"{name}/mask": mask,
+                                          **{f"{name}/grasps/{t}": g for t, g in grasps.items()}})
+    ok = train.consistent_grasps(tmp_path, HAND, lambda s: None)
+    assert (tmp_path / "consistent.pt").exists()
+    ref_hand = HandModel(read_hand(HAND)[1], dtype=torch.float32)
+    for task, part in tasks.items():
+        flags = ok[f"{name}/grasps/{task}"]
+        assert len(flags) == len(grasps[task]) > 0
+        for g, flag in zip(grasps[task], flags):
+            verts, _ = ref_hand.forward(torch.from_numpy(g[None]).float())
+            surf = ref_hand.surface_points(verts)[0]
+            e = [consistency(min_distances(pts[((mask >> b) & 1) == 1], surf), 0.005)
+                 for b in range(len(labels))]
+            assert bool(flag) == (select(e) == labels.index(part))
