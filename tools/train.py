@@ -300,9 +300,10 @@ def plot_curve(csv_path: Path, png: Path, phases=()):
     pts = [(s, v) for s, v in zip(steps, te) if not math.isnan(v)]
     if pts:
         ax.plot(*zip(*pts), "o-", color="#d62728", ms=3, lw=1.2, label="held-out objects (fixed t, ε)")
-    for k, (s0, text) in enumerate(phases[1:], start=2):
+    lo, hi = ax.get_ylim()
+    for k, (s0, _) in enumerate(phases[1:], start=2):  # labels staggered: phases can be close
         ax.axvline(s0, color="#555555", ls="--", lw=0.8)
-        ax.text(s0, ax.get_ylim()[1], f" phase {k}", va="top", fontsize=7, color="#555555")
+        ax.text(s0, hi - (k - 2) * 0.05 * (hi - lo), f" phase {k}", va="top", fontsize=7, color="#555555")
     ax.set_xlabel("step (batch 64)")
     ax.set_ylabel("L1(ε̂, ε)")
     ax.set_title("PartDexTOG compact on the synthetic set")
