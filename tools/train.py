@@ -24,6 +24,13 @@ normaliser (``normalizer.offset``/``scale``) is the training grasps' per-dimensi
 standard deviation (at least 1e-2). An exponential moving average of the weights (decay 0.999) is
 kept and is what gets exported.
 
+Later phases of a run (``--resume`` with other settings; each phase is recorded in the checkpoint
+and in ``trained_on``): ``--text-lr`` gives the text path (``text_xattn``, ``cond_proj``) its own
+rate; ``--freeze-encoders`` freezes the point encoders and caches their features (about 3× faster
+steps); ``--consistent-only`` keeps only the ground-truth grasps that SPEC §5's measure assigns to
+their own part; ``--decay-minutes`` decays the rates linearly at the end. The shipped model's
+phases are in docs/RESULTS.md.
+
 Checkpoints (``{run}/ckpt.pt``, every ``--ckpt-minutes`` and at the end; not committed) hold the
 model, EMA, optimiser and RNG states: ``--resume`` continues a run where it stopped. The loss is
 logged to ``{run}/loss.csv`` (step, seconds, train loss, held-out loss), and ``--curve`` writes the
@@ -331,7 +338,7 @@ def main(argv=None) -> int:
                     help="train only on ground-truth grasps the consistency measure assigns to their own part")
     ap.add_argument("--hand", type=Path, default=ROOT / "weights" / "hand-standin-right.safetensors")
     ap.add_argument("--freeze-encoders", action="store_true",
-                    help="phase 2: freeze the point encoders (the EMA's) and cache their features")
+                    help="a later phase: freeze the point encoders (the EMA's) and cache their features")
     ap.add_argument("--minutes", type=float, default=120.0, help="stop after this much training time")
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
     ap.add_argument("--resamples", type=int, default=3)
@@ -466,7 +473,7 @@ def main(argv=None) -> int:
 
 
 def freeze_encoders(model, ema, objects, log):
-    """Second phase of a run: the point encoders stop training. The model takes the EMA's
+    """A later phase of a run: the point encoders stop training. The model takes the EMA's
     encoders (weights and BatchNorm statistics, so training and the exported EMA see the same
     features), both are frozen in eval mode, and every cloud's 16 tokens are computed once and
     cached beside it (a 3-tuple ``(xyz, indices, features)``): a step then runs only the text path
