@@ -62,6 +62,7 @@ from partdex_ref.model import PartDexTOG, ball_query, fps, pad_tokens  # noqa: E
 
 ROOT = Path(__file__).resolve().parent.parent
 MIN_PART_POINTS = 64
+LAMBDA = 0.005  # λ of the consistency measure (SPEC §5 default), m
 HELD_GROUP = 8  # grasps per draw in the fixed held-out batch
 
 
@@ -131,6 +132,7 @@ def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
         return torch.load(cache, weights_only=False)
     from partdex_ref.hand import HandModel
     from partdex_ref.io import read_hand
+    from partdex_ref.select import consistency, select
 
     _, arrays = read_hand(hand_path)
     hand = HandModel(arrays, dtype=torch.float32)
@@ -151,8 +153,8 @@ def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
                 tb = o["labels"].index(target)
                 for i in range(len(g)):
                     d = torch.cdist(pts, surf[i]).min(dim=1).values.numpy()
-                    e = [float((d[p] < 0.005).mean()) if len(p) >= MIN_PART_POINTS else -1.0 for p in parts]
-                    ok[i] = int(np.argmax(e)) == tb  # argmax: first index on ties
+                    e = [consistency(d[p], LAMBDA) if len(p) >= MIN_PART_POINTS else -1.0 for p in parts]
+                    ok[i] = select(e) == tb
             out[key] = ok
     n = sum(int(v.sum()) for v in out.values())
     log(f"consistency of the ground truth: {n} of {sum(len(v) for v in out.values())} grasps pick their "
@@ -372,17 +374,17 @@ def main(argv=None) -> int:
     schedule = Schedule()
     objects = prepare(args.data, args.config, cfg, args.resamples, log)
     texts = Texts(args.bank, cfg["text_len"])
-    train = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] == "train"
-             for t, g in o["grasps"].items() for gi in range(len(g))]
-    held = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] != "train"
-            for t, g in o["grasps"].items() for gi in range(len(g))]
+    def grasps(train_split: bool):
+        return [(oi, t, gi) for oi, o in enumerate(objects) if (o["split"] == "train") == train_split
+                for t, g in o["grasps"].items() for gi in range(len(g))]
+
+    data_note = dataset_text(objects)
     if args.consistent_only:
         ok = consistent_grasps(args.data, args.hand, log)
         for o in objects:  # draw only consistent grasps of an (object, task)
             if o["split"] == "train":
                 o["grasps"] = {t: g[ok[f"{o['name']}/grasps/{t}"]] for t, g in o["grasps"].items()}
-        train = [(oi, t, gi) for oi, o in enumerate(objects) if o["split"] == "train"
-                 for t, g in o["grasps"].items() for gi in range(len(g))]
+    train, held = grasps(True), grasps(False)
     log(f"{len(train)} training grasps on {sum(o['split'] == 'train' for o in objects)} objects, "
         f"{len(held)} held-out grasps")
 
@@ -415,7 +417,7 @@ def main(argv=None) -> int:
 
     if args.freeze_encoders:
         freeze_encoders(model, ema, objects, log)
-    phase = phase_text(args)
+    phase = phase_text(args, len(train))
     if not phases or phases[-1][1] != phase:
         phases.append([step, phase])
 
@@ -428,7 +430,7 @@ def main(argv=None) -> int:
         torch.save({"state_dict": model.state_dict(), "ema": ema.state_dict(), "opt": opt.state_dict(),
                     "step": step, "trained_s": trained_s, "np_state": gen.bit_generator.state,
                     "torch_state": gen_t.get_state(), "config": args.config, "phases": phases,
-                    "trained_on": trained_on(objects, step, phases)}, ckpt_path)
+                    "trained_on": trained_on(data_note, step, phases)}, ckpt_path)
 
     last_ckpt = time.time()
     budget = args.minutes * 60
@@ -477,7 +479,7 @@ def freeze_encoders(model, ema, objects, log):
     encoders (weights and BatchNorm statistics, so training and the exported EMA see the same
     features), both are frozen in eval mode, and every cloud's 16 tokens are computed once and
     cached beside it (a 3-tuple ``(xyz, indices, features)``): a step then runs only the text path
-    and the denoiser, about 4× faster than a step that trains the encoders."""
+    and the denoiser, about 3× faster than a step that trains the encoders."""
     encoders = ["obj_encoder"] + (["part_encoder"] if model.part_encoder is not None else [])
     for name in encoders:
         getattr(model, name).load_state_dict(getattr(ema, name).state_dict())
@@ -518,8 +520,8 @@ def load_optimizer(opt, model, state, args):
     """Restore Adam's moments from a checkpoint, also one saved with a single parameter group
     (runs before ``--text-lr``): moments are matched per parameter; learning rates come from the
     command line."""
-    old = torch.optim.Adam(model.parameters(), lr=args.lr)
     if len(state["param_groups"]) == 1:
+        old = torch.optim.Adam(model.parameters(), lr=args.lr)
         old.load_state_dict(state)
         for p, st in old.state.items():
             opt.state[p] = st
@@ -543,22 +545,28 @@ def keep_heap():
         pass
 
 
-def phase_text(args) -> str:
+def phase_text(args, n_train: int) -> str:
     """One phase of a run (its settings), as recorded in the checkpoint and ``trained_on``."""
     return (f"batch {args.batch}, group {args.group}, Adam {args.lr:g}"
             + (f" (text path {args.text_lr:g})" if args.text_lr is not None else "")
             + (f", decay to 10% over the last {args.decay_minutes:g} min" if args.decay_minutes else "")
             + (", encoders frozen" if args.freeze_encoders else "")
-            + (", consistent ground truth only" if args.consistent_only else "") + f", EMA {args.ema}")
+            + (f", consistent ground truth only ({n_train} grasps)" if args.consistent_only else "")
+            + f", EMA {args.ema}")
 
 
-def trained_on(objects, step, phases) -> str:
+def dataset_text(objects) -> str:
+    """The training split as ``trained_on`` names it (all of its grasps, before any filter)."""
     n_obj = sum(o["split"] == "train" for o in objects)
     n_g = sum(len(g) for o in objects if o["split"] == "train" for g in o["grasps"].values())
     cats = sorted({o["category"] for o in objects if o["split"] == "train"})
-    runs = "; ".join(f"from step {s}: {p}" for s, p in phases)
     return (f"synthetic task-oriented grasps (tools/make_dataset.py): {n_g} grasps on {n_obj} objects of "
-            f"{', '.join(cats)}; stand-in hand; tools/train.py {step} steps ({runs})")
+            f"{', '.join(cats)}; stand-in hand")
+
+
+def trained_on(data_note: str, step: int, phases) -> str:
+    runs = "; ".join(f"from step {s}: {p}" for s, p in phases)
+    return f"{data_note}; tools/train.py {step} steps ({runs})"
 
 
 def self_check(model, objects, cfg):
