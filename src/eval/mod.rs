@@ -188,8 +188,7 @@ pub fn run(
     let (st, objs) = read_set(&o.set)?;
     let hand_arc = engine.hand_shared();
     let hand: &HandLbs = &hand_arc;
-    let mut hws = hand.workspace();
-    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let mut pose = Pose::new(hand);
     let mut cells: Cells = BTreeMap::new();
     let mut resp = engine.response();
     let mut n_objects = 0;
@@ -217,7 +216,7 @@ pub fn run(
             let gt_grasps = ground_truth(&st, &format!("{}/{}", obj.name, task))?;
             let mut gt_joints = Vec::with_capacity(gt_grasps.len());
             for g in &gt_grasps {
-                let m = scene.measure(&mut hws, &mut verts, target, target, g, &[]);
+                let m = scene.measure(&mut pose, target, target, g, &[]);
                 gt_joints.push(m.joints);
                 record(&mut cells, &obj.split, MODES[2], &m);
             }
@@ -258,14 +257,7 @@ pub fn run(
                 ];
                 for (mode, ch) in choices.into_iter().enumerate() {
                     let Some((part_n, grasp)) = ch else { continue };
-                    let m = scene.measure(
-                        &mut hws,
-                        &mut verts,
-                        part_n as usize,
-                        target,
-                        &grasp,
-                        &gt_joints,
-                    );
+                    let m = scene.measure(&mut pose, part_n as usize, target, &grasp, &gt_joints);
                     ok[mode] += m.strict as usize;
                     picked[mode].push(grasp);
                     record(&mut cells, &obj.split, MODES[mode], &m);
@@ -319,33 +311,90 @@ struct Scene<'a> {
     solid: VoxelSolid,
 }
 
+/// The posed hand of one measurement, reused across measurements: LBS workspace, vertices,
+/// surface points (as E uses them) and their neighbour grids at the contact and interior radii.
+struct Pose {
+    ws: HandWorkspace,
+    verts: Vec<[f32; 3]>,
+    surf: Vec<[f32; 3]>,
+    near: RadiusGrid,
+    shell: RadiusGrid,
+}
+
+impl Pose {
+    fn new(hand: &HandLbs) -> Self {
+        let n = hand.surface_len();
+        Self {
+            ws: hand.workspace(),
+            verts: vec![[0f32; 3]; hand.hand.n_verts],
+            surf: vec![[0f32; 3]; n],
+            near: RadiusGrid::with_capacity(n),
+            shell: RadiusGrid::with_capacity(n),
+        }
+    }
+}
+
 impl Scene<'_> {
     /// Pose the hand for `grasp` and measure it against the object (`part_n` selected, `target`
     /// the task's part, `gt` the ground-truth joints of the pair).
     fn measure(
         &self,
-        ws: &mut HandWorkspace,
-        verts: &mut [[f32; 3]],
+        pose: &mut Pose,
         part_n: usize,
         target: usize,
         grasp: &[f32; 61],
         gt: &[[[f32; 3]; 21]],
     ) -> Measured {
+        let (pts, h) = (self.points, &self.hand.hand);
         let mut joints = [[0f32; 3]; 21];
-        self.hand.forward(grasp, ws, verts, &mut joints);
-        let h = &self.hand.hand;
-        measure(
-            self.points,
-            self.mask,
-            part_n,
-            target,
-            verts,
-            joints,
-            &h.faces,
-            &h.wrist_boundary,
-            &self.solid,
-            gt,
-        )
+        self.hand.forward(grasp, &mut pose.ws, &mut pose.verts, &mut joints);
+        let bit = |i: usize, n: usize| (self.mask[i] >> n) & 1 == 1;
+        let strict = part_n == target;
+        let (mut in_sel, mut n_sel) = (0usize, 0usize);
+        for i in 0..pts.len() {
+            if bit(i, part_n) {
+                n_sel += 1;
+                in_sel += bit(i, target) as usize;
+            }
+        }
+        let within = strict || (n_sel > 0 && in_sel as f64 >= 0.9 * n_sel as f64);
+        let closed = ClosedMesh::hand(&pose.verts, &h.faces, &h.wrist_boundary);
+        // contact is "within 5 mm of a surface point"; no point farther than the hand's
+        // half-thickness bound from all of them is inside
+        self.hand.surface(&pose.verts, &mut pose.surf);
+        pose.near.build(&pose.surf, CONTACT_M);
+        pose.shell.build(&pose.surf, INTERIOR_M);
+        let (near, shell) = (&pose.near, &pose.shell);
+        let (mut contact, mut on_part, mut depth) = (false, false, 0f32);
+        for (i, p) in pts.iter().enumerate() {
+            if !shell.any_within(p) {
+                continue;
+            }
+            let inside = closed.contains(*p);
+            if inside {
+                depth = depth.max(closed.distance(*p));
+            }
+            if inside || near.any_within(p) {
+                contact = true;
+                on_part |= bit(i, target);
+            }
+        }
+        let volume = self
+            .solid
+            .volume_where(closed.lo(), closed.hi(), |c| shell.any_within(&c) && closed.contains(c));
+        let gt_d = gt
+            .iter()
+            .map(|g| {
+                let s: f32 = (0..21)
+                    .map(|j| {
+                        let d: [f32; 3] = std::array::from_fn(|k| joints[j][k] - g[j][k]);
+                        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+                    })
+                    .sum();
+                s / 21.0
+            })
+            .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))));
+        Measured { joints, strict, within, on_part, contact, depth, volume, gt: gt_d }
     }
 }
 
@@ -371,72 +420,6 @@ fn record_diversity(cells: &mut Cells, split: &str, mode: &'static str, grasps: 
 }
 
 type Cells = BTreeMap<(String, &'static str), Cell>;
-
-#[allow(clippy::too_many_arguments)]
-fn measure(
-    pts: &[[f32; 3]],
-    mask: &[u16],
-    part_n: usize,
-    target: usize,
-    verts: &[[f32; 3]],
-    joints: [[f32; 3]; 21],
-    faces: &[[u32; 3]],
-    wrist: &[u32],
-    solid: &VoxelSolid,
-    gt: &[[[f32; 3]; 21]],
-) -> Measured {
-    let bit = |i: usize, n: usize| (mask[i] >> n) & 1 == 1;
-    let strict = part_n == target;
-    let (mut in_sel, mut n_sel) = (0usize, 0usize);
-    for i in 0..pts.len() {
-        if bit(i, part_n) {
-            n_sel += 1;
-            in_sel += bit(i, target) as usize;
-        }
-    }
-    let within = strict || (n_sel > 0 && in_sel as f64 >= 0.9 * n_sel as f64);
-    let closed = ClosedMesh::hand(verts, faces, wrist);
-    // hand surface points (vertices and face centroids, as E uses): contact is "within 5 mm of
-    // one"; no point farther than the hand's half-thickness bound from all of them is inside
-    let mut surf = verts.to_vec();
-    surf.extend(faces.iter().map(|f| {
-        let [a, b, c] = f.map(|i| verts[i as usize]);
-        std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0)
-    }));
-    let mut near = RadiusGrid::with_capacity(surf.len());
-    let mut shell = RadiusGrid::with_capacity(surf.len());
-    near.build(&surf, CONTACT_M);
-    shell.build(&surf, INTERIOR_M);
-    let (mut contact, mut on_part, mut depth) = (false, false, 0f32);
-    for (i, p) in pts.iter().enumerate() {
-        if !shell.any_within(p) {
-            continue;
-        }
-        let inside = closed.contains(*p);
-        if inside {
-            depth = depth.max(closed.distance(*p));
-        }
-        if inside || near.any_within(p) {
-            contact = true;
-            on_part |= bit(i, target);
-        }
-    }
-    let volume = solid
-        .volume_where(closed.lo(), closed.hi(), |c| shell.any_within(&c) && closed.contains(c));
-    let gt_d = gt
-        .iter()
-        .map(|g| {
-            let s: f32 = (0..21)
-                .map(|j| {
-                    let d: [f32; 3] = std::array::from_fn(|k| joints[j][k] - g[j][k]);
-                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-                })
-                .sum();
-            s / 21.0
-        })
-        .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))));
-    Measured { joints, strict, within, on_part, contact, depth, volume, gt: gt_d }
-}
 
 /// FNV-1a of a string: the random-part draw depends on the object and task, not only the seed.
 fn fnv1a(s: &str) -> u64 {
