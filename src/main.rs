@@ -189,6 +189,13 @@ enum Command {
         /// Heartbeat period (ms).
         #[arg(long, default_value_t = 500)]
         heartbeat_ms: u64,
+        /// Most clients connected at once (1..=256).
+        #[arg(long, default_value_t = 16)]
+        max_clients: usize,
+        /// Most requests waiting in the daemon's queue; beyond it a request is answered `Busy`
+        /// (1..=4 × max-clients).
+        #[arg(long, default_value_t = 32)]
+        queue: usize,
         /// Stop after this many requests.
         #[arg(long)]
         max_requests: Option<u64>,
@@ -308,23 +315,31 @@ fn main() -> ExitCode {
                 Ok(())
             })
         }
-        Command::Serve { prefix, wait, spin_us, heartbeat_ms, max_requests, engine } => {
-            partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
-                let opts = ServeOptions {
-                    prefix,
-                    wait: match wait {
-                        Wait::Block => WaitMode::Block,
-                        Wait::SpinThenBlock => WaitMode::SpinThenBlock,
-                        Wait::Spin => WaitMode::Spin,
-                    },
-                    spin: Duration::from_micros(spin_us),
-                    heartbeat: Duration::from_millis(heartbeat_ms.max(1)),
-                    max_requests,
-                    ..ServeOptions::default()
-                };
-                partdex::ipc::server::serve(&mut eng, &opts).map(|_| ()).map_err(|e| e.to_string())
-            })
-        }
+        Command::Serve {
+            prefix,
+            wait,
+            spin_us,
+            heartbeat_ms,
+            max_clients,
+            queue,
+            max_requests,
+            engine,
+        } => partdex::cli::load_engine(&engine.files()).and_then(|mut eng| {
+            let opts = ServeOptions {
+                prefix,
+                wait: match wait {
+                    Wait::Block => WaitMode::Block,
+                    Wait::SpinThenBlock => WaitMode::SpinThenBlock,
+                    Wait::Spin => WaitMode::Spin,
+                },
+                spin: Duration::from_micros(spin_us),
+                heartbeat: Duration::from_millis(heartbeat_ms.max(1)),
+                max_clients,
+                queue_capacity: queue,
+                max_requests,
+            };
+            partdex::ipc::server::serve(&mut eng, &opts).map(|_| ()).map_err(|e| e.to_string())
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,86 +5,15 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use partdex::cli::{load_engine, EngineFiles};
-use partdex::engine::Capacities;
+use common::daemon::{default_files, objects, prefix, serial, spawn, tiny_files};
+use partdex::cli::load_engine;
 use partdex::ipc::types::{read_str, write_str, GraspRequest, Status, MAX_POINTS, SCHEMA_VERSION};
 use partdex::ipc::{Client, ClientError};
-use partdex::model::WeightStorage;
 
 const T: Duration = Duration::from_secs(60);
-
-/// The daemons of these tests run one at a time (they share two cores with the test process).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-struct Daemon(Child);
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn(prefix: &str, files: &EngineFiles) -> Daemon {
-    let child = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
-        .current_dir(root())
-        .args(["serve", "--prefix", prefix, "--weights", &files.weights, "--threads", "2"])
-        .arg("--bank")
-        .arg(&files.bank)
-        .arg("--hand")
-        .arg(&files.hand)
-        .env("PARTDEX_LOG", "warn")
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("start partdex-infer serve");
-    Daemon(child)
-}
-
-fn default_files() -> EngineFiles {
-    EngineFiles {
-        weights: root().join(partdex::cli::DEFAULT_WEIGHTS).display().to_string(),
-        bank: root().join(partdex::cli::DEFAULT_BANK),
-        hand: root().join(partdex::cli::DEFAULT_HAND),
-        storage: WeightStorage::AsStored,
-        caps: Capacities::default(),
-    }
-}
-
-fn tiny_files() -> EngineFiles {
-    EngineFiles {
-        weights: common::fixture("tiny-f32.safetensors").display().to_string(),
-        bank: common::fixture("tiny-bank.safetensors"),
-        hand: common::fixture("hand-test.safetensors"),
-        storage: WeightStorage::AsStored,
-        caps: Capacities::default(),
-    }
-}
-
-fn prefix(tag: &str) -> String {
-    format!("partdex-test-{}-{tag}", std::process::id())
-}
-
-fn objects() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("weights/objects"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    v.sort();
-    v
-}
 
 #[test]
 fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
@@ -341,7 +270,9 @@ fn bad_requests_get_their_status_and_the_daemon_keeps_serving() {
     let served = (2 * cases.len() + 1) as u64;
     let start = std::time::Instant::now();
     loop {
-        let h = client.health(Duration::from_secs(5)).unwrap().expect("no heartbeat");
+        let report = client.health(Duration::from_secs(5)).unwrap().expect("no heartbeat");
+        assert!(report.alive && !report.stale(), "a live daemon's heartbeat: {report:?}");
+        let h = report.health;
         assert_eq!(read_str(&h.model_id).unwrap(), "tiny-synth-s1");
         if h.served >= served {
             assert_eq!(h.served, served);

@@ -1,4 +1,4 @@
-//! `partdex::ipc::Client`: the controller's side of the grasp service.
+//! `partdex::ipc::Client`: the controller's side of the grasp service (docs/IPC.md).
 //!
 //! ```no_run
 //! use std::time::Duration;
@@ -11,9 +11,18 @@
 //! println!("best part {} with E = {}", reply.best_part, reply.best_e);
 //! # Ok::<(), partdex::ipc::ClientError>(())
 //! ```
+//!
+//! Every connection draws a random, non-zero `client_id`; every request carries it and a
+//! counter, and a call accepts only the reply that echoes both (any other reply is discarded and
+//! counted, [`Client::discarded_replies`]). While it waits, a call checks every
+//! [`LIVENESS_PERIOD`] that the daemon's process is alive, so a dead daemon is reported as
+//! [`ClientError::DaemonGone`] within about that period whatever the timing.
 
-use std::time::{Duration, Instant};
+use std::cell::Cell;
+use std::hash::{BuildHasher, Hasher};
+use std::time::{Duration, Instant, SystemTime};
 
+use iceoryx2::node::NodeState;
 use iceoryx2::port::client::Client as IoxClient;
 use iceoryx2::prelude::*;
 
@@ -23,7 +32,7 @@ use super::ServiceNames;
 /// Why a call failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
-    /// The daemon's services did not appear within the connect timeout.
+    /// No live daemon's services appeared within the connect timeout.
     #[error("no partdex daemon under prefix `{prefix}` within {waited:?}")]
     NoDaemon {
         /// Prefix tried.
@@ -31,13 +40,22 @@ pub enum ClientError {
         /// Time waited.
         waited: Duration,
     },
+    /// The daemon already serves as many clients as it accepts.
+    #[error("the partdex daemon under prefix `{prefix}` has no room for another client ({what})")]
+    TooManyClients {
+        /// Prefix tried.
+        prefix: String,
+        /// Which port ran out.
+        what: &'static str,
+    },
     /// No response within the call timeout (the daemon is alive but busy or stuck).
     #[error("no response within {0:?}")]
     Timeout(Duration),
-    /// The daemon went away while the request was pending.
+    /// The daemon's process has died (before, during or after the request): its answer will
+    /// never come. Connect again once a new daemon runs.
     #[error("the daemon is gone (request lost)")]
     DaemonGone,
-    /// The daemon answered with an error status.
+    /// The daemon answered with an error status (`Busy` included).
     #[error("daemon answered {status:?}: {message}")]
     Status {
         /// Status code.
@@ -64,6 +82,47 @@ pub type Reply = iceoryx2::response::Response<ipc::Service, GraspResponse, ()>;
 
 /// Default poll window of a call before it blocks.
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
+/// How often a waiting call checks that the daemon's process is alive.
+pub const LIVENESS_PERIOD: Duration = Duration::from_millis(50);
+/// A heartbeat older than this many periods is stale ([`HealthReport::stale`]).
+pub const STALE_PERIODS: u32 = 3;
+
+/// The newest heartbeat and what it says about the daemon now.
+#[derive(Debug, Clone, Copy)]
+pub struct HealthReport {
+    /// The heartbeat as the daemon sent it.
+    pub health: Health,
+    /// How long ago it was sent (wall clock; zero if the clock went backwards).
+    pub age: Duration,
+    /// Whether the daemon's process is alive now (iceoryx2's node liveness).
+    pub alive: bool,
+}
+
+impl HealthReport {
+    /// True when the daemon is dead or its last heartbeat is older than [`STALE_PERIODS`] ×
+    /// its period. A live daemon's heartbeat also pauses while it answers a request longer
+    /// than that (the daemon is single-threaded; docs/IPC.md, "Liveness").
+    pub fn stale(&self) -> bool {
+        !self.alive
+            || self.age > Duration::from_millis(self.health.period_ms as u64) * STALE_PERIODS
+    }
+}
+
+type Ports = (
+    IoxClient<ipc::Service, GraspRequest, (), GraspResponse, ()>,
+    iceoryx2::port::notifier::Notifier<ipc::Service>,
+    iceoryx2::port::listener::Listener<ipc::Service>,
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, Health, ()>,
+    iceoryx2::identifiers::UniqueNodeId,
+);
+
+/// Why one connection attempt did not succeed.
+enum Attempt {
+    /// Not there (yet): try again until the timeout.
+    Retry,
+    /// Final.
+    Fail(ClientError),
+}
 
 /// A connection to the daemon.
 pub struct Client {
@@ -72,36 +131,146 @@ pub struct Client {
     wake_daemon: iceoryx2::port::notifier::Notifier<ipc::Service>,
     wake_me: iceoryx2::port::listener::Listener<ipc::Service>,
     health: iceoryx2::port::subscriber::Subscriber<ipc::Service, Health, ()>,
-    next_id: std::cell::Cell<u64>,
-    spin: std::cell::Cell<Duration>,
+    daemon: iceoryx2::identifiers::UniqueNodeId,
+    client_id: u64,
+    next_id: Cell<u64>,
+    spin: Cell<Duration>,
+    discarded: Cell<u64>,
+    last_health: Cell<Option<Health>>,
 }
 
 impl std::fmt::Debug for Client {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Client").field("next_id", &self.next_id.get()).finish()
+        f.debug_struct("Client")
+            .field("client_id", &format_args!("{:016x}", self.client_id))
+            .field("next_id", &self.next_id.get())
+            .finish()
     }
 }
 
+/// A random non-zero id: the standard library's per-process random hash keys mixed with the
+/// process id and the time, so connections differ within a process, across processes and
+/// across restarts.
+fn fresh_client_id() -> u64 {
+    loop {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u32(std::process::id());
+        let now = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap_or_default();
+        h.write_u128(now.as_nanos());
+        let id = h.finish();
+        if id != 0 {
+            return id;
+        }
+    }
+}
+
+/// Whether the process behind `node_id` is alive. A dead one's resources are removed on the
+/// way (so that a later daemon under the same prefix starts clean).
+fn alive(node: &Node<ipc::Service>, node_id: &iceoryx2::identifiers::UniqueNodeId) -> bool {
+    match Node::<ipc::Service>::state_of(node.config(), *node_id) {
+        Ok(Some(NodeState::Dead(_))) => {
+            let _ = node.try_cleanup_dead_nodes();
+            false
+        }
+        Ok(None) => false,
+        // alive, or cannot tell (permissions, listing failed): not declared dead
+        Ok(Some(_)) | Err(_) => true,
+    }
+}
+
+fn open_ports(node: &Node<ipc::Service>, prefix: &str) -> Result<Ports, Attempt> {
+    let names = ServiceNames::new(prefix);
+    let name = |n: &str| -> Result<ServiceName, Attempt> {
+        n.try_into().map_err(|e| Attempt::Fail(ipc("service name")(e)))
+    };
+    let full = |what| Attempt::Fail(ClientError::TooManyClients { prefix: prefix.into(), what });
+    // the daemon creates the grasp service last: once it is there, the others are too
+    let grasp = node
+        .service_builder(&name(&names.grasp)?)
+        .request_response::<GraspRequest, GraspResponse>()
+        .open()
+        .map_err(|_| Attempt::Retry)?;
+    let mut server_node = None;
+    grasp.dynamic_config().list_servers(|s| {
+        server_node = Some(s.node_id);
+        CallbackProgression::Stop
+    });
+    let daemon = server_node.ok_or(Attempt::Retry)?;
+    if !alive(node, &daemon) {
+        return Err(Attempt::Retry);
+    }
+    let client = grasp.client_builder().create().map_err(|e| {
+        use iceoryx2::service::port_factory::client::ClientCreateError as E;
+        match e {
+            E::ExceedsMaxSupportedClients => full("grasp clients"),
+            e => Attempt::Fail(ipc("create client")(e)),
+        }
+    })?;
+    let notifier = node
+        .service_builder(&name(&names.request_event)?)
+        .event()
+        .open()
+        .map_err(|_| Attempt::Retry)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| {
+            use iceoryx2::port::notifier::NotifierCreateError as E;
+            match e {
+                E::ExceedsMaxSupportedNotifiers => full("request-event notifiers"),
+                e => Attempt::Fail(ipc("create notifier")(e)),
+            }
+        })?;
+    let listener = node
+        .service_builder(&name(&names.response_event)?)
+        .event()
+        .open()
+        .map_err(|_| Attempt::Retry)?
+        .listener_builder()
+        .create()
+        .map_err(|e| {
+            use iceoryx2::port::listener::ListenerCreateError as E;
+            match e {
+                E::ExceedsMaxSupportedListeners => full("response-event listeners"),
+                e => Attempt::Fail(ipc("create listener")(e)),
+            }
+        })?;
+    let health = node
+        .service_builder(&name(&names.health)?)
+        .publish_subscribe::<Health>()
+        .open()
+        .map_err(|_| Attempt::Retry)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| {
+            use iceoryx2::port::subscriber::SubscriberCreateError as E;
+            match e {
+                E::ExceedsMaxSupportedSubscribers => full("health subscribers"),
+                e => Attempt::Fail(ipc("create health subscriber")(e)),
+            }
+        })?;
+    Ok((client, notifier, listener, health, daemon))
+}
+
 impl Client {
-    /// Connect to the daemon under `prefix`, waiting up to `timeout` for it to appear.
+    /// Connect to the live daemon under `prefix`, waiting up to `timeout` for one to appear.
+    /// A dead daemon's leftovers are removed first, so right after a crash the answer is
+    /// [`ClientError::NoDaemon`] (after `timeout`) until a new daemon serves. A daemon that
+    /// has all its client places taken answers [`ClientError::TooManyClients`] at once.
     pub fn connect(prefix: &str, timeout: Duration) -> Result<Self, ClientError> {
-        let names = ServiceNames::new(prefix);
-        let node = NodeBuilder::new().create::<ipc::Service>().map_err(ipc("create node"))?;
+        let node = NodeBuilder::new()
+            .name(&"partdex-client".try_into().map_err(ipc("node name"))?)
+            .create::<ipc::Service>()
+            .map_err(ipc("create node"))?;
+        let _ = node.try_cleanup_dead_nodes();
         let start = Instant::now();
-        let name = |n: &str| -> Result<ServiceName, ClientError> {
-            n.try_into().map_err(ipc("service name"))
-        };
-        let grasp = loop {
-            match node
-                .service_builder(&name(&names.grasp)?)
-                .request_response::<GraspRequest, GraspResponse>()
-                .open()
-            {
-                Ok(s) => break s,
-                Err(_) if start.elapsed() < timeout => {
+        let (client, wake_daemon, wake_me, health, daemon) = loop {
+            match open_ports(&node, prefix) {
+                Ok(p) => break p,
+                Err(Attempt::Fail(e)) => return Err(e),
+                Err(Attempt::Retry) if start.elapsed() < timeout => {
                     std::thread::sleep(Duration::from_millis(20))
                 }
-                Err(_) => {
+                Err(Attempt::Retry) => {
                     return Err(ClientError::NoDaemon {
                         prefix: prefix.into(),
                         waited: start.elapsed(),
@@ -109,34 +278,31 @@ impl Client {
                 }
             }
         };
-        let client = grasp.client_builder().create().map_err(ipc("create client"))?;
-        let req_ev = node
-            .service_builder(&name(&names.request_event)?)
-            .event()
-            .open_or_create()
-            .map_err(ipc("open request event"))?;
-        let resp_ev = node
-            .service_builder(&name(&names.response_event)?)
-            .event()
-            .open_or_create()
-            .map_err(ipc("open response event"))?;
-        let health = node
-            .service_builder(&name(&names.health)?)
-            .publish_subscribe::<Health>()
-            .open()
-            .map_err(ipc("open health service"))?
-            .subscriber_builder()
-            .create()
-            .map_err(ipc("create health subscriber"))?;
         Ok(Self {
-            health,
-            wake_daemon: req_ev.notifier_builder().create().map_err(ipc("create notifier"))?,
-            wake_me: resp_ev.listener_builder().create().map_err(ipc("create listener"))?,
             node,
             client,
-            next_id: std::cell::Cell::new(1),
-            spin: std::cell::Cell::new(DEFAULT_SPIN),
+            wake_daemon,
+            wake_me,
+            health,
+            daemon,
+            client_id: fresh_client_id(),
+            next_id: Cell::new(1),
+            spin: Cell::new(DEFAULT_SPIN),
+            discarded: Cell::new(0),
+            last_health: Cell::new(None),
         })
+    }
+
+    /// This connection's `client_id` (random, non-zero), carried by each of its requests.
+    pub fn client_id(&self) -> u64 {
+        self.client_id
+    }
+
+    /// Replies received that were not for the request being waited for (another client's
+    /// abandoned request that reached this connection, or a stale one of this client's own),
+    /// discarded by [`Client::call_raw`] since the connection was made.
+    pub fn discarded_replies(&self) -> u64 {
+        self.discarded.get()
     }
 
     /// How long a call polls for its answer before blocking on the wake-up event (default
@@ -146,9 +312,14 @@ impl Client {
         self.spin.set(spin);
     }
 
+    /// Whether the daemon this client connected to is alive (its process exists).
+    pub fn daemon_alive(&self) -> bool {
+        alive(&self.node, &self.daemon)
+    }
+
     /// Send one request, filled in place by `fill` (which starts from an all-default request
-    /// with the schema version, a fresh request id and `lambda = 0`/`min_part_points = 0`, i.e.
-    /// the defaults), and wait up to `timeout` for the answer. A non-OK status is an error.
+    /// with the schema version, `lambda = 0`/`min_part_points = 0`, i.e. the defaults), and
+    /// wait up to `timeout` for the answer. A non-OK status is an error.
     pub fn call(
         &self,
         timeout: Duration,
@@ -164,7 +335,11 @@ impl Client {
         }
     }
 
-    /// Like [`Client::call`] but returns error-status replies too.
+    /// Like [`Client::call`] but returns error-status replies too. The request's `client_id`
+    /// and `request_id` are set after `fill` (whatever it wrote there); only a reply that
+    /// echoes both is returned. Errors: [`ClientError::DaemonGone`] when the daemon's process
+    /// is found dead (checked every [`LIVENESS_PERIOD`] while waiting),
+    /// [`ClientError::Timeout`] when it lives but did not answer within `timeout`.
     pub fn call_raw(
         &self,
         timeout: Duration,
@@ -180,48 +355,70 @@ impl Client {
         let id = self.next_id.get();
         self.next_id.set(id + 1);
         req.schema_version = SCHEMA_VERSION;
-        req.request_id = id;
         fill(&mut req);
+        req.client_id = self.client_id;
+        req.request_id = id;
         let pending = req.send().map_err(ipc("send request"))?;
         let _ = self.wake_daemon.notify();
         let start = Instant::now();
+        let mut next_check = LIVENESS_PERIOD;
+        let mut hint_checked = false;
         loop {
-            if let Some(r) = pending.receive().map_err(ipc("receive response"))? {
-                return Ok(r);
-            }
-            if !pending.is_connected() {
-                if let Some(r) = pending.receive().map_err(ipc("receive response"))? {
+            while let Some(r) = pending.receive().map_err(ipc("receive response"))? {
+                if r.client_id == self.client_id && r.request_id == id {
                     return Ok(r);
                 }
-                return Err(ClientError::DaemonGone);
+                self.discarded.set(self.discarded.get() + 1);
+                tracing::warn!(
+                    client = r.client_id,
+                    request = r.request_id,
+                    "discarded a reply that is not for this request"
+                );
             }
             let elapsed = start.elapsed();
+            // iceoryx2's connection state is only a hint: a reused connection can look closed
+            // while the daemon still works on this request, so liveness decides; the hint
+            // triggers one check at once, then the regular period
+            let hinted = !hint_checked && !pending.is_connected();
+            if elapsed >= next_check || hinted {
+                hint_checked |= hinted;
+                if !self.daemon_alive() {
+                    return Err(ClientError::DaemonGone);
+                }
+                next_check = elapsed + LIVENESS_PERIOD;
+            }
             if elapsed < self.spin.get() {
                 std::hint::spin_loop();
                 continue;
             }
             let left = timeout.saturating_sub(elapsed);
             if left.is_zero() {
-                self.node.try_cleanup_dead_nodes();
-                if !pending.is_connected() {
-                    return Err(ClientError::DaemonGone);
-                }
                 return Err(ClientError::Timeout(timeout));
             }
-            let _ = self.wake_me.timed_wait(|_| {}, left.min(Duration::from_millis(5)));
+            let slice = left.min(Duration::from_millis(5)).min(next_check.saturating_sub(elapsed));
+            let _ = self.wake_me.timed_wait(|_| {}, slice.max(Duration::from_micros(100)));
         }
     }
 
-    /// The newest heartbeat received so far (waits up to `timeout` for one).
-    pub fn health(&self, timeout: Duration) -> Result<Option<Health>, ClientError> {
+    /// The newest heartbeat received so far (waits up to `timeout` for one), with its age and
+    /// whether the daemon lives now: a dead daemon's last heartbeat reads
+    /// [`HealthReport::stale`].
+    pub fn health(&self, timeout: Duration) -> Result<Option<HealthReport>, ClientError> {
         let start = Instant::now();
-        let mut last = None;
         loop {
             while let Some(s) = self.health.receive().map_err(ipc("receive health"))? {
-                last = Some(*s);
+                self.last_health.set(Some(*s));
             }
-            if last.is_some() || start.elapsed() >= timeout {
-                return Ok(last);
+            if let Some(h) = self.last_health.get() {
+                let now = SystemTime::now()
+                    .duration_since(SystemTime::UNIX_EPOCH)
+                    .map(|d| d.as_micros().min(u64::MAX as u128) as u64)
+                    .unwrap_or(0);
+                let age = Duration::from_micros(now.saturating_sub(h.sent_unix_us));
+                return Ok(Some(HealthReport { health: h, age, alive: self.daemon_alive() }));
+            }
+            if start.elapsed() >= timeout {
+                return Ok(None);
             }
             std::thread::sleep(Duration::from_millis(10));
         }

@@ -136,10 +136,17 @@ pub fn status_of(e: &InferError) -> Status {
     }
 }
 
-/// Fill the header fields every response carries and clear the result fields.
-pub fn begin(out: &mut GraspResponse, request_id: u64, model_id: &str) {
+/// Fill the header fields every response carries (the request's identity, echoed) and clear
+/// the result fields.
+pub fn begin(out: &mut GraspResponse, client_id: u64, request_id: u64, model_id: &str) {
     out.schema_version = SCHEMA_VERSION;
+    out.client_id = client_id;
     out.request_id = request_id;
+    out.daemon_seq = 0;
+    out.queue_position = 0;
+    out.queue_us = 0;
+    out.warnings = 0;
+    out.reserved = 0;
     write_str(&mut out.model_id, model_id);
     out.error.fill(0);
     out.status = Status::Ok.code();
@@ -148,6 +155,25 @@ pub fn begin(out: &mut GraspResponse, request_id: u64, model_id: &str) {
     out.part_status = [part_status::UNLISTED; MAX_PARTS];
     out.part_points = [0; MAX_PARTS];
     out.timings_us = [0; 8];
+}
+
+/// Record that the request was not taken in because the daemon's queue holds `capacity`
+/// requests already.
+pub fn busy(out: &mut GraspResponse, capacity: usize) {
+    out.status = Status::Busy.code();
+    let _ = write!(
+        FixedText::new(&mut out.error),
+        "the daemon's queue is full ({capacity} requests waiting); ask again later"
+    );
+}
+
+/// Record a request whose work panicked: the daemon caught it and keeps serving.
+pub fn internal(out: &mut GraspResponse) {
+    out.status = Status::Internal.code();
+    let _ = write!(
+        FixedText::new(&mut out.error),
+        "internal error while answering; see the daemon's log"
+    );
 }
 
 /// Record a refusal.

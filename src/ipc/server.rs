@@ -1,14 +1,19 @@
-//! The daemon loop behind `partdex-infer serve`: answers every request with a status, publishes
-//! every response and a heartbeat, never dies on bad input, shuts down on SIGINT/SIGTERM.
+//! The daemon loop behind `partdex-infer serve`: takes every waiting request into one
+//! first-come-first-served queue (bounded; beyond it the answer is [`Status::Busy`]), drops the
+//! requests whose client has gone, answers the rest with a status, publishes every response and
+//! a heartbeat, never dies on bad input (a panic while answering becomes [`Status::Internal`]),
+//! and shuts down on SIGINT/SIGTERM. The contract is docs/IPC.md.
 
-use std::time::{Duration, Instant};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant, SystemTime};
 
+use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::prelude::*;
 
 use super::convert;
 use super::types::*;
 use super::ServiceNames;
-use crate::engine::Engine;
+use crate::engine::{Engine, Response};
 
 /// How the daemon waits between requests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -21,6 +26,14 @@ pub enum WaitMode {
     Spin,
 }
 
+/// Most clients a daemon can be configured for ([`ServeOptions::max_clients`]).
+pub const MAX_CLIENTS_LIMIT: usize = 256;
+/// Requests one client may have in flight at once (iceoryx2's per-client bound). A client that
+/// abandoned a request (timeout) can send the next one while the daemon still holds the first.
+pub const REQUESTS_PER_CLIENT: usize = 4;
+/// Monitor subscribers of the results and health services besides the clients.
+pub const MONITORS: usize = 8;
+
 /// Daemon options.
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
@@ -32,8 +45,11 @@ pub struct ServeOptions {
     pub spin: Duration,
     /// Heartbeat period.
     pub heartbeat: Duration,
-    /// Most clients connected at once.
+    /// Most clients connected at once (1..=[`MAX_CLIENTS_LIMIT`]; default 16).
     pub max_clients: usize,
+    /// Most requests waiting in the daemon's queue (≥ 1; default 2 per client). A request that
+    /// arrives when the queue is full is answered [`Status::Busy`] at once.
+    pub queue_capacity: usize,
     /// Stop after this many requests (for tests and benchmarks; `None` = serve until signalled).
     pub max_requests: Option<u64>,
 }
@@ -46,6 +62,7 @@ impl Default for ServeOptions {
             spin: Duration::from_micros(200),
             heartbeat: Duration::from_millis(500),
             max_clients: 16,
+            queue_capacity: 32,
             max_requests: None,
         }
     }
@@ -62,6 +79,16 @@ pub enum ServeError {
         /// The library's error.
         detail: String,
     },
+    /// An option is out of range.
+    #[error("option {option} = {value} is invalid: {reason}")]
+    Option {
+        /// The option.
+        option: &'static str,
+        /// Value given.
+        value: usize,
+        /// Constraint.
+        reason: &'static str,
+    },
 }
 
 fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ServeError {
@@ -71,80 +98,149 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ServeError {
 /// Counters of a serving session.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ServeStats {
-    /// Requests answered.
+    /// Requests answered (any status, `Busy` included).
     pub served: u64,
     /// Of which with an error status.
     pub errors: u64,
+    /// Of which [`Status::Busy`].
+    pub busy: u64,
+    /// Requests dropped unanswered because their client had gone.
+    pub abandoned: u64,
 }
 
-/// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
-pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, ServeError> {
+type Active = ActiveRequest<ipc::Service, GraspRequest, (), GraspResponse, ()>;
+
+/// A request taken in, waiting for its turn.
+struct Queued {
+    active: Active,
+    taken_at: Instant,
+    position: u32,
+}
+
+/// The daemon's ports, created in an order that lets a client trust what it sees: the grasp
+/// service (which a client waits for) is created last, when everything else exists.
+struct Ports {
+    grasp: iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        GraspRequest,
+        (),
+        GraspResponse,
+        (),
+    >,
+    server: iceoryx2::port::server::Server<ipc::Service, GraspRequest, (), GraspResponse, ()>,
+    results: iceoryx2::port::publisher::Publisher<ipc::Service, GraspResponse, ()>,
+    health: iceoryx2::port::publisher::Publisher<ipc::Service, Health, ()>,
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+}
+
+fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
+    if opts.max_clients == 0 || opts.max_clients > MAX_CLIENTS_LIMIT {
+        return Err(ServeError::Option {
+            option: "max_clients",
+            value: opts.max_clients,
+            reason: "must be in 1..=256",
+        });
+    }
+    if opts.queue_capacity == 0 || opts.queue_capacity > opts.max_clients * REQUESTS_PER_CLIENT {
+        return Err(ServeError::Option {
+            option: "queue_capacity",
+            value: opts.queue_capacity,
+            reason: "must be at least 1 and at most 4 per client (max_clients × 4)",
+        });
+    }
+    Ok(())
+}
+
+fn open_ports(node: &Node<ipc::Service>, opts: &ServeOptions) -> Result<Ports, ServeError> {
     let names = ServiceNames::new(&opts.prefix);
-    let node = NodeBuilder::new()
-        .name(&"partdex-infer".try_into().map_err(ipc("node name"))?)
-        .create::<ipc::Service>()
-        .map_err(ipc("create node"))?;
-    let cleaned = node.try_cleanup_dead_nodes();
-    tracing::info!(?cleaned, "removed resources of dead nodes");
     let svc =
         |n: &str| -> Result<ServiceName, ServeError> { n.try_into().map_err(ipc("service name")) };
-    let grasp = node
-        .service_builder(&svc(&names.grasp)?)
-        .request_response::<GraspRequest, GraspResponse>()
-        .max_clients(opts.max_clients)
-        .max_servers(1)
-        .max_active_requests_per_client(2)
-        .max_response_buffer_size(2)
-        .open_or_create()
-        .map_err(ipc("open grasp service"))?;
-    let server = grasp.server_builder().create().map_err(ipc("create server"))?;
+    // every client has a node on each service; monitors and the daemon come on top
+    let nodes = opts.max_clients + MONITORS + 2;
     let results = node
         .service_builder(&svc(&names.results)?)
         .publish_subscribe::<GraspResponse>()
         .max_publishers(1)
-        .max_subscribers(8)
+        .max_subscribers(MONITORS)
+        .max_nodes(nodes)
         .subscriber_max_buffer_size(4)
         .open_or_create()
         .map_err(ipc("open results service"))?;
-    let results_pub =
-        results.publisher_builder().create().map_err(ipc("create results publisher"))?;
+    let results = results.publisher_builder().create().map_err(ipc("create results publisher"))?;
     let health = node
         .service_builder(&svc(&names.health)?)
         .publish_subscribe::<Health>()
         .max_publishers(1)
-        .max_subscribers(8)
+        .max_subscribers(opts.max_clients + MONITORS)
+        .max_nodes(nodes)
         .history_size(1)
         .subscriber_max_buffer_size(2)
         .open_or_create()
         .map_err(ipc("open health service"))?;
-    let health_pub = health.publisher_builder().create().map_err(ipc("create health publisher"))?;
+    let health = health.publisher_builder().create().map_err(ipc("create health publisher"))?;
     let req_ev = node
         .service_builder(&svc(&names.request_event)?)
         .event()
+        .max_notifiers(opts.max_clients + MONITORS)
+        .max_listeners(2)
+        .max_nodes(nodes)
         .open_or_create()
         .map_err(ipc("open request event"))?;
     let listener = req_ev.listener_builder().create().map_err(ipc("create listener"))?;
     let resp_ev = node
         .service_builder(&svc(&names.response_event)?)
         .event()
+        .max_notifiers(2)
+        .max_listeners(opts.max_clients + MONITORS)
+        .max_nodes(nodes)
         .open_or_create()
         .map_err(ipc("open response event"))?;
     let notifier = resp_ev.notifier_builder().create().map_err(ipc("create notifier"))?;
+    let grasp = node
+        .service_builder(&svc(&names.grasp)?)
+        .request_response::<GraspRequest, GraspResponse>()
+        .max_clients(opts.max_clients)
+        .max_servers(1)
+        .max_nodes(nodes)
+        .max_active_requests_per_client(REQUESTS_PER_CLIENT)
+        .max_response_buffer_size(REQUESTS_PER_CLIENT)
+        .open_or_create()
+        .map_err(ipc("open grasp service"))?;
+    let server = grasp.server_builder().create().map_err(ipc("create server"))?;
+    Ok(Ports { grasp, server, results, health, listener, notifier })
+}
 
-    let model_id = engine.model().model_id.clone();
-    let mut model_id_bytes = [0u8; MODEL_ID_BYTES];
-    write_str(&mut model_id_bytes, &model_id);
-    let mut answer = engine.response();
-    let mut stats = ServeStats::default();
-    let mut last_error = [0u8; ERROR_BYTES];
-    let started = Instant::now();
-    let mut next_beat = Instant::now();
-    tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, variant = %engine.variant(), "serving");
-    loop {
-        // answer everything that is waiting
+/// The serving state: engine, ports, queue and counters.
+struct Daemon<'e> {
+    engine: &'e mut Engine,
+    ports: Ports,
+    queue: VecDeque<Queued>,
+    capacity: usize,
+    answer: Response,
+    model_id: String,
+    tally: Tally,
+}
+
+/// What the heartbeat reports.
+struct Tally {
+    stats: ServeStats,
+    last_error: [u8; ERROR_BYTES],
+}
+
+impl Default for Tally {
+    fn default() -> Self {
+        Self { stats: ServeStats::default(), last_error: [0; ERROR_BYTES] }
+    }
+}
+
+impl Daemon<'_> {
+    /// Stage 1: take every request waiting in shared memory into the queue, in the order
+    /// found; when the queue is full, answer `Busy` at once. Returns whether any arrived.
+    fn take_in(&mut self) -> bool {
         let mut got = false;
         loop {
-            let active = match server.receive() {
+            let active = match self.ports.server.receive() {
                 Ok(Some(a)) => a,
                 Ok(None) => break,
                 Err(e) => {
@@ -153,29 +249,64 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                 }
             };
             got = true;
-            let t0 = Instant::now();
-            // debug level: at the default info level no span is recorded, so serving stays allocation-free
-            let span = tracing::debug_span!("request", id = active.request_id);
-            let _enter = span.enter();
-            let Ok(loaned) = active.loan_uninit() else {
-                tracing::warn!("cannot loan a response; request dropped");
+            if self.queue.len() >= self.capacity {
+                let capacity = self.capacity;
+                let t0 = Instant::now();
+                respond(&self.ports, &mut self.tally, &self.model_id, &active, t0, 0, |out, _| {
+                    convert::busy(out, capacity)
+                });
+                self.tally.stats.busy += 1;
                 continue;
-            };
-            // SAFETY: placement_default fully initialises the loaned, properly aligned payload.
-            let mut resp = unsafe {
-                let mut loaned = loaned;
-                GraspResponse::placement_default(loaned.payload_mut().as_mut_ptr());
-                loaned.assume_init()
-            };
-            let out: &mut GraspResponse = &mut resp;
-            convert::begin(out, active.request_id, &model_id);
-            match convert::with_request(&active, |r| engine.infer(r, &mut answer)) {
-                Ok(Ok(())) => convert::succeed(out, &answer),
-                Ok(Err(e)) => {
+            }
+            let position = self.queue.len() as u32;
+            self.queue.push_back(Queued { active, taken_at: Instant::now(), position });
+        }
+        got
+    }
+
+    /// Whether the client of `active` is gone: its port is no longer registered with the
+    /// service (it exited, or was killed and its node cleaned up). iceoryx2's
+    /// `ActiveRequest::is_connected` is not used: when a new client takes a gone client's
+    /// connection, the two requests' channel states collide and a live request reads as
+    /// disconnected (docs/IPC.md, "Request identity"). A request abandoned by a client that
+    /// lives on (timeout) is answered; that client discards the late reply.
+    fn abandoned(&self, active: &Active) -> bool {
+        let origin = active.origin();
+        let mut listed = false;
+        self.ports.grasp.dynamic_config().list_clients(|c| {
+            if c.client_id == origin {
+                listed = true;
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+        !listed
+    }
+
+    /// Stage 2: answer the request at the head of the queue (or drop it if its client has
+    /// gone). Returns false when the queue is empty.
+    fn answer_next(&mut self) -> bool {
+        let Some(q) = self.queue.pop_front() else { return false };
+        if self.abandoned(&q.active) {
+            self.tally.stats.abandoned += 1;
+            tracing::info!(request = q.active.payload().request_id, "client gone; request dropped");
+            return true;
+        }
+        let queue_us = q.taken_at.elapsed().as_micros().min(u32::MAX as u128) as u32;
+        let Daemon { engine, answer, ports, tally, model_id, .. } = self;
+        let work = |out: &mut GraspResponse, active: &Active| {
+            out.queue_us = queue_us;
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                convert::with_request(active, |r| engine.infer(r, answer))
+            }));
+            match outcome {
+                Ok(Ok(Ok(()))) => convert::succeed(out, answer),
+                Ok(Ok(Err(e))) => {
                     tracing::info!(error = %e, "request refused by the engine");
-                    convert::fail(out, &e, &answer)
+                    convert::fail(out, &e, answer)
                 }
-                Err(refusal) => {
+                Ok(Err(refusal)) => {
                     tracing::info!(
                         field = refusal.field,
                         reason = refusal.reason,
@@ -183,56 +314,97 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                     );
                     convert::refuse(out, &refusal)
                 }
+                Err(_) => {
+                    tracing::error!("answering panicked; answered Internal, serving on");
+                    convert::internal(out)
+                }
             }
-            out.timings_us[7] = t0.elapsed().as_micros().min(u32::MAX as u128) as u32;
-            stats.served += 1;
-            if out.status != Status::Ok.code() {
-                stats.errors += 1;
-                last_error = out.error;
+        };
+        respond(ports, tally, model_id, &q.active, q.taken_at, q.position, work);
+        true
+    }
+    /// Publish a heartbeat.
+    fn beat(&self, started: Instant, period: Duration, max_clients: usize) {
+        let Ok(h) = self.ports.health.loan_uninit() else { return };
+        let mut model_id = [0u8; MODEL_ID_BYTES];
+        write_str(&mut model_id, &self.model_id);
+        let sent_unix_us = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .map(|d| d.as_micros().min(u64::MAX as u128) as u64)
+            .unwrap_or(0);
+        let h = h.write_payload(Health {
+            schema_version: SCHEMA_VERSION,
+            pid: std::process::id(),
+            sent_unix_us,
+            period_ms: period.as_millis().min(u32::MAX as u128) as u32,
+            max_clients: max_clients as u32,
+            queue_capacity: self.capacity as u32,
+            queued: self.queue.len() as u32,
+            busy: self.tally.stats.busy,
+            abandoned: self.tally.stats.abandoned,
+            uptime_ms: started.elapsed().as_millis() as u64,
+            served: self.tally.stats.served,
+            errors: self.tally.stats.errors,
+            last_error: self.tally.last_error,
+            model_id,
+        });
+        let _ = h.send();
+    }
+}
+
+/// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
+pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, ServeError> {
+    check_options(opts)?;
+    let node = NodeBuilder::new()
+        .name(&"partdex-infer".try_into().map_err(ipc("node name"))?)
+        .create::<ipc::Service>()
+        .map_err(ipc("create node"))?;
+    let cleaned = node.try_cleanup_dead_nodes();
+    tracing::info!(?cleaned, "removed resources of dead nodes");
+    let ports = open_ports(&node, opts)?;
+    let model_id = engine.model().model_id.clone();
+    let answer = engine.response();
+    tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, variant = %engine.variant(),
+        max_clients = opts.max_clients, queue = opts.queue_capacity, "serving");
+    let mut d = Daemon {
+        engine,
+        ports,
+        queue: VecDeque::with_capacity(opts.queue_capacity),
+        capacity: opts.queue_capacity,
+        answer,
+        model_id,
+        tally: Tally::default(),
+    };
+    let started = Instant::now();
+    let mut next_beat = Instant::now();
+    loop {
+        // take in, answer one, take in again: a request waits behind at most the queue that
+        // was there when it arrived (first come, first served across clients)
+        let mut got = d.take_in();
+        while d.answer_next() {
+            got |= d.take_in();
+            if Instant::now() >= next_beat {
+                d.beat(started, opts.heartbeat, opts.max_clients);
+                next_beat = Instant::now() + opts.heartbeat;
             }
-            tracing::debug!(status = out.status, engine_us = out.timings_us[6], "answered");
-            if let Ok(copy) = results_pub.loan_uninit() {
-                // SAFETY: GraspResponse is plain old data; the copy writes every byte of the
-                // loaned payload before assume_init.
-                let copy = unsafe {
-                    let mut copy = copy;
-                    std::ptr::copy_nonoverlapping(
-                        out as *const GraspResponse,
-                        copy.payload_mut().as_mut_ptr(),
-                        1,
-                    );
-                    copy.assume_init()
-                };
-                let _ = copy.send();
+            if opts.max_requests.is_some_and(|m| d.tally.stats.served >= m) {
+                break;
             }
-            if let Err(e) = resp.send() {
-                tracing::info!(error = ?e, "client gone before its response was sent");
-            }
-            let _ = notifier.notify();
-            drop(active);
         }
         if Instant::now() >= next_beat {
-            if let Ok(h) = health_pub.loan_uninit() {
-                let h = h.write_payload(Health {
-                    schema_version: SCHEMA_VERSION,
-                    pid: std::process::id(),
-                    uptime_ms: started.elapsed().as_millis() as u64,
-                    served: stats.served,
-                    errors: stats.errors,
-                    last_error,
-                    model_id: model_id_bytes,
-                });
-                let _ = h.send();
-            }
+            // a killed client's ports stay registered until someone removes them
+            let _ = node.try_cleanup_dead_nodes();
+            d.beat(started, opts.heartbeat, opts.max_clients);
             next_beat = Instant::now() + opts.heartbeat;
         }
-        if opts.max_requests.is_some_and(|m| stats.served >= m) {
+        if opts.max_requests.is_some_and(|m| d.tally.stats.served >= m) {
             break;
         }
         if node.wait(Duration::ZERO).is_err() {
             tracing::info!("termination requested");
             break;
         }
+        let server = &d.ports.server;
         if got && opts.wait == WaitMode::SpinThenBlock {
             let until = Instant::now() + opts.spin;
             while Instant::now() < until && !server.has_requests().unwrap_or(true) {
@@ -251,7 +423,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                 if server.has_requests().unwrap_or(false) {
                     continue;
                 }
-                if let Err(e) = listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100)))
+                if let Err(e) =
+                    d.ports.listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100)))
                 {
                     tracing::info!(error = ?e, "wait interrupted");
                     if node.wait(Duration::ZERO).is_err() {
@@ -261,6 +434,70 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
             }
         }
     }
-    tracing::info!(served = stats.served, errors = stats.errors, "stopped");
-    Ok(stats)
+    let s = d.tally.stats;
+    tracing::info!(
+        served = s.served,
+        errors = s.errors,
+        busy = s.busy,
+        abandoned = s.abandoned,
+        "stopped"
+    );
+    Ok(s)
+}
+
+/// Loan a response for `active`, let `fill` write it, stamp the identity, sequence and
+/// timings, publish a copy on the results service, send it and wake the clients.
+fn respond(
+    ports: &Ports,
+    tally: &mut Tally,
+    model_id: &str,
+    active: &Active,
+    t0: Instant,
+    position: u32,
+    fill: impl FnOnce(&mut GraspResponse, &Active),
+) {
+    // debug level: at the default info level no span is recorded, so serving stays allocation-free
+    let span = tracing::debug_span!("request", id = active.payload().request_id);
+    let _enter = span.enter();
+    let Ok(loaned) = active.loan_uninit() else {
+        tracing::warn!("cannot loan a response; request dropped");
+        return;
+    };
+    // SAFETY: placement_default fully initialises the loaned, properly aligned payload.
+    let mut resp = unsafe {
+        let mut loaned = loaned;
+        GraspResponse::placement_default(loaned.payload_mut().as_mut_ptr());
+        loaned.assume_init()
+    };
+    let out: &mut GraspResponse = &mut resp;
+    let (client_id, request_id) = (active.payload().client_id, active.payload().request_id);
+    convert::begin(out, client_id, request_id, model_id);
+    fill(out, active);
+    tally.stats.served += 1;
+    out.daemon_seq = tally.stats.served;
+    out.queue_position = position;
+    out.timings_us[7] = t0.elapsed().as_micros().min(u32::MAX as u128) as u32;
+    if out.status != Status::Ok.code() {
+        tally.stats.errors += 1;
+        tally.last_error = out.error;
+    }
+    tracing::debug!(status = out.status, engine_us = out.timings_us[6], "answered");
+    if let Ok(copy) = ports.results.loan_uninit() {
+        // SAFETY: GraspResponse is plain old data; the copy writes every byte of the
+        // loaned payload before assume_init.
+        let copy = unsafe {
+            let mut copy = copy;
+            std::ptr::copy_nonoverlapping(
+                out as *const GraspResponse,
+                copy.payload_mut().as_mut_ptr(),
+                1,
+            );
+            copy.assume_init()
+        };
+        let _ = copy.send();
+    }
+    if let Err(e) = resp.send() {
+        tracing::info!(error = ?e, "client gone before its response was sent");
+    }
+    let _ = ports.notifier.notify();
 }

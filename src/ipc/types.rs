@@ -6,7 +6,7 @@ use iceoryx2::prelude::*;
 
 /// Version of these layouts; a request with another version is answered with
 /// [`Status::SchemaMismatch`].
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 /// Points per request.
 pub const MAX_POINTS: usize = 8192;
 /// Parts per request.
@@ -26,14 +26,20 @@ pub const MODEL_ID_BYTES: usize = 64;
 
 /// A grasp request, written by the controller directly into shared memory.
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspRequest.v1")]
+#[type_name("partdex::GraspRequest.v2")]
 #[repr(C)]
 pub struct GraspRequest {
     /// Must equal [`SCHEMA_VERSION`].
     pub schema_version: u32,
     /// Valid entries of `points`/`part_mask`.
     pub n_points: u32,
-    /// Echoed in the response.
+    /// Identity of the sending client, echoed in the response: random and non-zero, drawn
+    /// afresh by every [`crate::ipc::Client`] connection, so that it differs across clients,
+    /// processes and daemon restarts (docs/IPC.md, "Request identity").
+    pub client_id: u64,
+    /// Number of this request within its client (1, 2, …), echoed in the response. Together
+    /// with `client_id` it names the request uniquely; a client accepts only the reply that
+    /// carries both of its outstanding request.
     pub request_id: u64,
     /// Seed of every random choice.
     pub seed: u64,
@@ -79,6 +85,9 @@ pub enum Status {
     NonFiniteOutput = 7,
     /// Anything else (a bug): the daemon keeps serving.
     Internal = 8,
+    /// The daemon's request queue is full: nothing was computed, ask again later
+    /// (docs/IPC.md, "Ordering and `Busy`").
+    Busy = 9,
 }
 
 impl Status {
@@ -98,6 +107,7 @@ impl Status {
             5 => Self::BadParameter,
             6 => Self::UnknownLabel,
             7 => Self::NonFiniteOutput,
+            9 => Self::Busy,
             _ => Self::Internal,
         }
     }
@@ -117,7 +127,7 @@ pub mod part_status {
 
 /// One candidate of a response.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::CandidateEntry.v1")]
+#[type_name("partdex::CandidateEntry.v2")]
 #[repr(C)]
 pub struct CandidateEntry {
     /// Part index n.
@@ -132,15 +142,30 @@ pub struct CandidateEntry {
 
 /// A grasp response (also published on the results service).
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspResponse.v1")]
+#[type_name("partdex::GraspResponse.v2")]
 #[repr(C)]
 pub struct GraspResponse {
     /// [`SCHEMA_VERSION`].
     pub schema_version: u32,
     /// [`Status`] code.
     pub status: u32,
-    /// The request's id.
+    /// The request's `client_id`.
+    pub client_id: u64,
+    /// The request's `request_id`.
     pub request_id: u64,
+    /// Position of this answer among every answer the daemon sent since it started (1, 2, …).
+    pub daemon_seq: u64,
+    /// Requests that were ahead of this one in the daemon's queue when it was taken in
+    /// (0: it was next). With one request in flight per client this is below the number of
+    /// connected clients (docs/IPC.md, "Ordering and `Busy`").
+    pub queue_position: u32,
+    /// Time from taking the request in to starting its work (µs): what the queue cost it.
+    pub queue_us: u32,
+    /// Plausibility warnings of the request (bit set; meaning of each bit in docs/ENGINE.md,
+    /// "Plausibility warnings"). They never change the status.
+    pub warnings: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
     /// Error text (empty on success), UTF-8, NUL-terminated.
     pub error: [u8; ERROR_BYTES],
     /// Model identifier, UTF-8, NUL-terminated.
@@ -176,13 +201,29 @@ pub struct GraspResponse {
 
 /// Heartbeat of the daemon.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::Health.v1")]
+#[type_name("partdex::Health.v2")]
 #[repr(C)]
 pub struct Health {
     /// [`SCHEMA_VERSION`].
     pub schema_version: u32,
     /// Process id of the daemon.
     pub pid: u32,
+    /// When this heartbeat was sent: µs since the Unix epoch (the machine's wall clock, which
+    /// daemon and clients share), so a reader can tell a fresh heartbeat from a dead daemon's
+    /// last one.
+    pub sent_unix_us: u64,
+    /// The daemon's heartbeat period (ms).
+    pub period_ms: u32,
+    /// Most clients the daemon accepts at once.
+    pub max_clients: u32,
+    /// Capacity of the daemon's request queue (beyond it: [`Status::Busy`]).
+    pub queue_capacity: u32,
+    /// Requests in the queue when this heartbeat was sent.
+    pub queued: u32,
+    /// Requests answered [`Status::Busy`] so far.
+    pub busy: u64,
+    /// Requests dropped unanswered because their client had gone (timed out, exited, killed).
+    pub abandoned: u64,
     /// Milliseconds since the daemon started serving.
     pub uptime_ms: u64,
     /// Requests answered.

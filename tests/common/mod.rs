@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: fixture paths and scratch copies of files.
 #![allow(dead_code)]
 
+pub mod daemon;
 pub mod model;
 
 use std::path::{Path, PathBuf};

@@ -1,0 +1,405 @@
+//! The daemon under faults and load, against the real `partdex-infer serve` binary and real
+//! client processes (docs/IPC.md): a client that abandons its request (timeout, clean exit,
+//! SIGKILL) never makes another client receive its answer; requests are answered first come,
+//! first served across clients, with `Busy` beyond the queue; a dead daemon is reported as
+//! `DaemonGone` before, during and after a request, and its heartbeat reads stale; the client
+//! limit is what docs/IPC.md says.
+
+mod common;
+
+use std::io::{BufRead, BufReader, Write};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::daemon::{default_files, prefix, serial, spawn, spawn_with, tiny_files};
+use partdex::cli::load_engine;
+use partdex::ipc::types::{GraspRequest, Status};
+use partdex::ipc::{Client, ClientError};
+use partdex::ply::PointCloud;
+
+const T: Duration = Duration::from_secs(60);
+
+fn cloud(name: &str) -> PointCloud {
+    partdex::ply::read_ply(&common::daemon::root().join("weights/objects").join(name))
+        .expect("shipped object")
+}
+
+fn fill(r: &mut GraspRequest, pc: &PointCloud, task: &str, seed: u64, samples: u32) {
+    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+    let cat = pc.category.clone().unwrap_or_default();
+    let mask = pc.part_mask.clone().unwrap_or_default();
+    assert!(Client::fill_cloud(r, &cat, task, &labels, &pc.points, &mask));
+    r.seed = seed;
+    r.samples_per_part = samples;
+}
+
+/// A slow request (≈ 0.3–1 s in the engine on the development VM).
+fn heavy(r: &mut GraspRequest) {
+    fill(r, &cloud("mug.ply"), "use", 11, 8);
+}
+
+/// Child process of `abandoned_requests_never_reach_another_client`: connects, reports, waits
+/// for "go" on stdin, then abandons its request as `PARTDEX_ABANDON` says.
+#[test]
+fn abandoning_client_helper() {
+    let (Ok(p), Ok(mode)) =
+        (std::env::var("PARTDEX_ABANDON_PREFIX"), std::env::var("PARTDEX_ABANDON"))
+    else {
+        return;
+    };
+    let client = Client::connect(&p, T).expect("child connect");
+    println!("connected");
+    let mut line = String::new();
+    let mut stdin = BufReader::new(std::io::stdin());
+    let _ = stdin.read_line(&mut line);
+    match mode.as_str() {
+        "kill" => {
+            println!("sending");
+            let _ = client.call(T, heavy);
+            println!("answered (not killed in time)");
+        }
+        _ => {
+            match client.call(Duration::from_millis(100), heavy) {
+                Err(ClientError::Timeout(_)) => println!("abandoned"),
+                other => println!("unexpected {other:?}"),
+            }
+            if mode == "timeout" {
+                // stay connected until the parent closes stdin
+                let _ = stdin.read_line(&mut line);
+            }
+        }
+    }
+}
+
+#[test]
+fn abandoned_requests_never_reach_another_client() {
+    let _serial = serial();
+    let files = default_files();
+    let p = prefix("abandon");
+    let _d = spawn(&p, &files);
+    let mut eng = load_engine(&files).expect("in-process engine");
+    let mut resp = eng.response();
+    let pen = cloud("pen.ply");
+    let mut discarded = 0;
+    for queued in [false, true] {
+        for mode in std::env::var("PARTDEX_TEST_MODES")
+            .unwrap_or_else(|_| "timeout exit kill".into())
+            .split(' ')
+        {
+            let mut child = Command::new(std::env::current_exe().expect("test binary"))
+                .args(["--exact", "abandoning_client_helper", "--nocapture", "--test-threads", "1"])
+                .env("PARTDEX_ABANDON_PREFIX", &p)
+                .env("PARTDEX_ABANDON", mode)
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .spawn()
+                .expect("start the abandoning client");
+            let mut out = BufReader::new(child.stdout.take().expect("child stdout"));
+            let mut line = String::new();
+            while !line.contains("connected") {
+                line.clear();
+                assert!(out.read_line(&mut line).expect("child output") > 0, "child died");
+            }
+            // queued: another controller's slow request runs first, so the abandoned request
+            // waits in the queue; otherwise the abandoned request is the one being computed
+            let blocker = queued.then(|| {
+                let p = p.clone();
+                std::thread::spawn(move || {
+                    let c = Client::connect(&p, T).expect("blocker connect");
+                    c.call(T, heavy).map(|r| r.best_e).expect("blocker answered")
+                })
+            });
+            if queued {
+                std::thread::sleep(Duration::from_millis(30));
+            }
+            let mut stdin = child.stdin.take().expect("child stdin");
+            writeln!(stdin, "go").expect("tell the child to go");
+            line.clear();
+            out.read_line(&mut line).expect("child output");
+            match mode {
+                "kill" => {
+                    assert!(line.contains("sending"), "{mode}: child said {line:?}");
+                    std::thread::sleep(Duration::from_millis(100));
+                    child.kill().expect("SIGKILL the child");
+                    child.wait().expect("reap the child");
+                }
+                "exit" => {
+                    assert!(line.contains("abandoned"), "{mode}: child said {line:?}");
+                    assert!(child.wait().expect("child exit").success());
+                }
+                _ => assert!(line.contains("abandoned"), "{mode}: child said {line:?}"),
+            }
+            // B: a new controller asks for another object right away
+            let b = Client::connect(&p, T).expect("B connect");
+            let reply = b.call(T, |r| fill(r, &pen, "hold", 7, 1)).expect("B answered");
+            assert_eq!((reply.client_id, reply.request_id), (b.client_id(), 1));
+            let labels: Vec<&str> = pen.part_labels.iter().map(String::as_str).collect();
+            let mask = pen.part_mask.clone().unwrap_or_default();
+            let req = partdex::engine::Request {
+                seed: 7,
+                samples_per_part: 1,
+                lambda: partdex::engine::request::DEFAULT_LAMBDA,
+                min_part_points: partdex::engine::request::DEFAULT_MIN_PART_POINTS,
+                category: "pen",
+                task: "hold",
+                part_labels: &labels,
+                points: &pen.points,
+                part_mask: &mask,
+            };
+            eng.infer(&req, &mut resp).expect("in-process answer");
+            let best = resp.best_candidate().expect("a best candidate");
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&reply.best_grasp),
+                bits(&best.grasp),
+                "{mode} (queued {queued}): B received a grasp that is not for its own request"
+            );
+            assert_eq!(reply.n_candidates as usize, resp.candidates.len());
+            discarded += b.discarded_replies();
+            eprintln!(
+                "{mode:>7} queued={queued}: B got its own answer; discarded {} foreign replies",
+                b.discarded_replies()
+            );
+            drop(stdin);
+            let _ = child.kill();
+            let _ = child.wait();
+            if let Some(t) = blocker {
+                assert!(t.join().expect("blocker thread").is_finite());
+            }
+        }
+    }
+    eprintln!("foreign replies discarded in all: {discarded}");
+    // the daemon dropped what it could see was abandoned
+    let c = Client::connect(&p, T).expect("connect");
+    let h = c.health(Duration::from_secs(5)).expect("health").expect("a heartbeat").health;
+    eprintln!("daemon: served {}, abandoned {}", h.served, h.abandoned);
+}
+
+#[test]
+fn requests_are_answered_first_come_first_served_across_clients() {
+    let _serial = serial();
+    let p = prefix("fair");
+    let _d = spawn(&p, &tiny_files());
+    const CLIENTS: usize = 8;
+    const REQUESTS: usize = 100;
+    let req = std::sync::Arc::new(common::model::OwnedRequest::from_fixture("tiny"));
+    let start = std::sync::Arc::new(std::sync::Barrier::new(CLIENTS));
+    let threads: Vec<_> = (0..CLIENTS)
+        .map(|c| {
+            let (p, req, start) = (p.clone(), req.clone(), start.clone());
+            std::thread::spawn(move || {
+                let client = Client::connect(&p, T).expect("connect");
+                start.wait();
+                let t0 = Instant::now();
+                let mut seen = Vec::with_capacity(REQUESTS);
+                for i in 0..REQUESTS {
+                    let t = Instant::now();
+                    let reply = client
+                        .call(T, |r| {
+                            assert!(Client::fill_cloud(
+                                r,
+                                "mug",
+                                "use",
+                                &req.labels,
+                                &req.points,
+                                &req.mask
+                            ));
+                            r.seed = (c * 1000 + i) as u64;
+                            r.samples_per_part = 2;
+                        })
+                        .expect("answered");
+                    assert_eq!(reply.variant as usize, (c * 1000 + i) % 2);
+                    seen.push((
+                        reply.daemon_seq,
+                        reply.queue_position,
+                        t.elapsed(),
+                        t0.elapsed(),
+                        reply.timings_us[6],
+                    ));
+                }
+                seen
+            })
+        })
+        .collect();
+    let all: Vec<_> = threads.into_iter().map(|t| t.join().expect("client thread")).collect();
+    let mut worst_first = Duration::ZERO;
+    let mut worst_rtt = Duration::ZERO;
+    let mut worst_engine = 0;
+    for (c, seen) in all.iter().enumerate() {
+        assert_eq!(seen.len(), REQUESTS);
+        for (i, s) in seen.iter().enumerate() {
+            // one request in flight per client: never more than the others ahead of it
+            assert!(s.1 < CLIENTS as u32, "client {c} request {i}: {} ahead in the queue", s.1);
+            if i > 0 {
+                // between two answers to this client, every other client is answered at most
+                // once, plus the one being worked on when its request arrived
+                let gap = s.0 - seen[i - 1].0;
+                assert!(gap <= CLIENTS as u64 + 1, "client {c} request {i}: waited {gap} answers");
+            }
+            worst_rtt = worst_rtt.max(s.2);
+            worst_engine = worst_engine.max(s.4);
+        }
+        worst_first = worst_first.max(seen[0].3);
+    }
+    // every answer has its own sequence number
+    let mut seqs: Vec<u64> = all.iter().flatten().map(|s| s.0).collect();
+    seqs.sort_unstable();
+    seqs.dedup();
+    assert_eq!(seqs.len(), CLIENTS * REQUESTS);
+    eprintln!(
+        "{CLIENTS} clients x {REQUESTS}: worst first answer {worst_first:?}, worst round trip \
+         {worst_rtt:?}, worst engine time {worst_engine} us"
+    );
+}
+
+#[test]
+fn a_full_queue_answers_busy_and_loses_nothing() {
+    let _serial = serial();
+    let p = prefix("busy");
+    let _d = spawn_with(&p, &tiny_files(), &["--queue", "1"]);
+    const CLIENTS: usize = 6;
+    let req = std::sync::Arc::new(common::model::OwnedRequest::from_fixture("tiny"));
+    let threads: Vec<_> = (0..CLIENTS)
+        .map(|c| {
+            let (p, req) = (p.clone(), req.clone());
+            std::thread::spawn(move || {
+                let client = Client::connect(&p, T).expect("connect");
+                let (mut ok, mut busy) = (0, 0);
+                for i in 0..30u64 {
+                    let reply = client
+                        .call_raw(T, |r| {
+                            assert!(Client::fill_cloud(
+                                r,
+                                "mug",
+                                "use",
+                                &req.labels,
+                                &req.points,
+                                &req.mask
+                            ));
+                            r.seed = c as u64 * 100 + i;
+                            r.samples_per_part = 8;
+                        })
+                        .expect("every request is answered");
+                    match Status::from_code(reply.status) {
+                        Status::Ok => {
+                            assert_eq!(reply.variant as u64, (c as u64 * 100 + i) % 2);
+                            ok += 1
+                        }
+                        Status::Busy => {
+                            assert_eq!(reply.n_candidates, 0);
+                            assert!(partdex::ipc::types::read_str(&reply.error)
+                                .unwrap_or("")
+                                .contains("queue is full"));
+                            busy += 1
+                        }
+                        s => panic!("unexpected status {s:?}"),
+                    }
+                }
+                (ok, busy)
+            })
+        })
+        .collect();
+    let counts: Vec<(u32, u32)> = threads.into_iter().map(|t| t.join().expect("thread")).collect();
+    let ok: u32 = counts.iter().map(|c| c.0).sum();
+    let busy: u32 = counts.iter().map(|c| c.1).sum();
+    eprintln!("queue 1, {CLIENTS} clients x 30: {ok} answered, {busy} busy");
+    assert_eq!(ok + busy, CLIENTS as u32 * 30);
+    assert!(ok > 0 && busy > 0, "with a queue of 1 and {CLIENTS} clients some must be busy");
+    let c = Client::connect(&p, T).expect("connect");
+    let h = c.health(Duration::from_secs(5)).expect("health").expect("a heartbeat").health;
+    assert_eq!(h.queue_capacity, 1);
+    // heartbeats lag; the busy count only grows
+    assert!(h.busy <= busy as u64);
+}
+
+fn kill(d: &mut common::daemon::Daemon) {
+    d.0.kill().expect("SIGKILL the daemon");
+    d.0.wait().expect("reap the daemon");
+}
+
+#[test]
+fn a_dead_daemon_is_noticed_before_during_and_after_a_request() {
+    let _serial = serial();
+    let files = default_files();
+    let knife = cloud("knife.ply");
+    for when in ["before", "during", "after"] {
+        let p = prefix(&format!("dead-{when}"));
+        let mut d = spawn(&p, &files);
+        let client = Client::connect(&p, T).expect("connect");
+        client.call(T, |r| fill(r, &knife, "use", 1, 1)).expect("a first answer");
+        let report = client.health(Duration::from_secs(5)).expect("health").expect("beat");
+        assert!(report.alive && !report.stale(), "{when}: {report:?}");
+        let t0 = Instant::now();
+        let outcome = match when {
+            "before" => {
+                kill(&mut d);
+                client.call(T, heavy).map(|_| ())
+            }
+            "during" => std::thread::scope(|s| {
+                let killer = s.spawn(|| {
+                    std::thread::sleep(Duration::from_millis(150));
+                    kill(&mut d);
+                });
+                let r = client.call(T, heavy).map(|_| ());
+                let _ = killer.join();
+                r
+            }),
+            _ => {
+                client.call(T, |r| fill(r, &knife, "use", 2, 1)).expect("answered");
+                kill(&mut d);
+                let report = client.health(Duration::from_secs(5)).expect("health").expect("beat");
+                assert!(
+                    !report.alive && report.stale(),
+                    "after: a dead daemon's heartbeat {report:?}"
+                );
+                client.call(T, heavy).map(|_| ())
+            }
+        };
+        let waited = t0.elapsed();
+        eprintln!("killed {when} a request: {outcome:?} after {waited:?}");
+        assert!(matches!(outcome, Err(ClientError::DaemonGone)), "{when}: {outcome:?}");
+        // a new controller right after the crash: always NoDaemon, never a raw iceoryx2 error
+        for _ in 0..3 {
+            match Client::connect(&p, Duration::from_millis(300)) {
+                Err(ClientError::NoDaemon { .. }) => {}
+                other => panic!("{when}: a new client after the crash got {other:?}"),
+            }
+        }
+        // and a daemon started again serves the old prefix
+        let _d2 = spawn(&p, &files);
+        let c = Client::connect(&p, T).expect("connect to the new daemon");
+        c.call(T, |r| fill(r, &knife, "use", 3, 1)).expect("the new daemon answers");
+    }
+}
+
+#[test]
+fn sixteen_clients_are_served_and_a_seventeenth_is_refused() {
+    let _serial = serial();
+    let p = prefix("capacity");
+    let _d = spawn(&p, &tiny_files());
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let call = |c: &Client| {
+        c.call(T, |r| {
+            assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
+            r.seed = 1;
+            r.samples_per_part = 1;
+        })
+        .map(|r| r.n_candidates)
+    };
+    let mut clients: Vec<Client> = (0..16)
+        .map(|i| Client::connect(&p, T).unwrap_or_else(|e| panic!("client {i}: {e}")))
+        .collect();
+    for (i, c) in clients.iter().enumerate() {
+        assert_eq!(call(c).unwrap_or_else(|e| panic!("client {i}: {e}")), 3);
+    }
+    match Client::connect(&p, T) {
+        Err(ClientError::TooManyClients { .. }) => {}
+        other => panic!("a 17th client got {other:?}"),
+    }
+    // a place that is given back can be taken again
+    clients.pop();
+    let c = Client::connect(&p, T).expect("a client in the freed place");
+    assert_eq!(call(&c).expect("answered"), 3);
+    let h = c.health(Duration::from_secs(5)).expect("health").expect("a heartbeat").health;
+    assert_eq!(h.max_clients, 16);
+}
