@@ -140,6 +140,8 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
             "context": resp.timings.context_us, "denoise": resp.timings.denoise_us, "select": resp.timings.select_us,
             "total": resp.timings.total_us,
         },
+        "warnings": crate::engine::warning::names(resp.warnings).collect::<Vec<_>>(),
+        "warning_text": crate::engine::warning::describe(resp.warnings).collect::<Vec<_>>(),
         "kernels": engine.variant().name(),
         "threads": engine.capacities().threads,
     })

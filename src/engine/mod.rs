@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use partdex_kernels::cpu::Variant;
 use partdex_kernels::neighbors::RadiusGrid;
 
-pub use request::{Candidate, InferError, PartStatus, Request, Response, Timings};
+pub use request::{warning, Candidate, InferError, PartStatus, Request, Response, Timings};
 use request::{MAX_COORD, MAX_LABEL, MAX_LAMBDA};
 
 use crate::bank::{variant_for_seed, Bank, Embedding};
@@ -235,6 +235,7 @@ impl Engine {
         resp.candidates.clear();
         resp.best_vertices.clear();
         resp.parts.clear();
+        resp.warnings = 0;
         let t0 = Instant::now();
         // local handles (atomic increments, no allocation) so borrows of them outlive `self.ws`'s
         let (bank_arc, model_arc) = (Arc::clone(&self.bank), Arc::clone(&self.model));
@@ -513,6 +514,12 @@ impl Engine {
         resp.best = best;
         resp.best_joints = ws.joints[best];
         resp.best_vertices.extend_from_slice(&ws.verts[best * nv..(best + 1) * nv]);
+        // plausibility flags (docs/ENGINE.md, "Plausibility warnings"): read-only over the
+        // request and the selected hand, so no other output changes
+        if let Some(bounds) = request::warning::Bounds::of(req.points) {
+            resp.warnings = request::warning::object_bits(&bounds)
+                | request::warning::grasp_bits(&bounds, ws.e[best], &resp.best_vertices);
+        }
         drop(span);
         let t6 = Instant::now();
         let us =

@@ -119,6 +119,11 @@ pub struct Response {
     pub timings: Timings,
     /// The description variant used.
     pub variant: usize,
+    /// Plausibility flags of the last request: a bitset of [`warning`] constants, cleared at
+    /// the start of every request and set only when it succeeds. Warnings never change the
+    /// status or any other field: a grasp is still returned (`docs/ENGINE.md`, "Plausibility
+    /// warnings").
+    pub warnings: u32,
 }
 
 impl Response {
@@ -132,6 +137,7 @@ impl Response {
             parts: heapless::Vec::new(),
             timings: Timings::default(),
             variant: 0,
+            warnings: 0,
         }
     }
 
@@ -268,5 +274,175 @@ impl InferError {
 
     pub(crate) fn unknown_task(c: &str, t: &str) -> Self {
         Self::UnknownTask { category: label(c), task: label(t) }
+    }
+}
+
+/// Request-time plausibility flags (`docs/ENGINE.md`, "Plausibility warnings").
+///
+/// A request that parses and validates can still be nonsense for the model: an object in the
+/// wrong units, or far from where the training objects sit. Such requests are answered as usual
+/// (status OK, a grasp) and flagged in [`Response::warnings`], a bitset of the constants below.
+/// Computing the flags reads the request's points and the selected hand only; it changes no
+/// other output and allocates nothing.
+pub mod warning {
+    /// The object's axis-aligned bounding-box diagonal is below [`MIN_EXTENT`]: the cloud is
+    /// probably in millimetres' worth of metres (e.g. a metre-sized scale factor applied twice,
+    /// or millimetre values divided by 10⁶). Hint: check the units (millimetres/metres).
+    pub const EXTENT_TOO_SMALL: u32 = 1 << 0;
+    /// The object's bounding-box diagonal is above [`MAX_EXTENT`]: probably centimetres (or
+    /// millimetres) read as metres.
+    pub const EXTENT_TOO_LARGE: u32 = 1 << 1;
+    /// The object's bounding-box centre is farther than [`MAX_CENTRE_DISTANCE`] from the origin
+    /// of the model's frame. The model is not translation invariant: it saw objects only in the
+    /// frame of `tools/make_objects.py` (resting on z = 0 around the origin), so the cloud must
+    /// be sent in that frame.
+    pub const OFF_CENTRE: u32 = 1 << 2;
+    /// The selected candidate has E = 0: no candidate's hand touches (within λ) its part.
+    pub const NO_CONTACT: u32 = 1 << 3;
+    /// The selected hand's vertex centroid is farther than [`MAX_HAND_DISTANCE`] from the
+    /// object's bounding box: the hand is not at the object.
+    pub const GRASP_FAR: u32 = 1 << 4;
+    /// Every defined bit.
+    pub const ALL: u32 = EXTENT_TOO_SMALL | EXTENT_TOO_LARGE | OFF_CENTRE | NO_CONTACT | GRASP_FAR;
+
+    /// Smallest plausible bounding-box diagonal (m): 2 cm.
+    pub const MIN_EXTENT: f32 = 0.02;
+    /// Largest plausible bounding-box diagonal (m): 1 m.
+    pub const MAX_EXTENT: f32 = 1.0;
+    /// Largest plausible distance of the bounding-box centre from the origin (m).
+    pub const MAX_CENTRE_DISTANCE: f32 = 0.2;
+    /// Largest plausible distance of the selected hand's vertex centroid from the object's
+    /// bounding box (m; 0 inside the box).
+    pub const MAX_HAND_DISTANCE: f32 = 0.1;
+
+    /// (bit, name, description), in bit order.
+    const TABLE: [(u32, &str, &str); 5] = [
+        (
+            EXTENT_TOO_SMALL,
+            "extent_too_small",
+            "object bounding-box diagonal below 2 cm: units? (millimetres/metres)",
+        ),
+        (
+            EXTENT_TOO_LARGE,
+            "extent_too_large",
+            "object bounding-box diagonal above 1 m: centimetres read as metres?",
+        ),
+        (
+            OFF_CENTRE,
+            "off_centre",
+            "object bounding-box centre more than 0.2 m from the model frame's origin: \
+             send the object in the training frame (resting on z = 0 around the origin)",
+        ),
+        (NO_CONTACT, "no_contact", "best E = 0: no candidate hand touches its part"),
+        (
+            GRASP_FAR,
+            "grasp_far",
+            "selected hand's vertex centroid more than 0.1 m from the object's bounding box",
+        ),
+    ];
+
+    /// Short snake-case names of the set bits, in bit order (for JSON); unknown bits are
+    /// skipped. Allocation-free.
+    pub fn names(bits: u32) -> impl Iterator<Item = &'static str> {
+        TABLE.iter().filter(move |t| bits & t.0 != 0).map(|t| t.1)
+    }
+
+    /// Human-readable text of the set bits, in bit order (for logs); unknown bits are skipped.
+    /// Allocation-free.
+    pub fn describe(bits: u32) -> impl Iterator<Item = &'static str> {
+        TABLE.iter().filter(move |t| bits & t.0 != 0).map(|t| t.2)
+    }
+
+    /// An axis-aligned bounding box (m).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct Bounds {
+        /// Per-axis minimum.
+        pub lo: [f32; 3],
+        /// Per-axis maximum.
+        pub hi: [f32; 3],
+    }
+
+    impl Bounds {
+        /// The bounding box of `points`; `None` when there are none.
+        pub fn of(points: &[[f32; 3]]) -> Option<Self> {
+            let first = *points.first()?;
+            let mut b = Self { lo: first, hi: first };
+            for p in points {
+                for a in 0..3 {
+                    b.lo[a] = b.lo[a].min(p[a]);
+                    b.hi[a] = b.hi[a].max(p[a]);
+                }
+            }
+            Some(b)
+        }
+
+        /// Length of the diagonal (m).
+        pub fn diagonal(&self) -> f32 {
+            let d = |a: usize| (self.hi[a] - self.lo[a]) as f64;
+            (d(0) * d(0) + d(1) * d(1) + d(2) * d(2)).sqrt() as f32
+        }
+
+        /// The box centre (m).
+        pub fn centre(&self) -> [f32; 3] {
+            [0, 1, 2].map(|a| ((self.lo[a] as f64 + self.hi[a] as f64) * 0.5) as f32)
+        }
+
+        /// Euclidean distance of `p` from the box (m; 0 inside or on it).
+        pub fn distance_to(&self, p: [f32; 3]) -> f32 {
+            let mut s = 0f64;
+            for a in 0..3 {
+                let d = (self.lo[a] - p[a]).max(p[a] - self.hi[a]).max(0.0) as f64;
+                s += d * d;
+            }
+            s.sqrt() as f32
+        }
+    }
+
+    /// Euclidean norm of `p` (m).
+    pub fn norm(p: [f32; 3]) -> f32 {
+        let [x, y, z] = p.map(f64::from);
+        (x * x + y * y + z * z).sqrt() as f32
+    }
+
+    /// The centroid of `points` (m; the origin when there are none).
+    pub fn centroid(points: &[[f32; 3]]) -> [f32; 3] {
+        let mut s = [0f64; 3];
+        for p in points {
+            for a in 0..3 {
+                s[a] += p[a] as f64;
+            }
+        }
+        let n = points.len().max(1) as f64;
+        s.map(|v| (v / n) as f32)
+    }
+
+    /// The object bits ([`EXTENT_TOO_SMALL`], [`EXTENT_TOO_LARGE`], [`OFF_CENTRE`]) of a
+    /// bounding box.
+    pub fn object_bits(b: &Bounds) -> u32 {
+        let diag = b.diagonal();
+        let mut bits = 0;
+        if diag < MIN_EXTENT {
+            bits |= EXTENT_TOO_SMALL;
+        }
+        if diag > MAX_EXTENT {
+            bits |= EXTENT_TOO_LARGE;
+        }
+        if norm(b.centre()) > MAX_CENTRE_DISTANCE {
+            bits |= OFF_CENTRE;
+        }
+        bits
+    }
+
+    /// The grasp bits ([`NO_CONTACT`], [`GRASP_FAR`]) of the selected candidate's E and hand
+    /// vertices, against the object's bounding box.
+    pub fn grasp_bits(b: &Bounds, best_e: f32, hand_vertices: &[[f32; 3]]) -> u32 {
+        let mut bits = 0;
+        if best_e <= 0.0 {
+            bits |= NO_CONTACT;
+        }
+        if b.distance_to(centroid(hand_vertices)) > MAX_HAND_DISTANCE {
+            bits |= GRASP_FAR;
+        }
+        bits
     }
 }
