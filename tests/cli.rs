@@ -93,6 +93,7 @@ fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
     assert_eq!(v["best"]["theta"].as_array().unwrap().len(), 48);
     assert_eq!(v["best"]["joints"].as_array().unwrap().len(), 21);
     assert!(v["parts"].as_array().unwrap().iter().all(|p| p["status"] == "used"));
+    assert_eq!(v["warnings"], serde_json::json!([])); // docs/ENGINE.md, "Plausibility warnings"
     let png = std::fs::read(out.join("grasp.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let obj = std::fs::read_to_string(out.join("hand.obj")).unwrap();

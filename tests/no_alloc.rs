@@ -98,6 +98,12 @@ fn infer_does_not_allocate_after_warm_up() {
     ON.store(false, Ordering::SeqCst);
     r.unwrap();
     assert_eq!(resp.candidates.len(), 10);
+    // the plausibility warnings' names and texts are static too
+    ON.store(true, Ordering::SeqCst);
+    let n = partdex::engine::warning::names(partdex::engine::warning::ALL).count()
+        + partdex::engine::warning::describe(resp.warnings | 1).map(str::len).sum::<usize>();
+    ON.store(false, Ordering::SeqCst);
+    assert!(n > 5);
     assert_eq!(
         (ALLOCS.load(Ordering::SeqCst), FREES.load(Ordering::SeqCst)),
         (0, 0),

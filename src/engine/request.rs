@@ -285,17 +285,20 @@ impl InferError {
 /// Computing the flags reads the request's points and the selected hand only; it changes no
 /// other output and allocates nothing.
 pub mod warning {
-    /// The object's axis-aligned bounding-box diagonal is below [`MIN_EXTENT`]: the cloud is
-    /// probably in millimetres' worth of metres (e.g. a metre-sized scale factor applied twice,
-    /// or millimetre values divided by 10⁶). Hint: check the units (millimetres/metres).
+    /// The object's axis-aligned bounding-box diagonal is below [`MIN_EXTENT`]: probably a
+    /// units error that shrank the cloud (e.g. metres divided by 1000 once more). Hint: check
+    /// the units (millimetres/metres). Such a speck can even score E = 1 (the hand engulfs it).
     pub const EXTENT_TOO_SMALL: u32 = 1 << 0;
     /// The object's bounding-box diagonal is above [`MAX_EXTENT`]: probably centimetres (or
     /// millimetres) read as metres.
     pub const EXTENT_TOO_LARGE: u32 = 1 << 1;
-    /// The object's bounding-box centre is farther than [`MAX_CENTRE_DISTANCE`] from the origin
-    /// of the model's frame. The model is not translation invariant: it saw objects only in the
-    /// frame of `tools/make_objects.py` (resting on z = 0 around the origin), so the cloud must
-    /// be sent in that frame.
+    /// The object's axis-aligned bounding-box centre (not the point centroid, which depends on
+    /// how densely each part is sampled) is farther than [`MAX_CENTRE_DISTANCE`] from the
+    /// origin of the model's frame. The model is not translation invariant and the pipeline
+    /// does not centre its input: it was trained only on objects in the frame of
+    /// `tools/make_objects.py` (resting on z = 0, the origin on or inside the bounding box), and
+    /// places the hand where such objects are. The engine flags rather than re-centres, because
+    /// centring would change every numeric result.
     pub const OFF_CENTRE: u32 = 1 << 2;
     /// The selected candidate has E = 0: no candidate's hand touches (within λ) its part.
     pub const NO_CONTACT: u32 = 1 << 3;
@@ -305,14 +308,20 @@ pub mod warning {
     /// Every defined bit.
     pub const ALL: u32 = EXTENT_TOO_SMALL | EXTENT_TOO_LARGE | OFF_CENTRE | NO_CONTACT | GRASP_FAR;
 
-    /// Smallest plausible bounding-box diagonal (m): 2 cm.
+    /// Smallest plausible bounding-box diagonal (m): 2 cm, below anything a hand grasps
+    /// (shipped objects and the test split: 0.115–0.318 m; `docs/ENGINE.md`).
     pub const MIN_EXTENT: f32 = 0.02;
-    /// Largest plausible bounding-box diagonal (m): 1 m.
+    /// Largest plausible bounding-box diagonal (m): 1 m, beyond any single-hand object
+    /// (the training generator's objects: at most ≈ 0.35 m by construction).
     pub const MAX_EXTENT: f32 = 1.0;
-    /// Largest plausible distance of the bounding-box centre from the origin (m).
+    /// Largest plausible distance of the bounding-box centre from the origin (m): 0.2. The
+    /// training generator's objects reach at most ≈ 0.155 (the tallest trigger sprayer); the
+    /// margin admits somewhat taller objects standing on z = 0.
     pub const MAX_CENTRE_DISTANCE: f32 = 0.2;
     /// Largest plausible distance of the selected hand's vertex centroid from the object's
-    /// bounding box (m; 0 inside the box).
+    /// bounding box (m; 0 inside the box): 0.1, about the open hand's reach from its vertex
+    /// centroid (0.107 for the shipped hand's template); the shipped model's grasps of the
+    /// shipped and test-split objects stay within 0.035.
     pub const MAX_HAND_DISTANCE: f32 = 0.1;
 
     /// (bit, name, description), in bit order.
@@ -331,7 +340,8 @@ pub mod warning {
             OFF_CENTRE,
             "off_centre",
             "object bounding-box centre more than 0.2 m from the model frame's origin: \
-             send the object in the training frame (resting on z = 0 around the origin)",
+             send the object in the training frame (resting on z = 0 around the origin); \
+             the model does not follow a shifted object",
         ),
         (NO_CONTACT, "no_contact", "best E = 0: no candidate hand touches its part"),
         (
