@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use partdex::ply::{parse_ply, read_ply, PlyError};
+use partdex::ply::{parse_ply, read_ply, read_ply_from, PlyError};
 
 const OBJECTS: &[(&str, &[&str])] = &[
     ("bottle", &["body", "neck", "cap", "body surface"]),
@@ -64,8 +64,8 @@ const XYZM: &str =
 
 #[test]
 fn ascii_and_binary_give_the_same_cloud_and_extra_elements_are_skipped() {
-    let ascii = header("ascii", "", XYZM, 2) + "0.5 -1 2 1\n3 4.25 5 3\nelement_data_ignored\n";
-    // the trailing junk is past the declared elements: allowed (ignored)
+    let ascii = header("ascii", "", XYZM, 2) + "0.5 -1 2 1\n3 4.25 5 3\n\n";
+    // trailing whitespace after the declared records is allowed (trailing data is not: below)
     let a = parse_ply(ascii.as_bytes()).unwrap();
     assert_eq!(a.points, vec![[0.5, -1.0, 2.0], [3.0, 4.25, 5.0]]);
     assert_eq!(a.part_mask, Some(vec![1, 3]));
@@ -171,4 +171,481 @@ fn malformed_bodies_are_refused_with_the_record() {
 #[test]
 fn missing_file_is_an_io_error() {
     assert!(matches!(read_ply(Path::new("/nonexistent/object.ply")), Err(PlyError::Io { .. })));
+}
+
+// --- regressions of the adversarial review (issue 12, item 5)
+
+#[test]
+fn two_vertex_elements_are_refused_naming_the_element() {
+    // used to panic (index out of bounds): the second vertex element has fewer properties
+    let text = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement vertex 1\nproperty float x\nend_header\n1 2 3\n4\n";
+    match parse_ply(text.as_bytes()) {
+        Err(PlyError::DuplicateElement { name, line }) => {
+            assert_eq!((name.as_str(), line), ("vertex", 7))
+        }
+        other => panic!("expected DuplicateElement, got {other:?}"),
+    }
+    let faces = "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int vertex_indices\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n";
+    assert!(
+        matches!(parse_ply(faces.as_bytes()), Err(PlyError::DuplicateElement { name, .. }) if name == "face")
+    );
+}
+
+#[test]
+fn duplicate_property_is_refused_naming_it() {
+    let props = "property float x\nproperty float y\nproperty float z\nproperty float x\n";
+    let text = header("ascii", "", props, 1) + "1 2 3 4\n";
+    match parse_ply(text.as_bytes()) {
+        Err(e @ PlyError::DuplicateProperty { .. }) => {
+            let PlyError::DuplicateProperty { element, property, .. } = &e else { unreachable!() };
+            assert_eq!((element.as_str(), property.as_str()), ("vertex", "x"));
+            assert!(e.to_string().contains("`x`") && e.to_string().contains("`vertex`"), "{e}");
+        }
+        other => panic!("expected DuplicateProperty, got {other:?}"),
+    }
+    let lists = "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nelement face 0\nproperty list uchar int idx\nproperty uchar idx\nend_header\n";
+    assert!(matches!(
+        parse_ply(lists.as_bytes()),
+        Err(PlyError::DuplicateProperty { property, .. }) if property == "idx"
+    ));
+}
+
+#[test]
+fn header_count_smaller_than_the_data_is_refused_in_both_formats() {
+    // used to succeed with the first two points only
+    let ascii = header("ascii", "", XYZM, 2) + "0 0 0 1\n1 1 1 1\n2 2 2 1\n";
+    assert!(matches!(parse_ply(ascii.as_bytes()), Err(PlyError::TrailingData { records: 2, .. })));
+    let mut bin = header("binary_little_endian", "", XYZM, 2).into_bytes();
+    for i in 0..3u16 {
+        for v in [i as f32; 3] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        bin.extend_from_slice(&1u16.to_le_bytes());
+    }
+    let e = parse_ply(&bin).unwrap_err();
+    assert!(matches!(e, PlyError::TrailingData { records: 2, .. }), "{e}");
+    assert!(e.to_string().contains("disagree"), "{e}");
+    // even one stray byte in binary, or text after whitespace in ASCII
+    let mut one = parse_bytes_with_count(2);
+    one.push(b'\n');
+    assert!(matches!(parse_ply(&one), Err(PlyError::TrailingData { .. })));
+    let junk = header("ascii", "", XYZM, 1) + "0 0 0 1\n\n  element_data\n";
+    assert!(matches!(parse_ply(junk.as_bytes()), Err(PlyError::TrailingData { .. })));
+    // a shipped object with its last record cut off the count
+    let shipped = std::fs::read(objects_dir().join("mug.ply")).unwrap();
+    let cut =
+        String::from_utf8(shipped).unwrap().replace("element vertex 6000", "element vertex 5999");
+    assert!(matches!(parse_ply(cut.as_bytes()), Err(PlyError::TrailingData { .. })));
+}
+
+/// A valid binary cloud of `n` points (x = y = z = index, mask 1).
+fn parse_bytes_with_count(n: u16) -> Vec<u8> {
+    let mut bin = header("binary_little_endian", "", XYZM, n as usize).into_bytes();
+    for i in 0..n {
+        for v in [i as f32; 3] {
+            bin.extend_from_slice(&v.to_le_bytes());
+        }
+        bin.extend_from_slice(&1u16.to_le_bytes());
+    }
+    assert_eq!(parse_ply(&bin).unwrap().points.len(), n as usize);
+    bin
+}
+
+#[test]
+fn non_finite_and_out_of_range_values_are_refused() {
+    let h = header("ascii", "", XYZM, 1);
+    for bad in ["nan 0 0 1\n", "0 inf 0 1\n", "0 0 1e300 1\n"] {
+        let e = body_err((h.clone() + bad).as_bytes());
+        assert!(e.contains("not a finite f32"), "{bad}: {e}");
+    }
+    let mut bin = header("binary_little_endian", "", XYZM, 1).into_bytes();
+    for v in [0.0f32, f32::NAN, 0.0] {
+        bin.extend_from_slice(&v.to_le_bytes());
+    }
+    bin.extend_from_slice(&1u16.to_le_bytes());
+    assert!(body_err(&bin).contains("y = NaN"));
+    let uchar = header(
+        "ascii",
+        "",
+        "property float x\nproperty float y\nproperty float z\nproperty uchar part_mask\n",
+        1,
+    );
+    assert!(body_err((uchar + "0 0 0 300\n").as_bytes()).contains("outside"));
+    let list = "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uint int idx\nend_header\n4000000000\n";
+    assert!(body_err(list.as_bytes()).contains("length"));
+}
+
+/// An endless reader (like `/dev/zero` or a pipe that never closes): `prefix`, then `fill`
+/// repeated forever. Counts the bytes handed out.
+struct Endless {
+    prefix: Vec<u8>,
+    fill: Vec<u8>,
+    served: usize,
+}
+
+impl std::io::Read for Endless {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        for b in out.iter_mut() {
+            *b = if self.served < self.prefix.len() {
+                self.prefix[self.served]
+            } else {
+                self.fill[(self.served - self.prefix.len()) % self.fill.len()]
+            };
+            self.served += 1;
+        }
+        Ok(out.len())
+    }
+}
+
+fn endless(prefix: &[u8], fill: &[u8]) -> (Result<partdex::ply::PointCloud, PlyError>, usize) {
+    let mut src = Endless { prefix: prefix.to_vec(), fill: fill.to_vec(), served: 0 };
+    let res = read_ply_from(std::io::BufReader::with_capacity(8192, &mut src));
+    (res, src.served)
+}
+
+#[test]
+fn endless_streams_are_refused_after_a_bounded_read() {
+    use partdex::ply::{MAX_HEADER_BYTES, MAX_LINE_BYTES, MAX_TRAILING_WHITESPACE};
+    const SLACK: usize = 8192; // one buffer of read-ahead
+                               // /dev/zero: no newline ever
+    let (res, served) = endless(b"", b"\0");
+    assert!(matches!(res, Err(PlyError::Header { .. })), "{res:?}");
+    assert!(served <= MAX_HEADER_BYTES + SLACK, "read {served} bytes");
+    // a header that never ends (endless comment lines)
+    let (res, served) = endless(b"ply\nformat ascii 1.0\n", b"comment x\n");
+    assert!(matches!(&res, Err(PlyError::Header { reason, .. }) if reason.contains("end_header")));
+    assert!(served <= MAX_HEADER_BYTES + SLACK, "read {served} bytes");
+    // valid header, endless ASCII records beyond the declared count
+    let h = header("ascii", "", XYZM, 3);
+    let (res, served) = endless(h.as_bytes(), b"0.1 0.2 0.3 1\n");
+    assert!(matches!(res, Err(PlyError::TrailingData { records: 3, .. })), "{res:?}");
+    assert!(served <= h.len() + 3 * 14 + SLACK, "read {served} bytes");
+    // endless whitespace after the records
+    let (res, served) = endless((h.clone() + "0 0 0 1\n0 0 0 1\n0 0 0 1\n").as_bytes(), b" ");
+    assert!(matches!(res, Err(PlyError::TrailingData { .. })), "{res:?}");
+    assert!(served <= h.len() + 24 + MAX_TRAILING_WHITESPACE + 2 * SLACK, "read {served} bytes");
+    // one endless ASCII record line
+    let (res, served) = endless(h.as_bytes(), b"1");
+    assert!(matches!(&res, Err(PlyError::Body { reason, .. }) if reason.contains("longer")));
+    assert!(served <= h.len() + MAX_LINE_BYTES + SLACK, "read {served} bytes");
+    // binary: endless zeros after the header
+    let hb = header("binary_little_endian", "", XYZM, 5);
+    let (res, served) = endless(hb.as_bytes(), b"\0");
+    assert!(matches!(res, Err(PlyError::TrailingData { records: 5, .. })), "{res:?}");
+    assert!(served <= hb.len() + 5 * 14 + SLACK, "read {served} bytes");
+    // the largest declared count does not allocate for it up front: a 1 Mi-vertex header
+    // followed by nothing is an early-EOF error
+    let big = header("binary_little_endian", "", XYZM, partdex::ply::MAX_VERTICES);
+    assert!(body_err(big.as_bytes()).contains("record 0"));
+}
+
+#[cfg(unix)]
+#[test]
+fn dev_zero_is_refused() {
+    let p = Path::new("/dev/zero");
+    if p.exists() {
+        assert!(matches!(read_ply(p), Err(PlyError::Header { .. })));
+    }
+}
+
+// --- property tests: no input panics; every accepted cloud is consistent with its header
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The `element vertex N` count of an accepted file's header (first match before
+    /// `end_header`; an accepted header has exactly one).
+    fn declared_vertices(bytes: &[u8]) -> Option<usize> {
+        let end = bytes.windows(10).position(|w| w == b"end_header")?;
+        let text = String::from_utf8_lossy(&bytes[..end]);
+        text.lines().find_map(|l| {
+            let t: Vec<&str> = l.split_whitespace().collect();
+            match t.as_slice() {
+                ["element", "vertex", n] => n.parse().ok(),
+                _ => None,
+            }
+        })
+    }
+
+    fn write_binary(pc: &partdex::ply::PointCloud) -> Vec<u8> {
+        let mut s = String::from("ply\nformat binary_little_endian 1.0\n");
+        if let Some(c) = &pc.category {
+            s += &format!("comment category {c}\n");
+        }
+        for (i, l) in pc.part_labels.iter().enumerate() {
+            s += &format!("comment part {i} {l}\n");
+        }
+        s += &format!(
+            "element vertex {}\nproperty float x\nproperty float y\nproperty float z\n",
+            pc.points.len()
+        );
+        if pc.part_mask.is_some() {
+            s += "property ushort part_mask\n";
+        }
+        s += "end_header\n";
+        let mut b = s.into_bytes();
+        for (i, p) in pc.points.iter().enumerate() {
+            for v in p {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+            if let Some(m) = &pc.part_mask {
+                b.extend_from_slice(&m[i].to_le_bytes());
+            }
+        }
+        b
+    }
+
+    /// What every accepted result must satisfy.
+    fn check_accepted(bytes: &[u8], pc: &partdex::ply::PointCloud) -> Result<(), TestCaseError> {
+        prop_assert_eq!(Some(pc.points.len()), declared_vertices(bytes));
+        prop_assert!(pc.points.len() <= partdex::ply::MAX_VERTICES);
+        prop_assert!(pc.points.iter().flatten().all(|v| v.is_finite()));
+        if let Some(m) = &pc.part_mask {
+            prop_assert_eq!(m.len(), pc.points.len());
+        }
+        // the cloud survives a round trip through the binary encoding unchanged (labels are
+        // whitespace-normalised by the reader, so they re-encode exactly)
+        let again = parse_ply(&write_binary(pc));
+        prop_assert!(again.as_ref().is_ok_and(|a| a == pc), "round trip: {:?}", again);
+        Ok(())
+    }
+
+    #[derive(Debug, Clone)]
+    enum Mutation {
+        Flip(usize, u8),
+        Insert(usize, Vec<u8>),
+        Delete(usize, usize),
+        Truncate(usize),
+        Duplicate(usize, usize),
+        Digit(usize, u8),
+    }
+
+    fn mutation() -> impl Strategy<Value = Mutation> {
+        prop_oneof![
+            (any::<usize>(), any::<u8>()).prop_map(|(p, b)| Mutation::Flip(p, b)),
+            (any::<usize>(), prop::collection::vec(any::<u8>(), 1..8))
+                .prop_map(|(p, b)| Mutation::Insert(p, b)),
+            (any::<usize>(), 1usize..16).prop_map(|(p, n)| Mutation::Delete(p, n)),
+            any::<usize>().prop_map(Mutation::Truncate),
+            (any::<usize>(), 1usize..64).prop_map(|(p, n)| Mutation::Duplicate(p, n)),
+            (any::<usize>(), 0u8..10).prop_map(|(p, d)| Mutation::Digit(p, d)),
+        ]
+    }
+
+    /// Apply a mutation; positions are biased to the header half of the time (`focus`).
+    fn apply(bytes: &mut Vec<u8>, m: &Mutation, focus: usize) {
+        if bytes.is_empty() {
+            return;
+        }
+        let at = |p: usize, len: usize| {
+            if p.is_multiple_of(2) {
+                (p / 2) % focus.clamp(1, len)
+            } else {
+                (p / 2) % len
+            }
+        };
+        let len = bytes.len();
+        match m {
+            Mutation::Flip(p, b) => {
+                let i = at(*p, len);
+                bytes[i] ^= b | 1;
+            }
+            Mutation::Insert(p, b) => {
+                let i = at(*p, len + 1);
+                bytes.splice(i..i, b.iter().copied());
+            }
+            Mutation::Delete(p, n) => {
+                let i = at(*p, len);
+                bytes.drain(i..(i + n).min(len));
+            }
+            Mutation::Truncate(p) => bytes.truncate(p % (len + 1)),
+            Mutation::Duplicate(p, n) => {
+                let i = at(*p, len);
+                let piece: Vec<u8> = bytes[i..(i + n).min(len)].to_vec();
+                bytes.splice(i..i, piece);
+            }
+            Mutation::Digit(p, d) => {
+                // overwrite a digit (element counts, property values, part indices)
+                let i = at(*p, len);
+                if let Some(j) = (i..len).chain(0..i).find(|&j| bytes[j].is_ascii_digit()) {
+                    bytes[j] = b'0' + d;
+                }
+            }
+        }
+    }
+
+    fn header_len(bytes: &[u8]) -> usize {
+        bytes.windows(11).position(|w| w == b"end_header\n").map_or(bytes.len(), |p| p + 11)
+    }
+
+    /// Small generated clouds: random points, optional mask, optional face element with lists,
+    /// either encoding; parsing must return exactly what was written.
+    fn generated() -> impl Strategy<Value = (Vec<u8>, Vec<[f32; 3]>, Option<Vec<u16>>)> {
+        (
+            prop::collection::vec(prop::array::uniform3(-1.0f32..1.0), 0..24),
+            any::<bool>(),
+            any::<bool>(),
+            any::<bool>(),
+            prop::collection::vec(prop::collection::vec(0i32..24, 0..5), 0..4),
+        )
+            .prop_map(|(points, binary, with_mask, double, faces)| {
+                let mask: Option<Vec<u16>> =
+                    with_mask.then(|| (0..points.len()).map(|i| (i % 7) as u16).collect());
+                let ty = if double { "double" } else { "float" };
+                let mut s = format!(
+                    "ply\nformat {} 1.0\ncomment category mug\ncomment part 0 body\ncomment part 1 side surface\nelement vertex {}\nproperty {ty} x\nproperty {ty} y\nproperty {ty} z\n",
+                    if binary { "binary_little_endian" } else { "ascii" },
+                    points.len()
+                );
+                if with_mask {
+                    s += "property ushort part_mask\n";
+                }
+                s += &format!("element face {}\nproperty list uchar int vertex_indices\nend_header\n", faces.len());
+                let mut b = s.into_bytes();
+                for (i, p) in points.iter().enumerate() {
+                    if binary {
+                        for v in p {
+                            if double {
+                                b.extend_from_slice(&(*v as f64).to_le_bytes());
+                            } else {
+                                b.extend_from_slice(&v.to_le_bytes());
+                            }
+                        }
+                        if let Some(m) = &mask {
+                            b.extend_from_slice(&m[i].to_le_bytes());
+                        }
+                    } else {
+                        // {:?} of an f32 round-trips exactly
+                        let mut line = format!("{:?} {:?} {:?}", p[0], p[1], p[2]);
+                        if let Some(m) = &mask {
+                            line += &format!(" {}", m[i]);
+                        }
+                        b.extend_from_slice(line.as_bytes());
+                        b.push(b'\n');
+                    }
+                }
+                for f in &faces {
+                    if binary {
+                        b.push(f.len() as u8);
+                        for i in f {
+                            b.extend_from_slice(&i.to_le_bytes());
+                        }
+                    } else {
+                        let items: Vec<String> = f.iter().map(i32::to_string).collect();
+                        b.extend_from_slice(format!("{} {}\n", f.len(), items.join(" ")).as_bytes());
+                    }
+                }
+                (b, points, mask)
+            })
+    }
+
+    fn shipped() -> &'static [Vec<u8>] {
+        static FILES: std::sync::OnceLock<Vec<Vec<u8>>> = std::sync::OnceLock::new();
+        FILES.get_or_init(|| {
+            let mut v: Vec<_> = std::fs::read_dir(objects_dir())
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+                .collect();
+            v.sort();
+            v.iter().map(|p| std::fs::read(p).unwrap()).collect()
+        })
+    }
+
+    /// A shipped file cut to its first `keep` records (count edited to match), so that mutation
+    /// cases stay fast and still reach the body and the trailing-data check.
+    fn shipped_cut(index: usize, keep: usize) -> Vec<u8> {
+        let full = &shipped()[index % shipped().len()];
+        let h = header_len(full);
+        let head = String::from_utf8_lossy(&full[..h])
+            .replace("element vertex 6000", &format!("element vertex {keep}"));
+        let mut out = head.into_bytes();
+        if full.starts_with(b"ply\nformat ascii") {
+            let body = &full[h..];
+            let end = body
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| **b == b'\n')
+                .nth(keep.saturating_sub(1))
+                .map_or(0, |(i, _)| if keep == 0 { 0 } else { i + 1 });
+            out.extend_from_slice(&body[..end]);
+        } else {
+            out.extend_from_slice(&full[h..h + 14 * keep]);
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 3000, failure_persistence: None, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512), ply_prefix in any::<bool>()) {
+            let mut b = if ply_prefix { b"ply\nformat ascii 1.0\nelement vertex 1\n".to_vec() } else { Vec::new() };
+            b.extend_from_slice(&bytes);
+            if let Ok(pc) = parse_ply(&b) {
+                check_accepted(&b, &pc)?;
+            }
+        }
+
+        #[test]
+        fn generated_clouds_read_back_exactly((bytes, points, mask) in generated()) {
+            let pc = parse_ply(&bytes).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            prop_assert_eq!(&pc.points, &points);
+            prop_assert_eq!(&pc.part_mask, &mask);
+            prop_assert_eq!(pc.part_labels, vec!["body".to_string(), "side surface".to_string()]);
+        }
+
+        #[test]
+        fn mutated_generated_clouds_never_panic(
+            (bytes, _, _) in generated(),
+            muts in prop::collection::vec(mutation(), 1..4),
+        ) {
+            let mut b = bytes;
+            let focus = header_len(&b);
+            for m in &muts {
+                apply(&mut b, m, focus);
+            }
+            if let Ok(pc) = parse_ply(&b) {
+                check_accepted(&b, &pc)?;
+            }
+        }
+
+        #[test]
+        fn mutated_shipped_objects_never_panic(
+            index in 0usize..18,
+            keep in 0usize..40,
+            muts in prop::collection::vec(mutation(), 1..4),
+        ) {
+            let mut b = shipped_cut(index, keep);
+            prop_assume!(parse_ply(&b).is_ok_and(|p| p.points.len() == keep));
+            let focus = header_len(&b);
+            for m in &muts {
+                apply(&mut b, m, focus);
+            }
+            if let Ok(pc) = parse_ply(&b) {
+                check_accepted(&b, &pc)?;
+            }
+        }
+    }
+
+    proptest! {
+        // whole shipped files (6000 records each): fewer cases, every case parses a full body
+        #![proptest_config(ProptestConfig { cases: 300, failure_persistence: None, ..ProptestConfig::default() })]
+
+        #[test]
+        fn mutated_whole_shipped_files_never_panic(
+            index in 0usize..18,
+            muts in prop::collection::vec(mutation(), 1..3),
+        ) {
+            let mut b = shipped()[index % shipped().len()].clone();
+            let focus = header_len(&b);
+            for m in &muts {
+                apply(&mut b, m, focus);
+            }
+            if let Ok(pc) = parse_ply(&b) {
+                check_accepted(&b, &pc)?;
+            }
+        }
+    }
 }
