@@ -23,6 +23,7 @@ fn bench(c: &mut Criterion) {
             hand: root.join("weights/hand-standin-right.safetensors"),
             storage,
             caps: Capacities::default(),
+            allow_encoder_mismatch: false,
         };
         let mut eng = load_engine(&files).unwrap();
         let mut resp = eng.response();

@@ -79,7 +79,8 @@ pub fn variant_for_seed(seed: u64, n_variants: usize) -> usize {
 }
 
 impl Bank {
-    /// Load and validate a bank file: format tag, `text_dim`, every key well-formed and
+    /// Load and validate a bank file: format tag, `text_dim` (1..=
+    /// [`crate::config::bounds::MAX_TEXT_DIM`]), every key well-formed and
     /// lower-case, every tensor `[T ≥ 1, text_dim]` of f16/bf16/f32 with finite values, variants
     /// of each description numbered 0..n without gaps.
     pub fn load(path: &Path) -> Result<Self, LoadError> {
@@ -95,8 +96,9 @@ impl Bank {
             .meta("text_dim")?
             .parse()
             .map_err(|_| meta_err("text_dim", "not an integer".into()))?;
-        if text_dim == 0 {
-            return Err(meta_err("text_dim", "must be positive".into()));
+        let max_dim = crate::config::bounds::MAX_TEXT_DIM;
+        if !(1..=max_dim).contains(&text_dim) {
+            return Err(meta_err("text_dim", format!("{text_dim} is outside 1..={max_dim}")));
         }
         let texts: BTreeMap<String, String> = match f.metadata.get("texts") {
             Some(t) => serde_json::from_str(t).map_err(|e| meta_err("texts", e.to_string()))?,

@@ -8,6 +8,49 @@ use serde::{Deserialize, Serialize};
 /// GroupNorm groups in the denoiser (fixed by SPEC §2.5).
 pub const GN_GROUPS: usize = 32;
 
+/// Upper bounds of the sizes in a model file's config and schedule, checked at load before
+/// anything is allocated (table with reasons: docs/FORMATS.md, "Config bounds"). Lower bounds are
+/// 1 unless stated.
+pub mod bounds {
+    /// Points per cloud fed to each encoder (8× the paper's 2048).
+    pub const MAX_N_POINTS: usize = 16_384;
+    /// Set-abstraction layers (the paper has 4).
+    pub const MAX_SA_LAYERS: usize = 8;
+    /// FPS centroids per layer (4× the paper's 1024).
+    pub const MAX_SA_NPOINT: usize = 4096;
+    /// Neighbours per centroid (4× the paper's 32).
+    pub const MAX_SA_NSAMPLE: usize = 128;
+    /// Ball-query radius (m); sample objects fit in a 40 cm box.
+    pub const MAX_RADIUS_M: f64 = 1.0;
+    /// Widths per shared MLP (the paper has 3).
+    pub const MAX_MLP_DEPTH: usize = 8;
+    /// Any layer width: SA widths, `xattn_dim`, `d_model`, `context_dim` (4× the paper's 512).
+    pub const MAX_WIDTH: usize = 2048;
+    /// Token width of the descriptions (the widest common encoders: 4096).
+    pub const MAX_TEXT_DIM: usize = 4096;
+    /// Tokens per description (BERT's 512 positions).
+    pub const MAX_TEXT_LEN: usize = 512;
+    /// `time_embed_mult`, `ff_mult` (the paper: 2).
+    pub const MAX_MULT: usize = 8;
+    /// Denoiser blocks (4× the paper's 4).
+    pub const MAX_BLOCKS: usize = 16;
+    /// Attention heads.
+    pub const MAX_HEADS: usize = 64;
+    /// Width per head.
+    pub const MAX_DIM_HEAD: usize = 256;
+    /// Attention inner width heads × dim_head (8× the paper's 512).
+    pub const MAX_INNER: usize = 4096;
+    /// Diffusion steps T (DDPM's 1000; the shipped schedule has 100).
+    pub const MAX_STEPS: usize = 1000;
+    /// Values of all tensors together (2²⁸ ≈ 268 M, 11× the paper's 23.8 M; 1 GiB as f32).
+    pub const MAX_PARAMETERS: usize = 1 << 28;
+    /// f32 values of [`super::ModelConfig::buffer_floats`] at T = [`MAX_STEPS`] (2²⁶, 256 MiB;
+    /// the paper needs about 2.5 M).
+    pub const MAX_BUFFER_FLOATS: usize = 1 << 26;
+    /// [`super::ModelConfig::encoder_macs`] (2³², 11× the paper's 374 M).
+    pub const MAX_ENCODER_MACS: usize = 1 << 32;
+}
+
 /// Sizes of the network. Field meanings as in SPEC §2.1; lengths in metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -216,11 +259,16 @@ impl ModelConfig {
         }
     }
 
-    /// Check internal consistency; the message says which field is wrong.
+    /// Check internal consistency and the size bounds of [`bounds`] (docs/FORMATS.md, "Config
+    /// bounds"); the message names the offending field and value. Runs before anything the
+    /// sizes imply is allocated: every bound is checked before any product of sizes is formed,
+    /// then the derived totals ([`ModelConfig::parameter_count`],
+    /// [`ModelConfig::buffer_floats`], [`ModelConfig::encoder_macs`]) against their budgets.
     pub fn validate(&self) -> Result<(), String> {
+        use bounds::*;
         let n = self.sa_npoint.len();
-        if n == 0 {
-            return Err("sa_npoint is empty".into());
+        if n == 0 || n > MAX_SA_LAYERS {
+            return Err(format!("sa_npoint has {n} layers, allowed 1..={MAX_SA_LAYERS}"));
         }
         for (k, len) in [
             ("sa_radius", self.sa_radius.len()),
@@ -232,45 +280,127 @@ impl ModelConfig {
                 return Err(format!("{k} has {len} layers, sa_npoint has {n}"));
             }
         }
-        if self.sa_npoint[0] > self.n_points {
-            return Err("sa_npoint[0] exceeds n_points".into());
+        let in_range = |k: &str, v: usize, lo: usize, hi: usize| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{k} = {v} is outside {lo}..={hi}"))
+            }
+        };
+        in_range("n_points", self.n_points, 1, MAX_N_POINTS)?;
+        for (i, &v) in self.sa_npoint.iter().enumerate() {
+            in_range(&format!("sa_npoint[{i}]"), v, 1, MAX_SA_NPOINT)?;
         }
-        if self.sa_npoint.windows(2).any(|w| w[1] > w[0]) || self.sa_npoint.contains(&0) {
-            return Err("sa_npoint must be positive and non-increasing".into());
+        for (i, &v) in self.sa_nsample.iter().enumerate() {
+            in_range(&format!("sa_nsample[{i}]"), v, 1, MAX_SA_NSAMPLE)?;
         }
-        if self.sa_mlps.iter().any(|m| m.is_empty() || m.contains(&0))
-            || self.sa_nsample.contains(&0)
+        for (i, m) in self.sa_mlps.iter().enumerate() {
+            in_range(&format!("sa_mlps[{i}] (number of widths)"), m.len(), 1, MAX_MLP_DEPTH)?;
+            for (j, &w) in m.iter().enumerate() {
+                in_range(&format!("sa_mlps[{i}][{j}]"), w, 1, MAX_WIDTH)?;
+            }
+        }
+        for (k, radii) in [("sa_radius", &self.sa_radius), ("sa_radius_part", &self.sa_radius_part)]
         {
-            return Err("sa_mlps and sa_nsample must be non-empty and positive".into());
+            if let Some((i, r)) = radii
+                .iter()
+                .enumerate()
+                .find(|(_, r)| !(r.is_finite() && **r > 0.0 && **r <= MAX_RADIUS_M))
+            {
+                return Err(format!("{k}[{i}] = {r} m is outside (0, {MAX_RADIUS_M}] m"));
+            }
         }
-        if self.sa_radius.iter().chain(&self.sa_radius_part).any(|r| !(r.is_finite() && *r > 0.0)) {
-            return Err("radii must be finite and positive".into());
+        for (k, v, hi) in [
+            ("text_dim", self.text_dim, MAX_TEXT_DIM),
+            ("text_len", self.text_len, MAX_TEXT_LEN),
+            ("xattn_dim", self.xattn_dim, MAX_WIDTH),
+            ("d_model", self.d_model, MAX_WIDTH),
+            ("time_embed_mult", self.time_embed_mult, MAX_MULT),
+            ("n_blocks", self.n_blocks, MAX_BLOCKS),
+            ("heads", self.heads, MAX_HEADS),
+            ("dim_head", self.dim_head, MAX_DIM_HEAD),
+            ("ff_mult", self.ff_mult, MAX_MULT),
+            ("context_dim", self.context_dim, MAX_WIDTH),
+        ] {
+            in_range(k, v, 1, hi)?;
+        }
+        in_range("heads × dim_head", self.heads * self.dim_head, 1, MAX_INNER)?;
+        if self.sa_npoint[0] > self.n_points {
+            return Err(format!(
+                "sa_npoint[0] = {} exceeds n_points = {}",
+                self.sa_npoint[0], self.n_points
+            ));
+        }
+        if self.sa_npoint.windows(2).any(|w| w[1] > w[0]) {
+            return Err(format!("sa_npoint {:?} must be non-increasing", self.sa_npoint));
         }
         if self.sa_mlps[n - 1].last() != Some(&self.context_dim) {
             return Err("last SA width must equal context_dim".into());
         }
-        if self.d_model == 0 || !self.d_model.is_multiple_of(GN_GROUPS) {
-            return Err(format!("d_model must be a positive multiple of {GN_GROUPS}"));
-        }
-        for (k, v) in [
-            ("text_dim", self.text_dim),
-            ("text_len", self.text_len),
-            ("xattn_dim", self.xattn_dim),
-            ("d_x", self.d_x),
-            ("time_embed_mult", self.time_embed_mult),
-            ("n_blocks", self.n_blocks),
-            ("heads", self.heads),
-            ("dim_head", self.dim_head),
-            ("ff_mult", self.ff_mult),
-        ] {
-            if v == 0 {
-                return Err(format!("{k} must be positive"));
-            }
+        if !self.d_model.is_multiple_of(GN_GROUPS) {
+            return Err(format!("d_model = {} must be a multiple of {GN_GROUPS}", self.d_model));
         }
         if self.d_x != 61 {
             return Err(format!("d_x is {}, the MANO grasp vector has 61", self.d_x));
         }
+        // derived totals (every factor is bounded above, so none of these overflow)
+        for (what, v, hi) in [
+            ("parameter count", self.parameter_count(), MAX_PARAMETERS),
+            ("buffer size (f32 values)", self.buffer_floats(MAX_STEPS), MAX_BUFFER_FLOATS),
+            ("encoder multiply-adds per cloud", self.encoder_macs(), MAX_ENCODER_MACS),
+        ] {
+            if v > hi {
+                return Err(format!("{what} {v} exceeds the budget {hi}"));
+            }
+        }
         Ok(())
+    }
+
+    /// Number of values of every tensor the configuration implies (weights and statistics).
+    /// Call on a config whose fields are within [`bounds`] (validation does).
+    pub fn parameter_count(&self) -> usize {
+        self.tensor_specs().iter().map(TensorSpec::numel).sum()
+    }
+
+    /// f32 values of the model-side buffers that do not scale with engine capacities, for a
+    /// schedule of `steps` steps: the time-embedding table, one encoder workspace, one text
+    /// workspace, one key/value slot and its fill scratch (the engine allocates these per part or
+    /// per thread). An upper estimate; fields must be within [`bounds`].
+    pub fn buffer_floats(&self, steps: usize) -> usize {
+        let (d, te, inner) = (self.d_model, self.time_dim(), self.inner());
+        let time_table = steps * (2 * d + 2 * te + self.n_blocks * d);
+        let mut enc = 4 * self.n_points + self.sa_npoint[0];
+        let mut c_prev = 0;
+        for (k, widths) in self.sa_mlps.iter().enumerate() {
+            let c_out = widths.last().copied().unwrap_or(0);
+            let max_w = widths.iter().copied().max().unwrap_or(0).max(3 + c_prev);
+            enc += self.sa_npoint[k] * (3 + c_out + self.sa_nsample[k])
+                + 2 * crate::model::encoder::TILE_ROWS * max_w;
+            c_prev = c_out;
+        }
+        let l = self.text_len;
+        let text = 2 * l * self.text_dim + 5 * l * self.xattn_dim + l * l + l;
+        let mc = self.context_len();
+        let kv = 2 * self.n_blocks * inner * mc + 2 * mc * inner + mc * self.context_dim;
+        time_table + enc + text + kv
+    }
+
+    /// Multiply-adds of the shared MLPs of one encoder pass over one cloud
+    /// (Σ_k npoint_k · nsample_k · Σ_j c_in·c_out), the bulk of the per-part encoding work.
+    pub fn encoder_macs(&self) -> usize {
+        let mut total = 0usize;
+        let mut c_prev = 0;
+        for (k, widths) in self.sa_mlps.iter().enumerate() {
+            let mut c_in = 3 + c_prev;
+            let mut per = 0usize;
+            for &c_out in widths {
+                per += c_in * c_out;
+                c_in = c_out;
+            }
+            total += self.sa_npoint[k] * self.sa_nsample[k] * per;
+            c_prev = c_in;
+        }
+        total
     }
 
     /// Attention inner width (heads × dim_head).
@@ -428,6 +558,53 @@ mod tests {
             .sum();
         assert_eq!(learned, 23_775_357);
         assert_eq!(ModelConfig::paper().context_len(), 232);
+    }
+
+    #[test]
+    fn presets_fit_the_budgets_with_room() {
+        let p = ModelConfig::paper();
+        assert!(p.parameter_count() < bounds::MAX_PARAMETERS / 8);
+        assert!(p.buffer_floats(bounds::MAX_STEPS) < bounds::MAX_BUFFER_FLOATS / 8);
+        // 1024·32·3168 + 256·32·16576 + 64·16·65920 + 16·16·262912
+        assert_eq!(p.encoder_macs(), 374_407_168);
+    }
+
+    #[test]
+    fn every_size_has_an_upper_bound_checked_before_products() {
+        type Edit = fn(&mut ModelConfig);
+        let cases: [(&str, Edit); 12] = [
+            ("n_points", |c| c.n_points = usize::MAX),
+            ("sa_npoint[0]", |c| c.sa_npoint[0] = 1 << 40),
+            ("sa_nsample[1]", |c| c.sa_nsample[1] = 1_000_000_000),
+            ("text_len", |c| c.text_len = 1_000_000),
+            ("text_dim", |c| c.text_dim = usize::MAX),
+            ("d_model", |c| c.d_model = usize::MAX - 31),
+            ("heads", |c| c.heads = usize::MAX),
+            ("dim_head", |c| c.dim_head = 1 << 62),
+            ("ff_mult", |c| c.ff_mult = usize::MAX),
+            ("n_blocks", |c| c.n_blocks = 1 << 30),
+            ("sa_mlps[0][1]", |c| c.sa_mlps[0][1] = usize::MAX),
+            ("sa_radius[2]", |c| c.sa_radius[2] = 1e30),
+        ];
+        for (field, edit) in cases {
+            let mut c = ModelConfig::tiny();
+            edit(&mut c);
+            let e = c.validate().unwrap_err();
+            assert!(e.contains(field), "{field}: {e}");
+        }
+        // within every per-field bound, but too large in total
+        let mut c = ModelConfig::tiny();
+        c.d_model = 2048;
+        c.n_blocks = 16;
+        c.heads = 16;
+        c.dim_head = 256;
+        c.ff_mult = 8;
+        assert!(c.validate().unwrap_err().contains("parameter count"));
+        let mut c = ModelConfig::tiny();
+        c.n_points = 4096;
+        c.sa_npoint = vec![4096, 4096, 4096, 4096];
+        c.sa_nsample = vec![128; 4];
+        assert!(c.validate().unwrap_err().contains("budget"));
     }
 
     #[test]

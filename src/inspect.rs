@@ -47,14 +47,29 @@ pub fn kind_of(f: &StFile) -> FileKind {
     }
 }
 
-/// Render the report of `path` as text (`json = false`) or JSON.
-pub fn report(path: &Path, json_out: bool) -> Result<String, LoadError> {
+/// The rendered report of one file and whether it passed validation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    /// The report, as text or JSON.
+    pub text: String,
+    /// `false` when the file claims to be a model, bank or hand and fails that loader's checks
+    /// (the report then says `INVALID: …`); `true` otherwise, including files of no partdex kind.
+    pub valid: bool,
+}
+
+/// Exit status of `partdex-infer inspect` for a file that was read but is INVALID.
+pub const EXIT_INVALID: u8 = 2;
+
+/// Render the report of `path` as text (`json = false`) or JSON. Errors only when the file cannot
+/// be read as safetensors at all; a readable file that fails validation is a report with
+/// `valid = false`.
+pub fn report(path: &Path, json_out: bool) -> Result<Report, LoadError> {
     let f = StFile::open(path)?;
     let kind = kind_of(&f);
     let validation = match kind {
         FileKind::Model => ModelWeights::load(path, LoadOptions::default()).map(|w| {
             let params: usize = w.iter().map(|(_, t)| t.data.len()).sum();
-            format!("ok: {} tensors, {} values, config valid", w.len(), params)
+            format!("ok: {} tensors, {} values, config and schedule valid", w.len(), params)
         }),
         FileKind::Bank => crate::bank::Bank::load(path).map(|b| {
             let cats: Vec<&str> = b.categories().collect();
@@ -65,11 +80,16 @@ pub fn report(path: &Path, json_out: bool) -> Result<String, LoadError> {
         }),
         FileKind::Other => Ok("not validated (not a partdex model, bank or hand)".to_string()),
     };
+    let valid = validation.is_ok();
     let validation = match validation {
         Ok(s) => s,
         Err(e) => format!("INVALID: {e}"),
     };
-    let total_bytes: usize = f.tensors.values().map(|e| e.numel() * e.dtype.size()).sum();
+    let total_bytes: usize = f
+        .tensors
+        .values()
+        .map(|e| e.numel().saturating_mul(e.dtype.size()))
+        .fold(0, usize::saturating_add);
     if json_out {
         let tensors: Vec<_> = f
             .tensors
@@ -84,7 +104,7 @@ pub fn report(path: &Path, json_out: bool) -> Result<String, LoadError> {
             "tensor_bytes": total_bytes,
             "validation": validation,
         });
-        return Ok(serde_json::to_string_pretty(&v).unwrap_or_default());
+        return Ok(Report { text: serde_json::to_string_pretty(&v).unwrap_or_default(), valid });
     }
     let mut s = String::new();
     let _ = writeln!(s, "file        {}", path.display());
@@ -105,7 +125,7 @@ pub fn report(path: &Path, json_out: bool) -> Result<String, LoadError> {
         let _ = writeln!(s, "  {n:<width$}  {:<5}  {:?}", e.dtype.name(), e.shape);
     }
     let _ = writeln!(s, "\n{} tensors, {} bytes of tensor data", f.tensors.len(), total_bytes);
-    Ok(s)
+    Ok(Report { text: s, valid })
 }
 
 fn floor_char(s: &str, mut i: usize) -> usize {

@@ -40,21 +40,24 @@ struct EngineArgs {
     /// How weights are kept in memory.
     #[arg(long, value_enum, default_value = "as-stored")]
     storage: Storage,
-    /// Worker threads.
+    /// Worker threads (≤ 64).
     #[arg(long, default_value_t = 2)]
     threads: usize,
-    /// Capacity: points per request.
+    /// Capacity: points per request (≤ 1048576).
     #[arg(long, default_value_t = 8192)]
     max_points: usize,
     /// Capacity: parts per request (≤ 16).
     #[arg(long, default_value_t = 16)]
     max_parts: usize,
-    /// Capacity: samples per part.
+    /// Capacity: samples per part (≤ 1024).
     #[arg(long, default_value_t = 8)]
     max_samples: usize,
-    /// Capacity: candidates per request.
+    /// Capacity: candidates per request (≤ 1024).
     #[arg(long, default_value_t = 64)]
     max_candidates: usize,
+    /// Run even if the model's `text_encoder` differs from the bank's (logs a warning).
+    #[arg(long)]
+    allow_encoder_mismatch: bool,
 }
 
 impl EngineArgs {
@@ -76,6 +79,7 @@ impl EngineArgs {
                 max_candidates: self.max_candidates,
                 threads: self.threads,
             },
+            allow_encoder_mismatch: self.allow_encoder_mismatch,
         }
     }
 }
@@ -90,6 +94,7 @@ enum Wait {
 #[derive(Subcommand)]
 enum Command {
     /// Print the metadata and tensor table of a model, bank or hand file (and validate it).
+    /// Exit status: 0 valid (or not a partdex kind), 1 unreadable / not safetensors, 2 INVALID.
     Inspect {
         /// The safetensors file.
         file: PathBuf,
@@ -274,9 +279,16 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Inspect { file, json } => partdex::inspect::report(&file, json)
-            .map(|t| println!("{t}"))
-            .map_err(|e| e.to_string()),
+        Command::Inspect { file, json } => match partdex::inspect::report(&file, json) {
+            Ok(r) => {
+                println!("{}", r.text);
+                if !r.valid {
+                    return ExitCode::from(partdex::inspect::EXIT_INVALID);
+                }
+                Ok(())
+            }
+            Err(e) => Err(e.to_string()),
+        },
         Command::Once {
             ply,
             category,

@@ -86,9 +86,10 @@ pub struct TensorEntry {
 }
 
 impl TensorEntry {
-    /// Number of elements.
+    /// Number of elements (saturating at `usize::MAX`; the container check guarantees a stored
+    /// tensor's count fits its byte range).
     pub fn numel(&self) -> usize {
-        self.shape.iter().product()
+        self.shape.iter().fold(1usize, |a, &d| a.saturating_mul(d))
     }
 }
 

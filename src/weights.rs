@@ -1,8 +1,10 @@
 //! Model weights: the `partdex/1` safetensors format (SPEC §7.1), loaded and validated, or
 //! synthesised from a seed (docs/WEIGHTS.md).
 //!
-//! Loading checks the format tag, parses and validates the config and schedule, then checks
-//! every tensor the config implies: present, PyTorch shape, dtype f32/f16/bf16, finite values.
+//! Loading checks the format tag, parses and validates the config (size bounds and budgets of
+//! [`crate::config::bounds`], before anything is allocated) and schedule, then checks every
+//! tensor the config implies: present, PyTorch shape, dtype f32/f16/bf16, finite values, running
+//! variances ≥ 0, normaliser scales and offsets within plausible bounds (docs/FORMATS.md).
 //! Unknown tensors are refused unless [`LoadOptions::allow_unknown`]; BatchNorm's
 //! `num_batches_tracked` is always ignored. Every error names the file and the tensor or key.
 
@@ -175,20 +177,50 @@ impl ModelWeights {
     }
 }
 
-/// Check a schedule's parameters (SPEC §3: finite, 0 < β_start ≤ β_end < 1, linear, T ≥ 2).
+/// Smallest ᾱ_{T−1} a schedule may reach: x̂₀'s coefficient √(1/ᾱ) stays ≤ 10⁶, so the f32
+/// update keeps meaningful digits (docs/FORMATS.md, "Config bounds").
+pub const MIN_ALPHA_BAR: f64 = 1e-12;
+
+/// Normaliser scales must satisfy `MIN_NORMALISER_SCALE ≤ |scale| ≤ MAX_NORMALISER_SCALE`
+/// (radians, β units and metres per unit of the normalised grasp; the shipped model's lie in
+/// 0.01..1.4).
+pub const MIN_NORMALISER_SCALE: f32 = 1e-4;
+/// See [`MIN_NORMALISER_SCALE`].
+pub const MAX_NORMALISER_SCALE: f32 = 10.0;
+/// Normaliser offsets must satisfy `|offset| ≤ MAX_NORMALISER_OFFSET` (radians, β units, metres;
+/// request coordinates are bounded by 10 m, docs/DECISIONS.md).
+pub const MAX_NORMALISER_OFFSET: f32 = 10.0;
+
+/// Check a schedule's parameters (SPEC §3): kind `linear`, 2 ≤ T ≤
+/// [`crate::config::bounds::MAX_STEPS`], finite betas with 0 < β_start ≤ β_end < 1 (the linear
+/// schedule is non-decreasing), and ᾱ_t = ∏(1 − β_i) strictly decreasing in
+/// [[`MIN_ALPHA_BAR`], 1). The message names the offending value.
 pub fn validate_schedule(s: &ScheduleConfig) -> Result<(), String> {
+    let max_t = crate::config::bounds::MAX_STEPS;
     if s.kind != "linear" {
         return Err(format!("kind {:?} is not supported (only \"linear\")", s.kind));
     }
-    if !(2..=10_000).contains(&s.t) {
-        return Err(format!("T = {} is outside 2..=10000", s.t));
+    if !(2..=max_t).contains(&s.t) {
+        return Err(format!("T = {} is outside 2..={max_t}", s.t));
     }
     let ok = |b: f64| b.is_finite() && b > 0.0 && b < 1.0;
     if !ok(s.beta_start) || !ok(s.beta_end) || s.beta_start > s.beta_end {
         return Err(format!(
-            "betas {}..{} must satisfy 0 < start <= end < 1",
+            "betas {}..{} must be finite and satisfy 0 < start <= end < 1",
             s.beta_start, s.beta_end
         ));
+    }
+    let mut abar = 1.0f64;
+    for i in 0..s.t {
+        let b = s.beta_start + (s.beta_end - s.beta_start) * i as f64 / (s.t - 1) as f64;
+        let next = abar * (1.0 - b);
+        if !(b > 0.0 && b < 1.0 && next < abar && next >= MIN_ALPHA_BAR) {
+            return Err(format!(
+                "alpha_bar of step {i} is {next:e}: must decrease strictly and stay >= {MIN_ALPHA_BAR:e} \
+                 (too many steps or too large betas)"
+            ));
+        }
+        abar = next;
     }
     Ok(())
 }
@@ -206,7 +238,24 @@ fn check_values(path: &Path, name: &str, kind: TensorKind, data: &[f32]) -> Resu
         TensorKind::BnVar if data.iter().any(|v| *v < 0.0) => {
             Err(bad("negative running variance".into()))
         }
-        TensorKind::Scale if data.contains(&0.0) => Err(bad("zero normaliser scale".into())),
+        TensorKind::Scale => match data
+            .iter()
+            .position(|v| !(MIN_NORMALISER_SCALE..=MAX_NORMALISER_SCALE).contains(&v.abs()))
+        {
+            Some(i) => Err(bad(format!(
+                "normaliser scale {} (dimension {i}) is outside \
+                 {MIN_NORMALISER_SCALE} <= |scale| <= {MAX_NORMALISER_SCALE}",
+                data[i]
+            ))),
+            None => Ok(()),
+        },
+        TensorKind::Offset => match data.iter().position(|v| v.abs() > MAX_NORMALISER_OFFSET) {
+            Some(i) => Err(bad(format!(
+                "normaliser offset {} (dimension {i}) exceeds |offset| <= {MAX_NORMALISER_OFFSET}",
+                data[i]
+            ))),
+            None => Ok(()),
+        },
         _ => Ok(()),
     }
 }

@@ -55,14 +55,20 @@ fn inspect_reports_invalid_model_and_refuses_non_safetensors() {
     parts.tensors.remove(i);
     let p = common::scratch_dir("inspect-invalid").join("broken.safetensors");
     parts.write(&p);
-    let (ok, out, _) = inspect(&[p.to_str().unwrap()]);
-    assert!(ok);
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_partdex-infer")).arg("inspect").arg(&p).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    // an INVALID file is reported in full, then exits 2 (unreadable files exit 1)
+    assert_eq!(o.status.code(), Some(partdex::inspect::EXIT_INVALID as i32));
     assert!(out.contains("INVALID") && out.contains("cond_proj.bias"), "{out}");
 
     let q = p.with_file_name("garbage.safetensors");
     std::fs::write(&q, b"garbage").unwrap();
     let (ok, _, err) = inspect(&[q.to_str().unwrap()]);
     assert!(!ok && err.contains("not a valid safetensors file"), "{err}");
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_partdex-infer")).arg("inspect").arg(&q).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
 }
 
 fn root() -> std::path::PathBuf {

@@ -60,6 +60,7 @@ fn default_files() -> EngineFiles {
         hand: root().join(partdex::cli::DEFAULT_HAND),
         storage: WeightStorage::AsStored,
         caps: Capacities::default(),
+        allow_encoder_mismatch: false,
     }
 }
 
@@ -70,6 +71,7 @@ fn tiny_files() -> EngineFiles {
         hand: common::fixture("hand-test.safetensors"),
         storage: WeightStorage::AsStored,
         caps: Capacities::default(),
+        allow_encoder_mismatch: false,
     }
 }
 

@@ -53,6 +53,16 @@ pub struct HandModel {
 /// Tolerance on the row sums of `weights` and `J_regressor`.
 pub const ROW_SUM_TOL: f32 = 1e-4;
 
+/// Largest vertex count V of a hand file (13× MANO's 778): the engine keeps V vertices per
+/// candidate (docs/FORMATS.md, "Hand").
+pub const MAX_HAND_VERTS: usize = 10_000;
+/// Largest face count (13× MANO's 1538).
+pub const MAX_HAND_FACES: usize = 20_000;
+/// Largest |value| (m) of a template vertex coordinate, a rest joint coordinate, and of a shape
+/// or pose blend-shape entry (m per unit coefficient): a hand is about 0.2 m long, MANO's blend
+/// shapes are centimetres.
+pub const MAX_HAND_COORD_M: f32 = 1.0;
+
 impl HandModel {
     /// Load a hand file, checking shapes, index ranges, the kinematic tree, finite values and
     /// row sums; errors name the offending tensor.
@@ -75,15 +85,31 @@ impl HandModel {
                 })
             }
         };
+        if nv > MAX_HAND_VERTS {
+            return Err(bad("v_template", format!("{nv} vertices exceed {MAX_HAND_VERTS}")));
+        }
         let finite = |name: &str, v: Vec<f32>| -> Result<Vec<f32>, LoadError> {
             match v.iter().position(|x| !x.is_finite()) {
                 Some(i) => Err(bad(name, format!("element {i} is {}", v[i]))),
                 None => Ok(v),
             }
         };
-        let v_template = finite("v_template", f.f32("v_template", Some(&[nv, 3]))?)?;
-        let shapedirs = finite("shapedirs", f.f32("shapedirs", Some(&[nv, 3, N_BETAS]))?)?;
-        let posedirs = finite("posedirs", f.f32("posedirs", Some(&[nv, 3, N_POSE_FEATURES]))?)?;
+        let bounded = |name: &str, v: Vec<f32>| -> Result<Vec<f32>, LoadError> {
+            let v = finite(name, v)?;
+            match v.iter().position(|x| x.abs() > MAX_HAND_COORD_M) {
+                Some(i) => Err(bad(
+                    name,
+                    format!(
+                        "element {i} is {} (|value| must be <= {MAX_HAND_COORD_M} m: not a hand)",
+                        v[i]
+                    ),
+                )),
+                None => Ok(v),
+            }
+        };
+        let v_template = bounded("v_template", f.f32("v_template", Some(&[nv, 3]))?)?;
+        let shapedirs = bounded("shapedirs", f.f32("shapedirs", Some(&[nv, 3, N_BETAS]))?)?;
+        let posedirs = bounded("posedirs", f.f32("posedirs", Some(&[nv, 3, N_POSE_FEATURES]))?)?;
         let j_regressor = finite("J_regressor", f.f32("J_regressor", Some(&[N_JOINTS, nv]))?)?;
         let weights = finite("weights", f.f32("weights", Some(&[nv, N_JOINTS]))?)?;
         for (name, data, row) in
@@ -115,7 +141,11 @@ impl HandModel {
                 .collect()
         };
         let fe = f.entry("faces")?;
-        if fe.shape.len() != 2 || fe.shape[1] != 3 || fe.shape[0] == 0 {
+        if fe.shape.len() != 2
+            || fe.shape[1] != 3
+            || fe.shape[0] == 0
+            || fe.shape[0] > MAX_HAND_FACES
+        {
             return Err(LoadError::Shape {
                 path: pb(),
                 name: "faces".into(),
@@ -137,11 +167,7 @@ impl HandModel {
                 reason: format!("{side:?} is not right or left"),
             });
         }
-        let mut tip_vertex_ids = [0u32; 5];
-        tip_vertex_ids.copy_from_slice(&tips);
-        let mut wrist_boundary = [0u32; 16];
-        wrist_boundary.copy_from_slice(&wrist);
-        Ok(Self {
+        let mut hand = Self {
             n_verts: nv,
             v_template,
             shapedirs,
@@ -149,12 +175,26 @@ impl HandModel {
             j_regressor,
             weights,
             faces,
-            tip_vertex_ids,
-            wrist_boundary,
+            tip_vertex_ids: [0; 5],
+            wrist_boundary: [0; 16],
             name: f.meta("name")?.to_string(),
             side,
             license: f.meta("license")?.to_string(),
-        })
+        };
+        hand.tip_vertex_ids.copy_from_slice(&tips);
+        hand.wrist_boundary.copy_from_slice(&wrist);
+        let joints = hand.rest_joints();
+        if let Some((j, c)) = joints.iter().enumerate().find_map(|(j, p)| {
+            p.iter().find(|c| !(c.is_finite() && c.abs() <= MAX_HAND_COORD_M)).map(|c| (j, *c))
+        }) {
+            return Err(bad(
+                "J_regressor",
+                format!(
+                    "rest joint {j} has coordinate {c} (|value| must be <= {MAX_HAND_COORD_M} m)"
+                ),
+            ));
+        }
+        Ok(hand)
     }
 
     /// Template joints `J_regressor · v_template` `[16][3]` (f64 accumulation).
