@@ -45,7 +45,7 @@ pub mod bounds {
     /// Values of all tensors together (2²⁸ ≈ 268 M, 11× the paper's 23.8 M; 1 GiB as f32).
     pub const MAX_PARAMETERS: usize = 1 << 28;
     /// f32 values of [`super::ModelConfig::buffer_floats`] at T = [`MAX_STEPS`] (2²⁶, 256 MiB;
-    /// the paper needs about 2.5 M).
+    /// the paper needs about 8.1 M).
     pub const MAX_BUFFER_FLOATS: usize = 1 << 26;
     /// [`super::ModelConfig::encoder_macs`] (2³², 11× the paper's 374 M).
     pub const MAX_ENCODER_MACS: usize = 1 << 32;
@@ -564,7 +564,8 @@ mod tests {
     fn presets_fit_the_budgets_with_room() {
         let p = ModelConfig::paper();
         assert!(p.parameter_count() < bounds::MAX_PARAMETERS / 8);
-        assert!(p.buffer_floats(bounds::MAX_STEPS) < bounds::MAX_BUFFER_FLOATS / 8);
+        // 5 120 000 (time table) + 1 161 456 (encoder) + 475 400 (text) + 1 306 624 (KV slot)
+        assert_eq!(p.buffer_floats(bounds::MAX_STEPS), 8_063_480);
         // 1024·32·3168 + 256·32·16576 + 64·16·65920 + 16·16·262912
         assert_eq!(p.encoder_macs(), 374_407_168);
     }

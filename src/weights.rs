@@ -161,6 +161,14 @@ impl ModelWeights {
         self.tensors.get(name)
     }
 
+    /// Mutable access to tensor `name`, bypassing the loader's value checks: for tests of the
+    /// engine's own defences against values no valid file can carry (shape and length must be
+    /// kept; nothing is re-validated).
+    #[doc(hidden)]
+    pub fn tensor_mut_unchecked(&mut self, name: &str) -> Option<&mut Tensor> {
+        self.tensors.get_mut(name)
+    }
+
     /// Every tensor, sorted by name.
     pub fn iter(&self) -> impl Iterator<Item = (&str, &Tensor)> {
         self.tensors.iter().map(|(k, v)| (k.as_str(), v))

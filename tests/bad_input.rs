@@ -172,7 +172,12 @@ fn non_finite_denoiser_output_is_a_status_not_a_grasp() {
     }
     let path = common::scratch_dir("nonfinite").join("model.safetensors");
     parts.write(&path);
-    let w = partdex::ModelWeights::load(&path, partdex::LoadOptions::default()).unwrap();
+    // the loader refuses such a scale (docs/FORMATS.md); the engine's own check is tested on
+    // weights edited in memory
+    assert!(partdex::ModelWeights::load(&path, partdex::LoadOptions::default()).is_err());
+    let mut w = common::model::weights("tiny");
+    let scale = w.tensor_mut_unchecked("normalizer.scale").unwrap();
+    scale.data.iter_mut().for_each(|v| *v = 3e38);
     let m = std::sync::Arc::new(
         partdex::model::Model::new(
             &w,
@@ -230,7 +235,12 @@ fn non_finite_hand_is_a_status_not_a_grasp() {
     }
     let path = common::scratch_dir("nonfinite-hand").join("hand.safetensors");
     parts.write(&path);
-    let hand = partdex::hand::HandModel::load(&path).unwrap(); // finite, so accepted
+    // the loader refuses such blend shapes (docs/FORMATS.md); the engine's own check is tested
+    // on a hand edited in memory
+    assert!(partdex::hand::HandModel::load(&path).is_err());
+    let mut hand =
+        partdex::hand::HandModel::load(&common::fixture("hand-test.safetensors")).unwrap();
+    hand.shapedirs.iter_mut().for_each(|v| *v = 3.0e38);
     let m = std::sync::Arc::new(common::model::model("tiny"));
     let bank = std::sync::Arc::new(
         partdex::bank::Bank::load(&common::fixture("tiny-bank.safetensors")).unwrap(),
