@@ -325,3 +325,33 @@ fn sigterm_and_sigint_shut_the_daemon_down_gracefully() {
         );
     }
 }
+
+#[test]
+fn plausibility_warnings_reach_the_controller() {
+    use partdex::engine::request::warning;
+    let _serial = serial();
+    let files = default_files();
+    let p = prefix("warnings");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let pc =
+        partdex::ply::read_ply(&common::daemon::root().join("weights/objects/mug.ply")).unwrap();
+    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+    let mask = pc.part_mask.clone().unwrap();
+    let ask = |shift: f32| {
+        let pts: Vec<[f32; 3]> = pc.points.iter().map(|q| [q[0] + shift, q[1], q[2]]).collect();
+        let reply = client
+            .call(T, |r| {
+                assert!(Client::fill_cloud(r, "mug", "use", &labels, &pts, &mask));
+                r.seed = 3;
+                r.samples_per_part = 2;
+            })
+            .unwrap();
+        reply.warnings
+    };
+    // as shipped: no warning; 0.3 m off the origin: a grasp still comes (status OK), flagged
+    assert_eq!(ask(0.0), 0);
+    let w = ask(0.3);
+    assert_ne!(w & warning::OFF_CENTRE, 0, "warnings {w:#x}");
+    assert_ne!(w & warning::NO_CONTACT, 0, "warnings {w:#x}");
+}

@@ -25,6 +25,7 @@ fn engine() -> Engine {
         hand: root().join(partdex::cli::DEFAULT_HAND),
         storage: WeightStorage::AsStored,
         caps: Capacities::default(),
+        allow_encoder_mismatch: false,
     })
     .unwrap()
 }

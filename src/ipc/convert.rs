@@ -218,6 +218,7 @@ pub fn succeed(out: &mut GraspResponse, resp: &Response) {
         out.best_grasp = b.grasp;
     }
     out.variant = resp.variant as u32;
+    out.warnings = resp.warnings;
     out.best_joints = resp.best_joints;
     let nv = resp.best_vertices.len().min(N_VERTS);
     out.best_vertices[..nv].copy_from_slice(&resp.best_vertices[..nv]);

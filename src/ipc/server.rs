@@ -301,7 +301,14 @@ impl Daemon<'_> {
                 convert::with_request(active, |r| engine.infer(r, answer))
             }));
             match outcome {
-                Ok(Ok(Ok(()))) => convert::succeed(out, answer),
+                Ok(Ok(Ok(()))) => {
+                    if answer.warnings != 0 {
+                        for w in crate::engine::request::warning::names(answer.warnings) {
+                            tracing::warn!(warning = w, "implausible request answered");
+                        }
+                    }
+                    convert::succeed(out, answer)
+                }
                 Ok(Ok(Err(e))) => {
                     tracing::info!(error = %e, "request refused by the engine");
                     convert::fail(out, &e, answer)

@@ -65,6 +65,7 @@ pub fn default_files() -> EngineFiles {
         hand: root().join(partdex::cli::DEFAULT_HAND),
         storage: WeightStorage::AsStored,
         caps: Capacities::default(),
+        allow_encoder_mismatch: false,
     }
 }
 
@@ -76,6 +77,7 @@ pub fn tiny_files() -> EngineFiles {
         hand: super::fixture("hand-test.safetensors"),
         storage: WeightStorage::AsStored,
         caps: Capacities::default(),
+        allow_encoder_mismatch: false,
     }
 }
 
