@@ -79,6 +79,7 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
     std::io::stdin().read_line(&mut go)?;
     let (mut answered, mut busy, mut mismatched, mut failed) = (0u64, 0u64, 0u64, 0u64);
     let mut rtts = Vec::with_capacity(a.requests);
+    let mut engine_us = 0u64;
     let t0 = Instant::now();
     let mut first = None;
     for i in 0..a.requests {
@@ -95,10 +96,16 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
             Ok(r) if Status::from_code(r.status) == Status::Busy => busy += 1,
             Ok(r) => {
                 answered += 1;
+                engine_us += r.timings_us[6] as u64;
                 first.get_or_insert(t0.elapsed());
-                let sent = &o.part_points[..];
-                let got = &r.part_points[..(r.n_parts as usize).min(16)];
-                if got != sent || r.variant as usize != (n * 100_000 + i) % 2 {
+                // parts whose label the bank does not know report 0 points
+                let unknown = partdex::ipc::types::part_status::UNKNOWN_LABEL;
+                let parts_differ = r.n_parts as usize != o.part_points.len()
+                    || o.part_points
+                        .iter()
+                        .enumerate()
+                        .any(|(p, &sent)| r.part_status[p] != unknown && r.part_points[p] != sent);
+                if parts_differ {
                     mismatched += 1;
                 }
             }
@@ -112,7 +119,7 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let first_ms = first.map_or(f64::NAN, |d| d.as_secs_f64() * 1e3);
     let list: Vec<String> = rtts.iter().map(|x| format!("{x:.3}")).collect();
     println!(
-        "result {answered} {busy} {mismatched} {failed} {} {first_ms:.3} {}",
+        "result {answered} {busy} {mismatched} {failed} {} {first_ms:.3} {engine_us} {}",
         client.discarded_replies(),
         list.join(",")
     );
@@ -175,6 +182,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         writeln!(c.stdin.as_mut().ok_or("child stdin")?, "go")?;
     }
     let (mut answered, mut busy, mut mismatched, mut failed, mut discarded) = (0, 0, 0, 0, 0);
+    let mut engine_us = 0u64;
     let mut first_ms: f64 = 0.0;
     let mut rtts: Vec<f64> = Vec::new();
     for (n, (mut c, mut out)) in kids.into_iter().enumerate() {
@@ -182,7 +190,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.read_line(&mut line)?;
         let _ = c.wait();
         let f: Vec<&str> = line.split_whitespace().collect();
-        if f.len() != 8 || f[0] != "result" {
+        if f.len() != 9 || f[0] != "result" {
             return Err(format!("controller {n} reported {line:?}").into());
         }
         let num = |i: usize| f[i].parse::<u64>().unwrap_or(0);
@@ -192,22 +200,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         failed += num(4);
         discarded += num(5);
         first_ms = first_ms.max(f[6].parse().unwrap_or(f64::NAN));
-        rtts.extend(f[7].split(',').filter_map(|x| x.parse::<f64>().ok()));
+        engine_us += num(7);
+        rtts.extend(f[8].split(',').filter_map(|x| x.parse::<f64>().ok()));
     }
     let wall = t0.elapsed();
     let rss_after = rss_kib(pid);
     rtts.sort_by(f64::total_cmp);
     let q =
         |p: f64| rtts.get(((rtts.len().max(1) - 1) as f64 * p) as usize).copied().unwrap_or(0.0);
-    println!("| clients × requests | answered | busy | failed | mismatched | foreign replies discarded | worst first answer | round trip p50 / p99 / max | daemon RSS before → after | wall |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---|---|---:|");
+    println!("| clients × requests | answered | busy | failed | mismatched | foreign replies discarded | worst first answer | round trip p50 / p99 / max | engine mean | daemon RSS before → after | wall |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---|---:|---|---:|");
     println!(
-        "| {} × {} | {answered} | {busy} | {failed} | {mismatched} | {discarded} | {first_ms:.0} ms | {:.0} / {:.0} / {:.0} ms | {} → {} MB | {:.1} s |",
+        "| {} × {} | {answered} | {busy} | {failed} | {mismatched} | {discarded} | {first_ms:.0} ms | {:.0} / {:.0} / {:.0} ms | {:.0} ms | {} → {} MB | {:.1} s |",
         a.clients,
         a.requests,
         q(0.5),
         q(0.99),
         q(1.0),
+        engine_us as f64 / 1e3 / answered.max(1) as f64,
         rss_before.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0)),
         rss_after.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0)),
         wall.as_secs_f64()

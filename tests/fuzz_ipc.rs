@@ -15,9 +15,16 @@ use proptest::prelude::*;
 /// A zeroed request on the heap (every field is an integer, float or array of them, for which
 /// all-zero bytes are a valid value).
 fn zeroed<T>() -> Box<T> {
-    // SAFETY: T is one of the plain-old-data IPC layouts (integers, floats and arrays of them),
-    // for which the all-zero bit pattern is a valid value.
-    unsafe { Box::<T>::new_zeroed().assume_init() }
+    let layout = std::alloc::Layout::new::<T>();
+    assert!(layout.size() > 0);
+    // SAFETY: the layout is T's and not zero-sized; T is one of the plain-old-data IPC layouts
+    // (integers, floats and arrays of them), for which the all-zero bit pattern is a valid
+    // value; the pointer comes from the global allocator with T's layout, as Box requires.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout).cast::<T>();
+        assert!(!p.is_null(), "out of memory");
+        Box::from_raw(p)
+    }
 }
 
 fn valid(req: &common::model::OwnedRequest) -> Box<GraspRequest> {

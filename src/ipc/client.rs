@@ -395,7 +395,9 @@ impl Client {
             if left.is_zero() {
                 return Err(ClientError::Timeout(timeout));
             }
-            let slice = left.min(Duration::from_millis(5)).min(next_check.saturating_sub(elapsed));
+            // the daemon's wake-up after each answer ends the wait early; the slice only bounds
+            // how late the next liveness check comes
+            let slice = left.min(next_check.saturating_sub(elapsed));
             let _ = self.wake_me.timed_wait(|_| {}, slice.max(Duration::from_micros(100)));
         }
     }
