@@ -33,7 +33,9 @@ fn fill(r: &mut GraspRequest, pc: &PointCloud, task: &str, seed: u64, samples: u
     r.samples_per_part = samples;
 }
 
-/// A slow request (≈ 0.3–1 s in the engine on the development VM).
+/// A slow request (≈ 0.25–0.5 s in the engine on the 2-core development VM: 4 parts × 8
+/// samples of the shipped model), far longer than the 30–50 ms after which the fault tests
+/// abandon it or kill the daemon.
 fn heavy(r: &mut GraspRequest) {
     fill(r, &cloud("mug.ply"), "use", 11, 8);
 }
@@ -59,7 +61,7 @@ fn abandoning_client_helper() {
             println!("answered (not killed in time)");
         }
         _ => {
-            match client.call(Duration::from_millis(100), heavy) {
+            match client.call(Duration::from_millis(30), heavy) {
                 Err(ClientError::Timeout(_)) => println!("abandoned"),
                 other => println!("unexpected {other:?}"),
             }
@@ -119,7 +121,7 @@ fn abandoned_requests_never_reach_another_client() {
             match mode {
                 "kill" => {
                     assert!(line.contains("sending"), "{mode}: child said {line:?}");
-                    std::thread::sleep(Duration::from_millis(100));
+                    std::thread::sleep(Duration::from_millis(30));
                     child.kill().expect("SIGKILL the child");
                     child.wait().expect("reap the child");
                 }
@@ -337,7 +339,7 @@ fn a_dead_daemon_is_noticed_before_during_and_after_a_request() {
             }
             "during" => std::thread::scope(|s| {
                 let killer = s.spawn(|| {
-                    std::thread::sleep(Duration::from_millis(150));
+                    std::thread::sleep(Duration::from_millis(50));
                     kill(&mut d);
                 });
                 let r = client.call(T, heavy).map(|_| ());
