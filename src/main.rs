@@ -191,16 +191,16 @@ enum Command {
         /// Poll window after each request in spin-then-block mode (µs).
         #[arg(long, default_value_t = 200)]
         spin_us: u64,
-        /// Heartbeat period (ms).
-        #[arg(long, default_value_t = 500)]
+        /// Heartbeat period (ms, 10..=60000).
+        #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=60_000))]
         heartbeat_ms: u64,
         /// Most clients connected at once (1..=256).
         #[arg(long, default_value_t = 16)]
         max_clients: usize,
         /// Most requests waiting in the daemon's queue; beyond it a request is answered `Busy`
-        /// (1..=4 × max-clients).
-        #[arg(long, default_value_t = 32)]
-        queue: usize,
+        /// (1..=4 × max-clients; default 2 × max-clients).
+        #[arg(long)]
+        queue: Option<usize>,
         /// Stop after this many requests.
         #[arg(long)]
         max_requests: Option<u64>,
@@ -345,9 +345,9 @@ fn main() -> ExitCode {
                     Wait::Spin => WaitMode::Spin,
                 },
                 spin: Duration::from_micros(spin_us),
-                heartbeat: Duration::from_millis(heartbeat_ms.max(1)),
+                heartbeat: Duration::from_millis(heartbeat_ms),
                 max_clients,
-                queue_capacity: queue,
+                queue_capacity: queue.unwrap_or(2 * max_clients),
                 max_requests,
             };
             partdex::ipc::server::serve(&mut eng, &opts).map(|_| ()).map_err(|e| e.to_string())

@@ -44,6 +44,7 @@ struct Shared {
     slot: std::sync::Mutex<Option<SendJob>>,
     done: AtomicUsize,
     stop: AtomicBool,
+    panicked: AtomicBool, // a worker's share of the current job panicked
     spin: Duration,
 }
 
@@ -76,6 +77,7 @@ impl Pool {
             slot: std::sync::Mutex::new(None),
             done: AtomicUsize::new(0),
             stop: AtomicBool::new(false),
+            panicked: AtomicBool::new(false),
             spin,
         });
         let mut workers = Vec::new();
@@ -117,9 +119,16 @@ fn worker(s: Arc<Shared>, t: usize) {
         seen = epoch;
         let job = s.slot.lock().ok().and_then(|g| *g);
         if let Some(SendJob(ptr)) = job {
-            // SAFETY: `run` published this pointer for epoch `seen` and does not return (so the
-            // closure stays alive) until `done` counts this worker.
-            unsafe { (*ptr)(t) };
+            // a panicking job still counts as done (else `run` would wait forever); `run`
+            // re-raises it on the calling thread
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                // SAFETY: `run` published this pointer for epoch `seen` and does not return or
+                // unwind (so the closure stays alive) until `done` counts this worker.
+                unsafe { (*ptr)(t) }
+            }));
+            if r.is_err() {
+                s.panicked.store(true, Ordering::Release);
+            }
         }
         s.done.fetch_add(1, Ordering::AcqRel);
     }
@@ -147,7 +156,9 @@ impl Parallel for Pool {
         for w in &self.workers {
             w.thread().unpark();
         }
-        f(0);
+        // the caller's share may panic too: wait for the workers before unwinding, so none
+        // uses the closure after it is gone
+        let mine = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(0)));
         let want = self.threads - 1;
         let mut spins = 0u32;
         while self.shared.done.load(Ordering::Acquire) < want {
@@ -161,6 +172,13 @@ impl Parallel for Pool {
         }
         if let Ok(mut g) = self.shared.slot.lock() {
             *g = None;
+        }
+        if let Err(payload) = mine {
+            self.shared.panicked.store(false, Ordering::Release);
+            std::panic::resume_unwind(payload);
+        }
+        if self.shared.panicked.swap(false, Ordering::AcqRel) {
+            panic!("a pool worker panicked while running a job (its message is in the log)");
         }
     }
 }
@@ -196,6 +214,29 @@ unsafe impl<T> Send for SyncPtr<T> {}
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_panicking_job_is_raised_on_the_caller_and_the_pool_keeps_working() {
+        let pool = Pool::new(3, Duration::from_micros(100)).unwrap();
+        for bad in 0..3 {
+            let ran = AtomicUsize::new(0);
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.run(&|t| {
+                    ran.fetch_add(1, Ordering::Relaxed);
+                    if t == bad {
+                        panic!("job {t} fails");
+                    }
+                })
+            }));
+            assert!(r.is_err(), "index {bad}: the panic must reach the caller");
+            assert_eq!(ran.load(Ordering::Relaxed), 3, "index {bad}: every index ran");
+            let hits = AtomicUsize::new(0);
+            pool.run(&|_| {
+                hits.fetch_add(1, Ordering::Relaxed);
+            });
+            assert_eq!(hits.load(Ordering::Relaxed), 3, "index {bad}: the pool serves on");
+        }
+    }
 
     #[test]
     fn every_index_runs_once_per_phase() {

@@ -20,7 +20,8 @@ use std::path::{Path, PathBuf};
 /// Largest `vertex` count accepted (a sanity bound against corrupt headers; the CLI's largest
 /// `--max-points` is the same, docs/FORMATS.md).
 pub const MAX_VERTICES: usize = 1 << 20;
-/// Largest record count of any other element (faces, …), skipped but still read.
+/// Largest record count of any other element (faces, …), skipped but still read; also the
+/// largest number of records of all elements together.
 pub const MAX_RECORDS: usize = 1 << 22;
 /// Largest length of one list property value (e.g. the vertices of one face).
 pub const MAX_LIST_LEN: usize = 256;
@@ -321,6 +322,17 @@ pub fn read_ply_from<R: BufRead>(mut r: R) -> Result<PointCloud, PlyError> {
                     return Err(herr(
                         ln,
                         format!("element `{name}` count {count} exceeds the maximum {max}"),
+                    ));
+                }
+                // all records together are bounded too: records of elements without properties
+                // cost no bytes, so only this keeps the time of a small file bounded
+                let total: usize = elements.iter().map(|e| e.count).sum::<usize>() + count;
+                if total > MAX_RECORDS {
+                    return Err(herr(
+                        ln,
+                        format!(
+                            "the elements declare {total} records in all, more than {MAX_RECORDS}"
+                        ),
                     ));
                 }
                 elements.push(Element { name: name.to_string(), count, props: Vec::new() });

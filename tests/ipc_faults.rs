@@ -159,8 +159,10 @@ fn abandoned_requests_never_reach_another_client() {
             assert_eq!(reply.n_candidates as usize, resp.candidates.len());
             discarded += b.discarded_replies();
             eprintln!(
-                "{mode:>7} queued={queued}: B got its own answer; discarded {} foreign replies",
-                b.discarded_replies()
+                "{mode:>7} queued={queued}: B got its own answer; discarded {} foreign replies, \
+                 resent {}",
+                b.discarded_replies(),
+                b.resent_requests()
             );
             drop(stdin);
             let _ = child.kill();
@@ -171,10 +173,22 @@ fn abandoned_requests_never_reach_another_client() {
         }
     }
     eprintln!("foreign replies discarded in all: {discarded}");
-    // the daemon dropped what it could see was abandoned
+    // a gone client's answer did reach a new client at least once (A's request was being
+    // computed when B took A's connection), and was refused there
+    assert!(discarded >= 1, "the reply filter was never exercised");
+    // the daemon dropped what it could see was abandoned (A exited or was killed while its
+    // request waited behind the slow one)
     let c = Client::connect(&p, T).expect("connect");
-    let h = c.health(Duration::from_secs(5)).expect("health").expect("a heartbeat").health;
+    let start = Instant::now();
+    let h = loop {
+        let h = c.health(Duration::from_secs(5)).expect("health").expect("a heartbeat").health;
+        if h.abandoned >= 1 || start.elapsed() > Duration::from_secs(5) {
+            break h;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
     eprintln!("daemon: served {}, abandoned {}", h.served, h.abandoned);
+    assert!(h.abandoned >= 1, "no abandoned request was dropped: {h:?}");
 }
 
 #[test]
@@ -404,4 +418,96 @@ fn sixteen_clients_are_served_and_a_seventeenth_is_refused() {
     assert_eq!(call(&c).expect("answered"), 3);
     let h = c.health(Duration::from_secs(5)).expect("health").expect("a heartbeat").health;
     assert_eq!(h.max_clients, 16);
+}
+
+#[test]
+fn a_stopped_daemon_reads_alive_but_stale_and_fresh_again_when_resumed() {
+    let _serial = serial();
+    let p = prefix("stopped");
+    let d = spawn_with(&p, &tiny_files(), &["--heartbeat-ms", "100"]);
+    let client = Client::connect(&p, T).expect("connect");
+    let fresh = client.health(Duration::from_secs(5)).expect("health").expect("a heartbeat");
+    assert!(fresh.alive && !fresh.stale(), "{fresh:?}");
+    let pid = d.0.id().to_string();
+    assert!(Command::new("kill").args(["-STOP", &pid]).status().expect("kill").success());
+    // a hung daemon: its process lives, its heartbeat ages past 3 periods (300 ms)
+    std::thread::sleep(Duration::from_millis(600));
+    let hung = client.health(Duration::from_secs(1)).expect("health").expect("a heartbeat");
+    assert!(hung.alive && hung.stale(), "{hung:?}");
+    assert!(hung.age >= Duration::from_millis(300), "{hung:?}");
+    // a call meanwhile times out (alive, not answering) rather than reading as gone
+    assert!(matches!(
+        client.call_raw(Duration::from_millis(200), |r| r.n_points = 0),
+        Err(ClientError::Timeout(_))
+    ));
+    assert!(Command::new("kill").args(["-CONT", &pid]).status().expect("kill").success());
+    let start = Instant::now();
+    loop {
+        let h = client.health(Duration::from_secs(1)).expect("health").expect("a heartbeat");
+        if !h.stale() {
+            break;
+        }
+        assert!(start.elapsed() < T, "the heartbeat never became fresh again: {h:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn sigterm_stops_the_daemon_under_sustained_load() {
+    let _serial = serial();
+    let p = prefix("term-load");
+    let mut d = spawn(&p, &tiny_files());
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let req = std::sync::Arc::new(common::model::OwnedRequest::from_fixture("tiny"));
+    let answered = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let threads: Vec<_> = (0..6)
+        .map(|c| {
+            let (p, stop, req, answered) = (p.clone(), stop.clone(), req.clone(), answered.clone());
+            std::thread::spawn(move || {
+                let client = Client::connect(&p, T).expect("connect");
+                let mut i = 0u64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    let r = client.call(Duration::from_secs(10), |r| {
+                        assert!(Client::fill_cloud(
+                            r,
+                            "mug",
+                            "use",
+                            &req.labels,
+                            &req.points,
+                            &req.mask
+                        ));
+                        r.seed = c * 10_000 + i;
+                        r.samples_per_part = 8;
+                    });
+                    match r {
+                        Ok(_) => {
+                            answered.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        }
+                        Err(ClientError::DaemonGone) => break,
+                        Err(e) => panic!("client {c}: {e}"),
+                    }
+                    i += 1;
+                }
+            })
+        })
+        .collect();
+    // let the queue fill and stay full
+    while answered.load(std::sync::atomic::Ordering::Relaxed) < 50 {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pid = d.0.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().expect("kill").success());
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = d.0.try_wait().expect("try_wait") {
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "the daemon ignored SIGTERM under load");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    assert!(status.success(), "exit status {status:?}");
+    for t in threads {
+        t.join().expect("client thread");
+    }
 }

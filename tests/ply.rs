@@ -649,3 +649,18 @@ mod props {
         }
     }
 }
+
+#[test]
+fn many_empty_elements_are_refused_by_the_total_record_bound() {
+    // elements without properties cost no bytes per record: without a bound on the total, a
+    // few kilobytes of header would declare ~10^10 records to loop over
+    let mut head = String::from("ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n");
+    for i in 0..8 {
+        head.push_str(&format!("element e{i} 4000000\n"));
+    }
+    head.push_str("end_header\n");
+    let mut bytes = head.into_bytes();
+    bytes.extend_from_slice(&[0u8; 12]);
+    let err = partdex::ply::parse_ply(&bytes).expect_err("must be refused");
+    assert!(err.to_string().contains("records in all"), "{err}");
+}

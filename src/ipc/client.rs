@@ -80,6 +80,9 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl Fn(E) -> ClientError {
 /// A received response (borrowed from shared memory; derefs to [`GraspResponse`]).
 pub type Reply = iceoryx2::response::Response<ipc::Service, GraspResponse, ()>;
 
+type Pending =
+    iceoryx2::pending_response::PendingResponse<ipc::Service, GraspRequest, (), GraspResponse, ()>;
+
 /// Default poll window of a call before it blocks.
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
 /// How often a waiting call checks that the daemon's process is alive.
@@ -136,6 +139,7 @@ pub struct Client {
     next_id: Cell<u64>,
     spin: Cell<Duration>,
     discarded: Cell<u64>,
+    resent: Cell<u64>,
     last_health: Cell<Option<Health>>,
 }
 
@@ -289,6 +293,7 @@ impl Client {
             next_id: Cell::new(1),
             spin: Cell::new(DEFAULT_SPIN),
             discarded: Cell::new(0),
+            resent: Cell::new(0),
             last_health: Cell::new(None),
         })
     }
@@ -358,32 +363,37 @@ impl Client {
         fill(&mut req);
         req.client_id = self.client_id;
         req.request_id = id;
-        let pending = req.send().map_err(ipc("send request"))?;
+        let mut pending = req.send().map_err(ipc("send request"))?;
         let _ = self.wake_daemon.notify();
         let start = Instant::now();
         let mut next_check = LIVENESS_PERIOD;
         let mut hint_checked = false;
+        let mut resent = false;
         loop {
-            while let Some(r) = pending.receive().map_err(ipc("receive response"))? {
-                if r.client_id == self.client_id && r.request_id == id {
-                    return Ok(r);
-                }
-                self.discarded.set(self.discarded.get() + 1);
-                tracing::warn!(
-                    client = r.client_id,
-                    request = r.request_id,
-                    "discarded a reply that is not for this request"
-                );
+            if let Some(r) = self.own_reply(&pending, id)? {
+                return Ok(r);
             }
             let elapsed = start.elapsed();
-            // iceoryx2's connection state is only a hint: a reused connection can look closed
-            // while the daemon still works on this request, so liveness decides; the hint
-            // triggers one check at once, then the regular period
+            // iceoryx2's connection state is only a hint: when this client took over the
+            // connection of a client that has gone, the daemon finishing that client's request
+            // can mark this one closed (docs/IPC.md, "Request identity"). Liveness decides
+            // whether the daemon is gone; the hint triggers one check at once.
             let hinted = !hint_checked && !pending.is_connected();
             if elapsed >= next_check || hinted {
                 hint_checked |= hinted;
                 if !self.daemon_alive() {
-                    return Err(ClientError::DaemonGone);
+                    // an answer that arrived just before the daemon died still counts
+                    return self.own_reply(&pending, id)?.ok_or(ClientError::DaemonGone);
+                }
+                if hinted && !resent {
+                    // the daemon lives, yet the request reads closed: iceoryx2 would skip it
+                    // unread, so send the same request (same ids) once more
+                    if let Some(r) = self.own_reply(&pending, id)? {
+                        return Ok(r);
+                    }
+                    pending = self.resend(&pending)?;
+                    resent = true;
+                    hint_checked = false;
                 }
                 next_check = elapsed + LIVENESS_PERIOD;
             }
@@ -393,6 +403,9 @@ impl Client {
             }
             let left = timeout.saturating_sub(elapsed);
             if left.is_zero() {
+                if !self.daemon_alive() {
+                    return self.own_reply(&pending, id)?.ok_or(ClientError::DaemonGone);
+                }
                 return Err(ClientError::Timeout(timeout));
             }
             // the daemon's wake-up after each answer ends the wait early; the slice only bounds
@@ -400,6 +413,51 @@ impl Client {
             let slice = left.min(next_check.saturating_sub(elapsed));
             let _ = self.wake_me.timed_wait(|_| {}, slice.max(Duration::from_micros(100)));
         }
+    }
+
+    /// Drain the replies that reached `pending`: the one for request `id` of this client, if
+    /// there; any other is discarded and counted.
+    fn own_reply(&self, pending: &Pending, id: u64) -> Result<Option<Reply>, ClientError> {
+        while let Some(r) = pending.receive().map_err(ipc("receive response"))? {
+            if r.client_id == self.client_id && r.request_id == id {
+                return Ok(Some(r));
+            }
+            self.discarded.set(self.discarded.get() + 1);
+            tracing::warn!(
+                client = r.client_id,
+                request = r.request_id,
+                "discarded a reply that is not for this request"
+            );
+        }
+        Ok(None)
+    }
+
+    /// Send a copy of `pending`'s request (ids included) as a new request.
+    fn resend(&self, pending: &Pending) -> Result<Pending, ClientError> {
+        let loaned = self.client.loan_uninit().map_err(ipc("loan request"))?;
+        // SAFETY: GraspRequest is plain old data; the copy writes every byte of the loaned,
+        // properly aligned payload before assume_init, from the sent request, which stays
+        // borrowed (alive) during the copy.
+        let req = unsafe {
+            let mut loaned = loaned;
+            std::ptr::copy_nonoverlapping(
+                &**pending as *const GraspRequest,
+                loaned.payload_mut().as_mut_ptr(),
+                1,
+            );
+            loaned.assume_init()
+        };
+        let again = req.send().map_err(ipc("send request"))?;
+        let _ = self.wake_daemon.notify();
+        self.resent.set(self.resent.get() + 1);
+        tracing::warn!(request = pending.request_id, "request read closed by iceoryx2; sent again");
+        Ok(again)
+    }
+
+    /// Requests sent a second time because iceoryx2 marked them closed while the daemon lived
+    /// (docs/IPC.md, "Request identity"), since the connection was made.
+    pub fn resent_requests(&self) -> u64 {
+        self.resent.get()
     }
 
     /// The newest heartbeat received so far (waits up to `timeout` for one), with its age and

@@ -43,7 +43,7 @@ pub struct ServeOptions {
     pub wait: WaitMode,
     /// Poll window of [`WaitMode::SpinThenBlock`].
     pub spin: Duration,
-    /// Heartbeat period.
+    /// Heartbeat period (10 ms ..= 60 s).
     pub heartbeat: Duration,
     /// Most clients connected at once (1..=[`MAX_CLIENTS_LIMIT`]; default 16).
     pub max_clients: usize,
@@ -140,6 +140,13 @@ fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
             option: "max_clients",
             value: opts.max_clients,
             reason: "must be in 1..=256",
+        });
+    }
+    if opts.heartbeat < Duration::from_millis(10) || opts.heartbeat > Duration::from_secs(60) {
+        return Err(ServeError::Option {
+            option: "heartbeat_ms",
+            value: opts.heartbeat.as_millis().min(usize::MAX as u128) as usize,
+            reason: "must be in 10..=60000",
         });
     }
     if opts.queue_capacity == 0 || opts.queue_capacity > opts.max_clients * REQUESTS_PER_CLIENT {
@@ -252,10 +259,17 @@ impl Daemon<'_> {
             if self.queue.len() >= self.capacity {
                 let capacity = self.capacity;
                 let t0 = Instant::now();
-                respond(&self.ports, &mut self.tally, &self.model_id, &active, t0, 0, |out, _| {
-                    convert::busy(out, capacity)
-                });
-                self.tally.stats.busy += 1;
+                if respond(
+                    &self.ports,
+                    &mut self.tally,
+                    &self.model_id,
+                    &active,
+                    t0,
+                    0,
+                    |out, _| convert::busy(out, capacity),
+                ) {
+                    self.tally.stats.busy += 1;
+                }
                 continue;
             }
             let position = self.queue.len() as u32;
@@ -327,7 +341,7 @@ impl Daemon<'_> {
                 }
             }
         };
-        respond(ports, tally, model_id, &q.active, q.taken_at, q.position, work);
+        let _ = respond(ports, tally, model_id, &q.active, q.taken_at, q.position, work);
         true
     }
     /// Publish a heartbeat.
@@ -384,31 +398,35 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
     };
     let started = Instant::now();
     let mut next_beat = Instant::now();
-    loop {
-        // take in, answer one, take in again: a request waits behind at most the queue that
-        // was there when it arrived (first come, first served across clients)
-        let mut got = d.take_in();
-        while d.answer_next() {
-            got |= d.take_in();
-            if Instant::now() >= next_beat {
-                d.beat(started, opts.heartbeat, opts.max_clients);
-                next_beat = Instant::now() + opts.heartbeat;
-            }
-            if opts.max_requests.is_some_and(|m| d.tally.stats.served >= m) {
-                break;
-            }
-        }
+    // heartbeat, dead-node cleanup (a killed client's ports stay registered until someone
+    // removes them) and the stop conditions; run between answers too, so that neither a
+    // signal nor the cleanup waits for the queue to run dry
+    let mut maintain = |d: &Daemon<'_>| -> bool {
         if Instant::now() >= next_beat {
-            // a killed client's ports stay registered until someone removes them
             let _ = node.try_cleanup_dead_nodes();
             d.beat(started, opts.heartbeat, opts.max_clients);
             next_beat = Instant::now() + opts.heartbeat;
         }
         if opts.max_requests.is_some_and(|m| d.tally.stats.served >= m) {
-            break;
+            return false;
         }
         if node.wait(Duration::ZERO).is_err() {
             tracing::info!("termination requested");
+            return false;
+        }
+        true
+    };
+    'serving: loop {
+        // take in, answer one, take in again: a request waits behind at most the requests
+        // that were queued when it was taken in
+        let mut got = d.take_in();
+        while d.answer_next() {
+            got |= d.take_in();
+            if !maintain(&d) {
+                break 'serving;
+            }
+        }
+        if !maintain(&d) {
             break;
         }
         let server = &d.ports.server;
@@ -424,9 +442,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         match opts.wait {
             WaitMode::Spin => std::hint::spin_loop(),
             _ => {
-                let timeout = next_beat
-                    .saturating_duration_since(Instant::now())
-                    .min(Duration::from_millis(100));
+                let timeout = Duration::from_millis(100).min(opts.heartbeat);
                 if server.has_requests().unwrap_or(false) {
                     continue;
                 }
@@ -434,7 +450,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
                     d.ports.listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100)))
                 {
                     tracing::info!(error = ?e, "wait interrupted");
-                    if node.wait(Duration::ZERO).is_err() {
+                    if !maintain(&d) {
                         break;
                     }
                 }
@@ -453,7 +469,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
 }
 
 /// Loan a response for `active`, let `fill` write it, stamp the identity, sequence and
-/// timings, publish a copy on the results service, send it and wake the clients.
+/// timings, publish a copy on the results service, send it and wake the clients. Returns false
+/// if no response could be loaned (the request is lost; counted as an error).
 fn respond(
     ports: &Ports,
     tally: &mut Tally,
@@ -462,13 +479,17 @@ fn respond(
     t0: Instant,
     position: u32,
     fill: impl FnOnce(&mut GraspResponse, &Active),
-) {
+) -> bool {
     // debug level: at the default info level no span is recorded, so serving stays allocation-free
     let span = tracing::debug_span!("request", id = active.payload().request_id);
     let _enter = span.enter();
     let Ok(loaned) = active.loan_uninit() else {
-        tracing::warn!("cannot loan a response; request dropped");
-        return;
+        // cannot happen while each request gets one response and the service holds
+        // REQUESTS_PER_CLIENT per client; counted as an error so that it shows in the heartbeat
+        tracing::error!("cannot loan a response; request dropped unanswered");
+        tally.stats.errors += 1;
+        let _ = write_str(&mut tally.last_error, "a response could not be loaned; request lost");
+        return false;
     };
     // SAFETY: placement_default fully initialises the loaned, properly aligned payload.
     let mut resp = unsafe {
@@ -507,4 +528,5 @@ fn respond(
         tracing::info!(error = ?e, "client gone before its response was sent");
     }
     let _ = ports.notifier.notify();
+    true
 }

@@ -222,7 +222,9 @@ pub struct Health {
     pub queued: u32,
     /// Requests answered [`Status::Busy`] so far.
     pub busy: u64,
-    /// Requests dropped unanswered because their client had gone (timed out, exited, killed).
+    /// Requests dropped unanswered because their client had gone (exited, or killed and
+    /// cleaned up) by the time their turn came. A request whose client timed out but lives on
+    /// is answered (and discarded by that client), so it is not counted here.
     pub abandoned: u64,
     /// Milliseconds since the daemon started serving.
     pub uptime_ms: u64,
