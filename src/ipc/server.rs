@@ -317,9 +317,11 @@ impl Daemon<'_> {
             match outcome {
                 Ok(Ok(Ok(()))) => {
                     if answer.warnings != 0 {
-                        for w in crate::engine::request::warning::names(answer.warnings) {
-                            tracing::warn!(warning = w, "implausible request answered");
-                        }
+                        // one line per request, at info level: the reply carries the bits
+                        tracing::info!(
+                            warnings = format_args!("{:#x}", answer.warnings),
+                            "implausible request answered (docs/ENGINE.md, plausibility warnings)"
+                        );
                     }
                     convert::succeed(out, answer)
                 }
