@@ -511,3 +511,39 @@ fn sigterm_stops_the_daemon_under_sustained_load() {
         t.join().expect("client thread");
     }
 }
+
+#[test]
+fn the_heartbeat_keeps_its_period_during_a_long_request() {
+    let _serial = serial();
+    let p = prefix("beat-long");
+    let _d = spawn_with(&p, &default_files(), &["--heartbeat-ms", "40"]);
+    let monitor = Client::connect(&p, T).expect("monitor connect");
+    let go = std::sync::Barrier::new(2);
+    std::thread::scope(|s| {
+        let worker = s.spawn(|| {
+            let client = Client::connect(&p, T).expect("connect");
+            go.wait();
+            client.call(T, heavy).map(|r| r.timings_us[6])
+        });
+        go.wait();
+        // well inside the 0.25-0.5 s request: the heartbeat is fresh and says it is working
+        std::thread::sleep(Duration::from_millis(120));
+        let mid = monitor.health(Duration::from_secs(1)).expect("health").expect("a heartbeat");
+        let engine_us = worker.join().expect("worker").expect("answered");
+        eprintln!("mid-request: {mid:?}; request took {engine_us} us in the engine");
+        if engine_us > 200_000 {
+            assert!(mid.alive && !mid.stale(), "{mid:?}");
+            assert!(mid.health.working_ms > 0, "the heartbeat did not see the request: {mid:?}");
+        }
+    });
+    // idle again: working_ms back to 0
+    let start = Instant::now();
+    loop {
+        let h = monitor.health(Duration::from_secs(1)).expect("health").expect("a heartbeat");
+        if h.health.working_ms == 0 && h.health.served >= 1 {
+            break;
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "still working: {h:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

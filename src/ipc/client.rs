@@ -103,8 +103,9 @@ pub struct HealthReport {
 
 impl HealthReport {
     /// True when the daemon is dead or its last heartbeat is older than [`STALE_PERIODS`] ×
-    /// its period. A live daemon's heartbeat also pauses while it answers a request longer
-    /// than that (the daemon is single-threaded; docs/IPC.md, "Liveness").
+    /// its period (a stopped or hung process: the heartbeat has its own thread and keeps its
+    /// period during long requests, which show as `Health::working_ms` instead;
+    /// docs/IPC.md, "Liveness").
     pub fn stale(&self) -> bool {
         !self.alive
             || self.age > Duration::from_millis(self.health.period_ms as u64) * STALE_PERIODS
@@ -470,10 +471,7 @@ impl Client {
                 self.last_health.set(Some(*s));
             }
             if let Some(h) = self.last_health.get() {
-                let now = SystemTime::now()
-                    .duration_since(SystemTime::UNIX_EPOCH)
-                    .map(|d| d.as_micros().min(u64::MAX as u128) as u64)
-                    .unwrap_or(0);
+                let now = super::heartbeat::unix_us();
                 let age = Duration::from_micros(now.saturating_sub(h.sent_unix_us));
                 return Ok(Some(HealthReport { health: h, age, alive: self.daemon_alive() }));
             }

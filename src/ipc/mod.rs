@@ -8,6 +8,7 @@
 
 pub mod client;
 pub mod convert;
+pub mod heartbeat;
 pub mod server;
 pub mod types;
 

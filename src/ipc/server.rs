@@ -1,16 +1,17 @@
 //! The daemon loop behind `partdex-infer serve`: takes every waiting request into one
 //! first-come-first-served queue (bounded; beyond it the answer is [`Status::Busy`]), drops the
-//! requests whose client has gone, answers the rest with a status, publishes every response and
-//! a heartbeat, never dies on bad input (a panic while answering becomes [`Status::Internal`]),
+//! requests whose client has gone, answers the rest with a status, publishes every response (and
+//! a heartbeat from its own thread, [`super::heartbeat`]), never dies on bad input (a panic while answering becomes [`Status::Internal`]),
 //! and shuts down on SIGINT/SIGTERM. The contract is docs/IPC.md.
 
 use std::collections::VecDeque;
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::prelude::*;
 
 use super::convert;
+use super::heartbeat::{Fixed, Heartbeat};
 use super::types::*;
 use super::ServiceNames;
 use crate::engine::{Engine, Response};
@@ -129,7 +130,10 @@ struct Ports {
     >,
     server: iceoryx2::port::server::Server<ipc::Service, GraspRequest, (), GraspResponse, ()>,
     results: iceoryx2::port::publisher::Publisher<ipc::Service, GraspResponse, ()>,
-    health: iceoryx2::port::publisher::Publisher<ipc::Service, Health, ()>,
+    // kept open by the daemon's main node too, so the service outlives a failing beat thread
+    _health:
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Health, ()>,
+    heartbeat: Heartbeat,
     listener: iceoryx2::port::listener::Listener<ipc::Service>,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
 }
@@ -159,7 +163,11 @@ fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
     Ok(())
 }
 
-fn open_ports(node: &Node<ipc::Service>, opts: &ServeOptions) -> Result<Ports, ServeError> {
+fn open_ports(
+    node: &Node<ipc::Service>,
+    opts: &ServeOptions,
+    model_id: &str,
+) -> Result<Ports, ServeError> {
     let names = ServiceNames::new(&opts.prefix);
     let svc =
         |n: &str| -> Result<ServiceName, ServeError> { n.try_into().map_err(ipc("service name")) };
@@ -185,7 +193,13 @@ fn open_ports(node: &Node<ipc::Service>, opts: &ServeOptions) -> Result<Ports, S
         .subscriber_max_buffer_size(2)
         .open_or_create()
         .map_err(ipc("open health service"))?;
-    let health = health.publisher_builder().create().map_err(ipc("create health publisher"))?;
+    let heartbeat = Heartbeat::start(Fixed {
+        service: names.health.clone(),
+        period: opts.heartbeat,
+        max_clients: opts.max_clients,
+        queue_capacity: opts.queue_capacity,
+        model_id: model_id.into(),
+    })?;
     let req_ev = node
         .service_builder(&svc(&names.request_event)?)
         .event()
@@ -215,7 +229,7 @@ fn open_ports(node: &Node<ipc::Service>, opts: &ServeOptions) -> Result<Ports, S
         .open_or_create()
         .map_err(ipc("open grasp service"))?;
     let server = grasp.server_builder().create().map_err(ipc("create server"))?;
-    Ok(Ports { grasp, server, results, health, listener, notifier })
+    Ok(Ports { grasp, server, results, _health: health, heartbeat, listener, notifier })
 }
 
 /// The serving state: engine, ports, queue and counters.
@@ -309,11 +323,14 @@ impl Daemon<'_> {
         }
         let queue_us = q.taken_at.elapsed().as_micros().min(u32::MAX as u128) as u32;
         let Daemon { engine, answer, ports, tally, model_id, .. } = self;
+        let beat = ports.heartbeat.beat();
         let work = |out: &mut GraspResponse, active: &Active| {
             out.queue_us = queue_us;
+            beat.working(true);
             let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 convert::with_request(active, |r| engine.infer(r, answer))
             }));
+            beat.working(false);
             match outcome {
                 Ok(Ok(Ok(()))) => {
                     if answer.warnings != 0 {
@@ -346,33 +363,6 @@ impl Daemon<'_> {
         let _ = respond(ports, tally, model_id, &q.active, q.taken_at, q.position, work);
         true
     }
-    /// Publish a heartbeat.
-    fn beat(&self, started: Instant, period: Duration, max_clients: usize) {
-        let Ok(h) = self.ports.health.loan_uninit() else { return };
-        let mut model_id = [0u8; MODEL_ID_BYTES];
-        write_str(&mut model_id, &self.model_id);
-        let sent_unix_us = SystemTime::now()
-            .duration_since(SystemTime::UNIX_EPOCH)
-            .map(|d| d.as_micros().min(u64::MAX as u128) as u64)
-            .unwrap_or(0);
-        let h = h.write_payload(Health {
-            schema_version: SCHEMA_VERSION,
-            pid: std::process::id(),
-            sent_unix_us,
-            period_ms: period.as_millis().min(u32::MAX as u128) as u32,
-            max_clients: max_clients as u32,
-            queue_capacity: self.capacity as u32,
-            queued: self.queue.len() as u32,
-            busy: self.tally.stats.busy,
-            abandoned: self.tally.stats.abandoned,
-            uptime_ms: started.elapsed().as_millis() as u64,
-            served: self.tally.stats.served,
-            errors: self.tally.stats.errors,
-            last_error: self.tally.last_error,
-            model_id,
-        });
-        let _ = h.send();
-    }
 }
 
 /// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
@@ -384,8 +374,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         .map_err(ipc("create node"))?;
     let cleaned = node.try_cleanup_dead_nodes();
     tracing::info!(?cleaned, "removed resources of dead nodes");
-    let ports = open_ports(&node, opts)?;
     let model_id = engine.model().model_id.clone();
+    let ports = open_ports(&node, opts, &model_id)?;
     let answer = engine.response();
     tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, variant = %engine.variant(),
         max_clients = opts.max_clients, queue = opts.queue_capacity, "serving");
@@ -398,16 +388,15 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         model_id,
         tally: Tally::default(),
     };
-    let started = Instant::now();
-    let mut next_beat = Instant::now();
+    let mut next_cleanup = Instant::now();
     // heartbeat, dead-node cleanup (a killed client's ports stay registered until someone
     // removes them) and the stop conditions; run between answers too, so that neither a
     // signal nor the cleanup waits for the queue to run dry
     let mut maintain = |d: &Daemon<'_>| -> bool {
-        if Instant::now() >= next_beat {
+        d.ports.heartbeat.beat().update(&d.tally.stats, d.queue.len(), &d.tally.last_error);
+        if Instant::now() >= next_cleanup {
             let _ = node.try_cleanup_dead_nodes();
-            d.beat(started, opts.heartbeat, opts.max_clients);
-            next_beat = Instant::now() + opts.heartbeat;
+            next_cleanup = Instant::now() + opts.heartbeat;
         }
         if opts.max_requests.is_some_and(|m| d.tally.stats.served >= m) {
             return false;

@@ -226,6 +226,10 @@ pub struct Health {
     /// cleaned up) by the time their turn came. A request whose client timed out but lives on
     /// is answered (and discarded by that client), so it is not counted here.
     pub abandoned: u64,
+    /// How long the request being worked on has been running (ms); 0 when the daemon is idle.
+    /// The heartbeat has its own thread, so a fresh heartbeat with a growing `working_ms` is a
+    /// long (or stuck) request, not a dead daemon.
+    pub working_ms: u64,
     /// Milliseconds since the daemon started serving.
     pub uptime_ms: u64,
     /// Requests answered.
