@@ -349,6 +349,7 @@ fn main() -> ExitCode {
                 max_clients,
                 queue_capacity: queue.unwrap_or(2 * max_clients),
                 max_requests,
+                before_work: None,
             };
             partdex::ipc::server::serve(&mut eng, &opts).map(|_| ()).map_err(|e| e.to_string())
         }),

@@ -547,3 +547,50 @@ fn the_heartbeat_keeps_its_period_during_a_long_request() {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// Seed that makes the fault-injection hook panic.
+const PANIC_SEED: u64 = 0xdead;
+
+fn panic_on_seed(r: &GraspRequest) {
+    if r.seed == PANIC_SEED {
+        panic!("injected fault for seed {PANIC_SEED:#x}");
+    }
+}
+
+#[test]
+fn a_panic_while_answering_is_answered_internal_and_the_daemon_serves_on() {
+    let _serial = serial();
+    // the daemon's own loop (`ipc::server::serve`) on a thread of this process, with a hook
+    // that panics on purpose for one seed: what the binary does for a bug in the engine
+    let p = prefix("panic");
+    let server = {
+        let p = p.clone();
+        std::thread::spawn(move || {
+            let mut engine = common::model::engine("tiny", 2);
+            let opts = partdex::ipc::server::ServeOptions {
+                prefix: p,
+                max_requests: Some(3),
+                before_work: Some(panic_on_seed),
+                ..Default::default()
+            };
+            partdex::ipc::server::serve(&mut engine, &opts)
+        })
+    };
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let client = Client::connect(&p, T).expect("connect");
+    let ask = |seed: u64| {
+        client
+            .call_raw(T, |r| {
+                assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
+                r.seed = seed;
+                r.samples_per_part = 1;
+            })
+            .map(|r| (Status::from_code(r.status), r.n_candidates))
+            .expect("an answer")
+    };
+    assert_eq!(ask(1), (Status::Ok, 3));
+    assert_eq!(ask(PANIC_SEED), (Status::Internal, 0));
+    assert_eq!(ask(2), (Status::Ok, 3), "the daemon must keep serving after a panic");
+    let stats = server.join().expect("serve thread").expect("serve");
+    assert_eq!((stats.served, stats.errors), (3, 1));
+}

@@ -53,6 +53,10 @@ pub struct ServeOptions {
     pub queue_capacity: usize,
     /// Stop after this many requests (for tests and benchmarks; `None` = serve until signalled).
     pub max_requests: Option<u64>,
+    /// Fault injection for tests: called with each request just before its work, inside the
+    /// panic boundary (a panic here is answered like a bug in the engine). `None` in the binary.
+    #[doc(hidden)]
+    pub before_work: Option<fn(&GraspRequest)>,
 }
 
 impl Default for ServeOptions {
@@ -65,6 +69,7 @@ impl Default for ServeOptions {
             max_clients: 16,
             queue_capacity: 32,
             max_requests: None,
+            before_work: None,
         }
     }
 }
@@ -241,6 +246,7 @@ struct Daemon<'e> {
     answer: Response,
     model_id: String,
     tally: Tally,
+    before_work: Option<fn(&GraspRequest)>,
 }
 
 /// What the heartbeat reports.
@@ -322,12 +328,15 @@ impl Daemon<'_> {
             return true;
         }
         let queue_us = q.taken_at.elapsed().as_micros().min(u32::MAX as u128) as u32;
-        let Daemon { engine, answer, ports, tally, model_id, .. } = self;
+        let Daemon { engine, answer, ports, tally, model_id, before_work, .. } = self;
         let beat = ports.heartbeat.beat();
         let work = |out: &mut GraspResponse, active: &Active| {
             out.queue_us = queue_us;
             beat.working(true);
             let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                if let Some(hook) = before_work {
+                    hook(active);
+                }
                 convert::with_request(active, |r| engine.infer(r, answer))
             }));
             beat.working(false);
@@ -387,6 +396,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         answer,
         model_id,
         tally: Tally::default(),
+        before_work: opts.before_work,
     };
     let mut next_cleanup = Instant::now();
     // heartbeat, dead-node cleanup (a killed client's ports stay registered until someone
