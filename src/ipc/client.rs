@@ -86,7 +86,9 @@ type Pending =
 /// Default poll window of a call before it blocks.
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
 /// How often a waiting call checks that the daemon's process is alive.
-pub const LIVENESS_PERIOD: Duration = Duration::from_millis(50);
+/// (Each check lists iceoryx2's nodes; every 50 ms, 16 waiting controllers took ~0.4 of a core
+/// from the engine, docs/IPC.md.)
+pub const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
 /// A heartbeat older than this many periods is stale ([`HealthReport::stale`]).
 pub const STALE_PERIODS: u32 = 3;
 
