@@ -9,6 +9,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use common::mutate::{apply, Mutation};
 use common::{fixture, join_safetensors, scratch_dir, split_safetensors};
 use partdex::bank::Bank;
 use partdex::hand::{HandModel, MAX_HAND_COORD_M, MAX_HAND_VERTS};
@@ -52,66 +53,11 @@ fn write(test: &str, bytes: &[u8]) -> PathBuf {
 
 // --- byte-level mutations, half of them aimed at the JSON header
 
-#[derive(Debug, Clone)]
-enum Mutation {
-    Flip(usize, u8),
-    Insert(usize, Vec<u8>),
-    Delete(usize, usize),
-    Truncate(usize),
-    Digit(usize, u8),
-    Byte(usize, u8),
-}
+/// Bytes that matter to a safetensors header (JSON punctuation, digits, exponents).
+const JSON_BYTES: &[u8] = b"{}[]\",:0-9eE.\\ ";
 
 fn mutation() -> impl Strategy<Value = Mutation> {
-    prop_oneof![
-        (any::<usize>(), any::<u8>()).prop_map(|(p, b)| Mutation::Flip(p, b)),
-        (any::<usize>(), prop::collection::vec(any::<u8>(), 1..8))
-            .prop_map(|(p, b)| Mutation::Insert(p, b)),
-        (any::<usize>(), 1usize..16).prop_map(|(p, n)| Mutation::Delete(p, n)),
-        any::<usize>().prop_map(Mutation::Truncate),
-        (any::<usize>(), 0u8..10).prop_map(|(p, d)| Mutation::Digit(p, d)),
-        (any::<usize>(), prop::sample::select(b"{}[]\",:0-9eE.\\ ".to_vec()))
-            .prop_map(|(p, b)| Mutation::Byte(p, b)),
-    ]
-}
-
-fn apply(bytes: &mut Vec<u8>, m: &Mutation, focus: usize) {
-    let len = bytes.len();
-    if len == 0 {
-        return;
-    }
-    let at = |p: usize, len: usize| {
-        if p.is_multiple_of(2) {
-            (p / 2) % focus.clamp(1, len)
-        } else {
-            (p / 2) % len
-        }
-    };
-    match m {
-        Mutation::Flip(p, b) => {
-            let i = at(*p, len);
-            bytes[i] ^= b | 1;
-        }
-        Mutation::Insert(p, b) => {
-            let i = at(*p, len + 1);
-            bytes.splice(i..i, b.iter().copied());
-        }
-        Mutation::Delete(p, n) => {
-            let i = at(*p, len);
-            bytes.drain(i..(i + n).min(len));
-        }
-        Mutation::Truncate(p) => bytes.truncate(p % (len + 1)),
-        Mutation::Digit(p, d) => {
-            let i = at(*p, len);
-            if let Some(j) = (i..len).chain(0..i).find(|&j| bytes[j].is_ascii_digit()) {
-                bytes[j] = b'0' + d;
-            }
-        }
-        Mutation::Byte(p, b) => {
-            let i = at(*p, len);
-            bytes[i] = *b;
-        }
-    }
+    common::mutate::mutation(JSON_BYTES)
 }
 
 fn mutated(seed_bytes: &[u8], muts: &[Mutation]) -> Vec<u8> {

@@ -33,6 +33,13 @@ fn fill(r: &mut GraspRequest, pc: &PointCloud, task: &str, seed: u64, samples: u
     r.samples_per_part = samples;
 }
 
+/// Fill `r` with the tiny fixture's request (mug, use) under `seed`, `samples` per part.
+fn tiny(r: &mut GraspRequest, req: &common::model::OwnedRequest, seed: u64, samples: u32) {
+    assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
+    r.seed = seed;
+    r.samples_per_part = samples;
+}
+
 /// A slow request (≈ 0.25–0.5 s in the engine on the 2-core development VM: 4 parts × 8
 /// samples of the shipped model), far longer than the 30–50 ms after which the fault tests
 /// abandon it or kill the daemon.
@@ -211,18 +218,7 @@ fn requests_are_answered_first_come_first_served_across_clients() {
                 for i in 0..REQUESTS {
                     let t = Instant::now();
                     let reply = client
-                        .call(T, |r| {
-                            assert!(Client::fill_cloud(
-                                r,
-                                "mug",
-                                "use",
-                                &req.labels,
-                                &req.points,
-                                &req.mask
-                            ));
-                            r.seed = (c * 1000 + i) as u64;
-                            r.samples_per_part = 2;
-                        })
+                        .call(T, |r| tiny(r, &req, (c * 1000 + i) as u64, 2))
                         .expect("answered");
                     assert_eq!(reply.variant as usize, (c * 1000 + i) % 2);
                     seen.push((
@@ -283,18 +279,7 @@ fn a_full_queue_answers_busy_and_loses_nothing() {
                 let (mut ok, mut busy) = (0, 0);
                 for i in 0..30u64 {
                     let reply = client
-                        .call_raw(T, |r| {
-                            assert!(Client::fill_cloud(
-                                r,
-                                "mug",
-                                "use",
-                                &req.labels,
-                                &req.points,
-                                &req.mask
-                            ));
-                            r.seed = c as u64 * 100 + i;
-                            r.samples_per_part = 8;
-                        })
+                        .call_raw(T, |r| tiny(r, &req, c as u64 * 100 + i, 8))
                         .expect("every request is answered");
                     match Status::from_code(reply.status) {
                         Status::Ok => {
@@ -394,14 +379,7 @@ fn sixteen_clients_are_served_and_a_seventeenth_is_refused() {
     let p = prefix("capacity");
     let _d = spawn(&p, &tiny_files());
     let req = common::model::OwnedRequest::from_fixture("tiny");
-    let call = |c: &Client| {
-        c.call(T, |r| {
-            assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
-            r.seed = 1;
-            r.samples_per_part = 1;
-        })
-        .map(|r| r.n_candidates)
-    };
+    let call = |c: &Client| c.call(T, |r| tiny(r, &req, 1, 1)).map(|r| r.n_candidates);
     let mut clients: Vec<Client> = (0..16)
         .map(|i| Client::connect(&p, T).unwrap_or_else(|e| panic!("client {i}: {e}")))
         .collect();
@@ -467,18 +445,8 @@ fn sigterm_stops_the_daemon_under_sustained_load() {
                 let client = Client::connect(&p, T).expect("connect");
                 let mut i = 0u64;
                 while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                    let r = client.call(Duration::from_secs(10), |r| {
-                        assert!(Client::fill_cloud(
-                            r,
-                            "mug",
-                            "use",
-                            &req.labels,
-                            &req.points,
-                            &req.mask
-                        ));
-                        r.seed = c * 10_000 + i;
-                        r.samples_per_part = 8;
-                    });
+                    let r =
+                        client.call(Duration::from_secs(10), |r| tiny(r, &req, c * 10_000 + i, 8));
                     match r {
                         Ok(_) => {
                             answered.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -580,11 +548,7 @@ fn a_panic_while_answering_is_answered_internal_and_the_daemon_serves_on() {
     let client = Client::connect(&p, T).expect("connect");
     let ask = |seed: u64| {
         client
-            .call_raw(T, |r| {
-                assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
-                r.seed = seed;
-                r.samples_per_part = 1;
-            })
+            .call_raw(T, |r| tiny(r, &req, seed, 1))
             .map(|r| (Status::from_code(r.status), r.n_candidates))
             .expect("an answer")
     };

@@ -9,25 +9,16 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use partdex::cli::{load_engine, EngineFiles};
+use partdex::cli::load_engine;
 use partdex::engine::request::MAX_COORD;
-use partdex::engine::{warning, Capacities, Engine, InferError, Request, Response};
-use partdex::model::WeightStorage;
+use partdex::engine::{warning, Engine, InferError, Request, Response};
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn engine() -> Engine {
-    load_engine(&EngineFiles {
-        weights: root().join(partdex::cli::DEFAULT_WEIGHTS).display().to_string(),
-        bank: root().join(partdex::cli::DEFAULT_BANK),
-        hand: root().join(partdex::cli::DEFAULT_HAND),
-        storage: WeightStorage::AsStored,
-        caps: Capacities::default(),
-        allow_encoder_mismatch: false,
-    })
-    .unwrap()
+    load_engine(&common::daemon::default_files()).unwrap()
 }
 
 fn plys(dir: &str) -> Vec<PathBuf> {

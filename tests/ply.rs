@@ -1,5 +1,7 @@
 //! The PLY reader on the shipped sample objects and on malformed files.
 
+mod common;
+
 use std::path::Path;
 
 use partdex::ply::{parse_ply, read_ply, read_ply_from, PlyError};
@@ -411,68 +413,13 @@ mod props {
         Ok(())
     }
 
-    #[derive(Debug, Clone)]
-    enum Mutation {
-        Flip(usize, u8),
-        Insert(usize, Vec<u8>),
-        Delete(usize, usize),
-        Truncate(usize),
-        Duplicate(usize, usize),
-        Digit(usize, u8),
-    }
+    use crate::common::mutate::{apply, Mutation};
+
+    /// Bytes that matter to a PLY header and its ASCII data.
+    const PLY_BYTES: &[u8] = b" \n\r\t0123456789-+.eE";
 
     fn mutation() -> impl Strategy<Value = Mutation> {
-        prop_oneof![
-            (any::<usize>(), any::<u8>()).prop_map(|(p, b)| Mutation::Flip(p, b)),
-            (any::<usize>(), prop::collection::vec(any::<u8>(), 1..8))
-                .prop_map(|(p, b)| Mutation::Insert(p, b)),
-            (any::<usize>(), 1usize..16).prop_map(|(p, n)| Mutation::Delete(p, n)),
-            any::<usize>().prop_map(Mutation::Truncate),
-            (any::<usize>(), 1usize..64).prop_map(|(p, n)| Mutation::Duplicate(p, n)),
-            (any::<usize>(), 0u8..10).prop_map(|(p, d)| Mutation::Digit(p, d)),
-        ]
-    }
-
-    /// Apply a mutation; positions are biased to the header half of the time (`focus`).
-    fn apply(bytes: &mut Vec<u8>, m: &Mutation, focus: usize) {
-        if bytes.is_empty() {
-            return;
-        }
-        let at = |p: usize, len: usize| {
-            if p.is_multiple_of(2) {
-                (p / 2) % focus.clamp(1, len)
-            } else {
-                (p / 2) % len
-            }
-        };
-        let len = bytes.len();
-        match m {
-            Mutation::Flip(p, b) => {
-                let i = at(*p, len);
-                bytes[i] ^= b | 1;
-            }
-            Mutation::Insert(p, b) => {
-                let i = at(*p, len + 1);
-                bytes.splice(i..i, b.iter().copied());
-            }
-            Mutation::Delete(p, n) => {
-                let i = at(*p, len);
-                bytes.drain(i..(i + n).min(len));
-            }
-            Mutation::Truncate(p) => bytes.truncate(p % (len + 1)),
-            Mutation::Duplicate(p, n) => {
-                let i = at(*p, len);
-                let piece: Vec<u8> = bytes[i..(i + n).min(len)].to_vec();
-                bytes.splice(i..i, piece);
-            }
-            Mutation::Digit(p, d) => {
-                // overwrite a digit (element counts, property values, part indices)
-                let i = at(*p, len);
-                if let Some(j) = (i..len).chain(0..i).find(|&j| bytes[j].is_ascii_digit()) {
-                    bytes[j] = b'0' + d;
-                }
-            }
-        }
+        crate::common::mutate::mutation(PLY_BYTES)
     }
 
     fn header_len(bytes: &[u8]) -> usize {

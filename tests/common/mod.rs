@@ -3,6 +3,7 @@
 
 pub mod daemon;
 pub mod model;
+pub mod mutate;
 
 use std::path::{Path, PathBuf};
 
