@@ -35,36 +35,16 @@ pub struct EngineFiles {
     pub hand: PathBuf,
     /// Weight storage in memory.
     pub storage: WeightStorage,
-    /// Capacities (checked against [`check_capacities`]' bounds before anything is allocated).
+    /// Capacities (checked by [`Capacities::check`] before any file is read).
     pub caps: Capacities,
     /// Accept a model whose `text_encoder` metadata differs from the bank's (logged as a
     /// warning); `false` refuses such a pair. Seeded inits (`synth:…`) read any bank.
     pub allow_encoder_mismatch: bool,
 }
 
-/// Largest worker thread count an engine may be built with (each thread gets its own scratch).
-pub const MAX_THREADS: usize = 64;
-/// Largest `max_points` capacity (the PLY reader's [`crate::ply::MAX_VERTICES`]).
-pub const MAX_POINTS_CAP: usize = crate::ply::MAX_VERTICES;
-/// Largest `max_samples` capacity.
-pub const MAX_SAMPLES_CAP: usize = 1024;
-/// Largest `max_candidates` capacity: each candidate keeps a grasp, a denoiser batch row and a
-/// posed hand (V vertices) in memory.
-pub const MAX_CANDIDATES_CAP: usize = 1024;
-
 /// Why an engine could not be built from files.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineFilesError {
-    /// A capacity (command-line flag) is outside its documented range.
-    #[error("capacity {field} = {value} is outside 1..={max}")]
-    Capacity {
-        /// The flag's field name (`max_candidates`, …).
-        field: &'static str,
-        /// Value given.
-        value: usize,
-        /// Largest accepted value.
-        max: usize,
-    },
     /// The model was trained on another text encoder than the one that produced the bank.
     #[error(
         "the model reads `{model}` embeddings (metadata text_encoder of {weights}) but the bank \
@@ -80,24 +60,6 @@ pub enum EngineFilesError {
         /// Bank file.
         bank_path: PathBuf,
     },
-}
-
-/// Check every capacity against its bound: `threads` 1..=[`MAX_THREADS`], `max_points`
-/// 1..=[`MAX_POINTS_CAP`], `max_parts` 1..=16, `max_samples` 1..=[`MAX_SAMPLES_CAP`],
-/// `max_candidates` 1..=[`MAX_CANDIDATES_CAP`] (docs/DECISIONS.md, "capacity bounds").
-pub fn check_capacities(c: &Capacities) -> Result<(), EngineFilesError> {
-    for (field, value, max) in [
-        ("threads", c.threads, MAX_THREADS),
-        ("max_points", c.max_points, MAX_POINTS_CAP),
-        ("max_parts", c.max_parts, crate::engine::MAX_PARTS),
-        ("max_samples", c.max_samples, MAX_SAMPLES_CAP),
-        ("max_candidates", c.max_candidates, MAX_CANDIDATES_CAP),
-    ] {
-        if !(1..=max).contains(&value) {
-            return Err(EngineFilesError::Capacity { field, value, max });
-        }
-    }
-    Ok(())
 }
 
 /// Check that the model and the bank come from the same text encoder. Seeded inits (weights spec
@@ -136,11 +98,11 @@ pub fn load_weights(spec: &str) -> Result<ModelWeights, String> {
     ModelWeights::load(Path::new(spec), LoadOptions::default()).map_err(|e| e.to_string())
 }
 
-/// Build an engine from files: capacities checked ([`check_capacities`]) before any file is
+/// Build an engine from files: capacities checked ([`Capacities::check`]) before any file is
 /// read, then model, bank (its `text_encoder` must match the model's, [`check_encoders`]) and
 /// hand loaded and validated.
 pub fn load_engine(f: &EngineFiles) -> Result<Engine, String> {
-    check_capacities(&f.caps).map_err(|e| e.to_string())?;
+    f.caps.check().map_err(|e| e.to_string())?;
     let w = load_weights(&f.weights)?;
     let bank = Bank::load(&f.bank).map_err(|e| e.to_string())?;
     check_encoders(f, &w.meta.text_encoder, &bank.text_encoder).map_err(|e| e.to_string())?;

@@ -2,18 +2,24 @@
 //!
 //! On-robot inference runtime for PartDexTOG: task-oriented dexterous grasps from an object
 //! point cloud, its part segmentation, the category and the task. See `README.md` for the quick
-//! start and `../shared/SPEC.md` (in the project's shared folder) for the specification.
+//! start and `docs/` for the project's specification: file formats and bounds
+//! (`docs/FORMATS.md`), random streams (`docs/DETERMINISM.md`), the engine and its plausibility
+//! warnings (`docs/ENGINE.md`), the daemon's IPC contract (`docs/IPC.md`).
 //!
 //! Modules, one per concept:
-//! - [`config`]: network sizes and the tensor list they imply;
+//! - [`config`]: network sizes, their bounds, and the tensor list they imply;
 //! - [`bank`]: the description-embedding bank;
 //! - [`hand`]: the MANO-format hand file;
 //! - [`weights`]: the `partdex/1` model file (load, validate) and synthesised weights;
 //! - [`synth`]: the deterministic weight synthesiser shared with the Python reference;
-//! - [`rng`]: the random streams of SPEC §11 (noise, resampling);
+//! - [`rng`]: the random streams of `docs/DETERMINISM.md` (noise, resampling);
 //! - [`st`]: memory-mapped safetensors access shared by every file reader;
 //! - [`inspect`]: the report behind `partdex-infer inspect`;
-//! - [`ply`]: PLY point clouds with part masks;
+//! - [`ply`]: PLY point clouds with part masks (streamed, bounded);
+//! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
+//!   consistency measure and the request path;
+//! - [`par`]: the fixed worker pool;
+//! - [`ipc`]: the daemon and the client over iceoryx2;
 //! - [`eval`]: the held-out evaluation behind `partdex-infer eval` (hand-mesh penetration, contact, part selection);
 //! - [`error`]: typed load errors.
 

@@ -55,6 +55,37 @@ impl Default for Capacities {
     }
 }
 
+/// Largest worker thread count an engine may be built with (each thread gets its own scratch).
+pub const MAX_THREADS: usize = 64;
+/// Largest `max_points` capacity (the PLY reader's [`crate::ply::MAX_VERTICES`]).
+pub const MAX_POINTS_CAP: usize = crate::ply::MAX_VERTICES;
+/// Largest `max_samples` capacity.
+pub const MAX_SAMPLES_CAP: usize = 1024;
+/// Largest `max_candidates` capacity: each candidate keeps a grasp, a denoiser batch row and a
+/// posed hand (V vertices) in memory.
+pub const MAX_CANDIDATES_CAP: usize = 1024;
+
+impl Capacities {
+    /// Check every capacity against its bound, before anything is allocated: `threads`
+    /// 1..=[`MAX_THREADS`], `max_points` 1..=[`MAX_POINTS_CAP`], `max_parts` 1..=16,
+    /// `max_samples` 1..=[`MAX_SAMPLES_CAP`], `max_candidates` 1..=[`MAX_CANDIDATES_CAP`]
+    /// (docs/DECISIONS.md, "capacity bounds"). The error names the field and the value.
+    pub fn check(&self) -> Result<(), EngineError> {
+        for (field, value, max, reason) in [
+            ("threads", self.threads, MAX_THREADS, "must be in 1..=64"),
+            ("max_points", self.max_points, MAX_POINTS_CAP, "must be in 1..=1048576"),
+            ("max_parts", self.max_parts, MAX_PARTS, "must be in 1..=16"),
+            ("max_samples", self.max_samples, MAX_SAMPLES_CAP, "must be in 1..=1024"),
+            ("max_candidates", self.max_candidates, MAX_CANDIDATES_CAP, "must be in 1..=1024"),
+        ] {
+            if !(1..=max).contains(&value) {
+                return Err(EngineError::Capacity { field, value, reason });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Why an engine could not be created.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
@@ -139,22 +170,7 @@ impl Engine {
         hand: Arc<HandLbs>,
         caps: Capacities,
     ) -> Result<Self, EngineError> {
-        let bad = |field, value, reason| Err(EngineError::Capacity { field, value, reason });
-        if caps.max_points == 0 || caps.max_points > 1 << 24 {
-            return bad("max_points", caps.max_points, "must be in 1..=16777216");
-        }
-        if caps.max_parts == 0 || caps.max_parts > MAX_PARTS {
-            return bad("max_parts", caps.max_parts, "must be in 1..=16");
-        }
-        if caps.max_samples == 0 || caps.max_samples > u16::MAX as usize {
-            return bad("max_samples", caps.max_samples, "must be in 1..=65535");
-        }
-        if caps.max_candidates == 0 {
-            return bad("max_candidates", caps.max_candidates, "must be at least 1");
-        }
-        if caps.threads == 0 || caps.threads > 256 {
-            return bad("threads", caps.threads, "must be in 1..=256");
-        }
+        caps.check()?;
         if bank.text_dim != model.config.text_dim {
             return Err(EngineError::TextDim { bank: bank.text_dim, model: model.config.text_dim });
         }
