@@ -1,6 +1,7 @@
 //! The daemon's heartbeat, published from a thread of its own (with its own iceoryx2 node), so
 //! that it keeps its period while the serving loop works on a long request. The serving loop
-//! hands it the counters after each answer and marks when a request's work starts and ends;
+//! counts into it (the daemon keeps no other copy of its counters) and marks when a request's
+//! work starts and ends;
 //! the heartbeat says how long the current request has been running (`Health::working_ms`), so
 //! a stuck engine shows as a fresh heartbeat with a growing `working_ms`, and a stopped or dead
 //! process as a stale one (docs/IPC.md, "Liveness").
@@ -23,8 +24,8 @@ pub fn unix_us() -> u64 {
         .unwrap_or(0)
 }
 
-/// What the serving loop shares with the heartbeat thread (atomics and one short lock; nothing
-/// allocates).
+/// The daemon's counters, written by the serving loop and read by the heartbeat thread
+/// (atomics and one short lock; nothing allocates).
 #[derive(Debug)]
 pub struct Beat {
     served: AtomicU64,
@@ -39,15 +40,45 @@ pub struct Beat {
 }
 
 impl Beat {
-    /// Hand over the counters, the queue length and the last error text.
-    pub fn update(&self, stats: &ServeStats, queued: usize, last_error: &[u8; ERROR_BYTES]) {
-        self.served.store(stats.served, Ordering::Relaxed);
-        self.errors.store(stats.errors, Ordering::Relaxed);
-        self.busy.store(stats.busy, Ordering::Relaxed);
-        self.abandoned.store(stats.abandoned, Ordering::Relaxed);
-        self.queued.store(queued.min(u32::MAX as usize) as u32, Ordering::Relaxed);
+    /// Count an answer sent; `error` is its error text when its status is not `Ok`. Returns
+    /// the answer's number among all answers (1, 2, …: `GraspResponse::daemon_seq`).
+    pub fn answered(&self, error: Option<&[u8; ERROR_BYTES]>) -> u64 {
+        if let Some(text) = error {
+            self.failed(text);
+        }
+        self.served.fetch_add(1, Ordering::Relaxed) + 1
+    }
+
+    /// Count an error (with its text) that is not an answer sent.
+    pub fn failed(&self, text: &[u8; ERROR_BYTES]) {
+        self.errors.fetch_add(1, Ordering::Relaxed);
         if let Ok(mut e) = self.last_error.lock() {
-            *e = *last_error;
+            *e = *text;
+        }
+    }
+
+    /// Count a request answered `Busy`.
+    pub fn busy(&self) {
+        self.busy.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Count a request dropped because its client had gone.
+    pub fn abandoned(&self) {
+        self.abandoned.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Record the queue's length.
+    pub fn queued(&self, n: usize) {
+        self.queued.store(n.min(u32::MAX as usize) as u32, Ordering::Relaxed);
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> ServeStats {
+        ServeStats {
+            served: self.served.load(Ordering::Relaxed),
+            errors: self.errors.load(Ordering::Relaxed),
+            busy: self.busy.load(Ordering::Relaxed),
+            abandoned: self.abandoned.load(Ordering::Relaxed),
         }
     }
 

@@ -245,20 +245,7 @@ struct Daemon<'e> {
     capacity: usize,
     answer: Response,
     model_id: String,
-    tally: Tally,
     before_work: Option<fn(&GraspRequest)>,
-}
-
-/// What the heartbeat reports.
-struct Tally {
-    stats: ServeStats,
-    last_error: [u8; ERROR_BYTES],
-}
-
-impl Default for Tally {
-    fn default() -> Self {
-        Self { stats: ServeStats::default(), last_error: [0; ERROR_BYTES] }
-    }
 }
 
 impl Daemon<'_> {
@@ -279,22 +266,17 @@ impl Daemon<'_> {
             if self.queue.len() >= self.capacity {
                 let capacity = self.capacity;
                 let t0 = Instant::now();
-                if respond(
-                    &self.ports,
-                    &mut self.tally,
-                    &self.model_id,
-                    &active,
-                    t0,
-                    0,
-                    |out, _| convert::busy(out, capacity),
-                ) {
-                    self.tally.stats.busy += 1;
+                if respond(&self.ports, &self.model_id, &active, t0, 0, |out, _| {
+                    convert::busy(out, capacity)
+                }) {
+                    self.ports.heartbeat.beat().busy();
                 }
                 continue;
             }
             let position = self.queue.len() as u32;
             self.queue.push_back(Queued { active, taken_at: Instant::now(), position });
         }
+        self.ports.heartbeat.beat().queued(self.queue.len());
         got
     }
 
@@ -322,13 +304,14 @@ impl Daemon<'_> {
     /// gone). Returns false when the queue is empty.
     fn answer_next(&mut self) -> bool {
         let Some(q) = self.queue.pop_front() else { return false };
+        self.ports.heartbeat.beat().queued(self.queue.len());
         if self.abandoned(&q.active) {
-            self.tally.stats.abandoned += 1;
+            self.ports.heartbeat.beat().abandoned();
             tracing::info!(request = q.active.payload().request_id, "client gone; request dropped");
             return true;
         }
         let queue_us = q.taken_at.elapsed().as_micros().min(u32::MAX as u128) as u32;
-        let Daemon { engine, answer, ports, tally, model_id, before_work, .. } = self;
+        let Daemon { engine, answer, ports, model_id, before_work, .. } = self;
         let beat = ports.heartbeat.beat();
         let work = |out: &mut GraspResponse, active: &Active| {
             out.queue_us = queue_us;
@@ -369,7 +352,7 @@ impl Daemon<'_> {
                 }
             }
         };
-        let _ = respond(ports, tally, model_id, &q.active, q.taken_at, q.position, work);
+        let _ = respond(ports, model_id, &q.active, q.taken_at, q.position, work);
         true
     }
 }
@@ -395,7 +378,6 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         capacity: opts.queue_capacity,
         answer,
         model_id,
-        tally: Tally::default(),
         before_work: opts.before_work,
     };
     let mut next_cleanup = Instant::now();
@@ -403,12 +385,11 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
     // removes them) and the stop conditions; run between answers too, so that neither a
     // signal nor the cleanup waits for the queue to run dry
     let mut maintain = |d: &Daemon<'_>| -> bool {
-        d.ports.heartbeat.beat().update(&d.tally.stats, d.queue.len(), &d.tally.last_error);
         if Instant::now() >= next_cleanup {
             let _ = node.try_cleanup_dead_nodes();
             next_cleanup = Instant::now() + opts.heartbeat;
         }
-        if opts.max_requests.is_some_and(|m| d.tally.stats.served >= m) {
+        if opts.max_requests.is_some_and(|m| d.ports.heartbeat.beat().stats().served >= m) {
             return false;
         }
         if node.wait(Duration::ZERO).is_err() {
@@ -458,7 +439,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
             }
         }
     }
-    let s = d.tally.stats;
+    let s = d.ports.heartbeat.beat().stats();
     tracing::info!(
         served = s.served,
         errors = s.errors,
@@ -474,7 +455,6 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
 /// if no response could be loaned (the request is lost; counted as an error).
 fn respond(
     ports: &Ports,
-    tally: &mut Tally,
     model_id: &str,
     active: &Active,
     t0: Instant,
@@ -488,8 +468,9 @@ fn respond(
         // cannot happen while each request gets one response and the service holds
         // REQUESTS_PER_CLIENT per client; counted as an error so that it shows in the heartbeat
         tracing::error!("cannot loan a response; request dropped unanswered");
-        tally.stats.errors += 1;
-        let _ = write_str(&mut tally.last_error, "a response could not be loaned; request lost");
+        let mut text = [0; ERROR_BYTES];
+        let _ = write_str(&mut text, "a response could not be loaned; request lost");
+        ports.heartbeat.beat().failed(&text);
         return false;
     };
     // SAFETY: placement_default fully initialises the loaned, properly aligned payload.
@@ -502,14 +483,10 @@ fn respond(
     let (client_id, request_id) = (active.payload().client_id, active.payload().request_id);
     convert::begin(out, client_id, request_id, model_id);
     fill(out, active);
-    tally.stats.served += 1;
-    out.daemon_seq = tally.stats.served;
+    let failed = out.status != Status::Ok.code();
+    out.daemon_seq = ports.heartbeat.beat().answered(failed.then_some(&out.error));
     out.queue_position = position;
     out.timings_us[7] = t0.elapsed().as_micros().min(u32::MAX as u128) as u32;
-    if out.status != Status::Ok.code() {
-        tally.stats.errors += 1;
-        tally.last_error = out.error;
-    }
     tracing::debug!(status = out.status, engine_us = out.timings_us[6], "answered");
     if let Ok(copy) = ports.results.loan_uninit() {
         // SAFETY: GraspResponse is plain old data; the copy writes every byte of the
