@@ -190,7 +190,6 @@ fn open_ports(node: &Node<ipc::Service>, prefix: &str) -> Result<Ports, Attempt>
     let name = |n: &str| -> Result<ServiceName, Attempt> {
         n.try_into().map_err(|e| Attempt::Fail(ipc("service name")(e)))
     };
-    let full = |what| Attempt::Fail(ClientError::TooManyClients { prefix: prefix.into(), what });
     // the daemon creates the grasp service last: once it is there, the others are too
     let grasp = node
         .service_builder(&name(&names.grasp)?)
@@ -206,41 +205,37 @@ fn open_ports(node: &Node<ipc::Service>, prefix: &str) -> Result<Ports, Attempt>
     if !alive(node, &daemon) {
         return Err(Attempt::Retry);
     }
+    // a port iceoryx2 refuses for lack of room means the daemon's client places are taken
+    let port = |what: &'static str, full: bool, e: String| {
+        Attempt::Fail(if full {
+            ClientError::TooManyClients { prefix: prefix.into(), what }
+        } else {
+            ClientError::Ipc { what, detail: e }
+        })
+    };
+    use iceoryx2::port::listener::ListenerCreateError as L;
+    use iceoryx2::port::notifier::NotifierCreateError as N;
+    use iceoryx2::port::subscriber::SubscriberCreateError as S;
+    use iceoryx2::service::port_factory::client::ClientCreateError as C;
     let client = grasp.client_builder().create().map_err(|e| {
-        use iceoryx2::service::port_factory::client::ClientCreateError as E;
-        match e {
-            E::ExceedsMaxSupportedClients => full("grasp clients"),
-            e => Attempt::Fail(ipc("create client")(e)),
-        }
+        port("grasp client", matches!(e, C::ExceedsMaxSupportedClients), format!("{e:?}"))
     })?;
-    let notifier = node
-        .service_builder(&name(&names.request_event)?)
-        .event()
-        .open()
-        .map_err(|_| Attempt::Retry)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| {
-            use iceoryx2::port::notifier::NotifierCreateError as E;
-            match e {
-                E::ExceedsMaxSupportedNotifiers => full("request-event notifiers"),
-                e => Attempt::Fail(ipc("create notifier")(e)),
-            }
-        })?;
-    let listener = node
-        .service_builder(&name(&names.response_event)?)
-        .event()
-        .open()
-        .map_err(|_| Attempt::Retry)?
-        .listener_builder()
-        .create()
-        .map_err(|e| {
-            use iceoryx2::port::listener::ListenerCreateError as E;
-            match e {
-                E::ExceedsMaxSupportedListeners => full("response-event listeners"),
-                e => Attempt::Fail(ipc("create listener")(e)),
-            }
-        })?;
+    let open_event =
+        |n: &str| node.service_builder(&name(n)?).event().open().map_err(|_| Attempt::Retry);
+    let notifier = open_event(&names.request_event)?.notifier_builder().create().map_err(|e| {
+        port(
+            "request-event notifier",
+            matches!(e, N::ExceedsMaxSupportedNotifiers),
+            format!("{e:?}"),
+        )
+    })?;
+    let listener = open_event(&names.response_event)?.listener_builder().create().map_err(|e| {
+        port(
+            "response-event listener",
+            matches!(e, L::ExceedsMaxSupportedListeners),
+            format!("{e:?}"),
+        )
+    })?;
     let health = node
         .service_builder(&name(&names.health)?)
         .publish_subscribe::<Health>()
@@ -249,11 +244,11 @@ fn open_ports(node: &Node<ipc::Service>, prefix: &str) -> Result<Ports, Attempt>
         .subscriber_builder()
         .create()
         .map_err(|e| {
-            use iceoryx2::port::subscriber::SubscriberCreateError as E;
-            match e {
-                E::ExceedsMaxSupportedSubscribers => full("health subscribers"),
-                e => Attempt::Fail(ipc("create health subscriber")(e)),
-            }
+            port(
+                "health subscriber",
+                matches!(e, S::ExceedsMaxSupportedSubscribers),
+                format!("{e:?}"),
+            )
         })?;
     Ok((client, notifier, listener, health, daemon))
 }
