@@ -36,28 +36,30 @@ fn bench(c: &mut Criterion) {
             g.bench_function("text cross-attention + context (40 x 20 tokens)", |b| {
                 b.iter(|| m.context(&geo, &geo, &cat, 40, &part, 20, &mut tws, &mut ctx))
             });
-            let mut kv = m.eps.kv_cache(1, m.max_context());
-            let mut scratch = vec![0f32; m.eps.kv_scratch_len(m.max_context())];
+            let mut kv = m.eps_model.kv_cache(1, m.max_context());
+            let mut scratch = vec![0f32; m.eps_model.kv_scratch_len(m.max_context())];
             g.bench_function("context k/v, 4 blocks, 72 tokens", |b| {
-                b.iter(|| m.eps.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch))
+                b.iter(|| m.eps_model.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch))
             });
         }
-        let mut kv = m.eps.kv_cache(1, m.max_context());
+        let mut kv = m.eps_model.kv_cache(1, m.max_context());
         let ctx = vec![0.01f32; m.max_context() * 512];
-        let mut scratch = vec![0f32; m.eps.kv_scratch_len(m.max_context())];
-        m.eps.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch);
+        let mut scratch = vec![0f32; m.eps_model.kv_scratch_len(m.max_context())];
+        m.eps_model.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch);
         let pool = Pool::new(2, Duration::from_micros(200)).unwrap();
         for bsz in [1usize, 5, 16, 32] {
             let x = vec![0.5f32; bsz * 61];
             let mut eps = vec![0f32; bsz * 61];
             let slots = vec![0usize; bsz];
-            let mut dws = m.eps.workspace(bsz, m.max_context(), 2);
-            g.throughput(Throughput::Elements((2 * m.eps.step_macs() * bsz) as u64));
+            let mut dws = m.eps_model.workspace(bsz, m.max_context(), 2);
+            g.throughput(Throughput::Elements((2 * m.eps_model.step_macs() * bsz) as u64));
             g.bench_with_input(
                 BenchmarkId::new(format!("denoiser step {storage:?}"), bsz),
                 &bsz,
                 |b, &bsz| {
-                    b.iter(|| m.eps.forward(v, &pool, &x, bsz, 50, &slots, &kv, &mut dws, &mut eps))
+                    b.iter(|| {
+                        m.eps_model.forward(v, &pool, &x, bsz, 50, &slots, &kv, &mut dws, &mut eps)
+                    })
                 },
             );
         }

@@ -1,4 +1,4 @@
-//! The description-embedding bank (`partdex-bank/1`, SPEC §7.2).
+//! The description-embedding bank (`partdex-bank/1`, docs/FORMATS.md, "Description bank").
 //!
 //! Token features of the category/task and part descriptions, computed offline by a frozen text
 //! encoder, real tokens only. Keys `cat/{category}/{task}/{variant}` and
@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::error::LoadError;
-use crate::st::{StFile, StoredDtype};
+use crate::tensor_file::{StoredDtype, TensorFile};
 
 /// The format tag of bank files.
 pub const BANK_FORMAT: &str = "partdex-bank/1";
@@ -84,7 +84,7 @@ impl Bank {
     /// lower-case, every tensor `[T ≥ 1, text_dim]` of f16/bf16/f32 with finite values, variants
     /// of each description numbered 0..n without gaps.
     pub fn load(path: &Path) -> Result<Self, LoadError> {
-        let f = StFile::open(path)?;
+        let f = TensorFile::open(path)?;
         let pb = || path.to_path_buf();
         let meta_err =
             |key: &str, reason: String| LoadError::Metadata { path: pb(), key: key.into(), reason };

@@ -1,6 +1,6 @@
 //! `partdex-infer bench`: llama-bench-style latency report of whole requests — repetitions after
 //! warm-up, p50/p90/p99/max per stage and per request, over a threads × parts × samples sweep,
-//! with the machine (CPU model, kernel variant) — as a markdown table or JSON.
+//! with the machine (CPU model, kernel instruction set) — as a markdown table or JSON.
 
 use std::fmt::Write as _;
 

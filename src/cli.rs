@@ -106,10 +106,10 @@ pub fn load_engine(f: &EngineFiles) -> Result<Engine, String> {
     let w = load_weights(&f.weights)?;
     let bank = Bank::load(&f.bank).map_err(|e| e.to_string())?;
     check_encoders(f, &w.meta.text_encoder, &bank.text_encoder).map_err(|e| e.to_string())?;
-    let variant = partdex_kernels::cpu::detect();
-    let model = Model::new(&w, f.storage, variant).map_err(|e| e.to_string())?;
+    let isa = partdex_kernels::cpu::detect();
+    let model = Model::new(&w, f.storage, isa).map_err(|e| e.to_string())?;
     let hand = HandModel::load(&f.hand).map_err(|e| e.to_string())?;
-    tracing::info!(model = %model.model_id, kernels = %variant, threads = f.caps.threads, "engine ready");
+    tracing::info!(model = %model.model_id, kernels = %isa, threads = f.caps.threads, "engine ready");
     Engine::new(Arc::new(model), Arc::new(bank), Arc::new(HandLbs::new(hand)), f.caps)
         .map_err(|e| e.to_string())
 }
@@ -193,7 +193,7 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
         },
         "warnings": crate::engine::warning::names(resp.warnings).collect::<Vec<_>>(),
         "warning_text": crate::engine::warning::describe(resp.warnings).collect::<Vec<_>>(),
-        "kernels": engine.variant().name(),
+        "kernels": engine.isa().name(),
         "threads": engine.capacities().threads,
     })
 }

@@ -1,11 +1,11 @@
-//! Model configuration (SPEC §2.1), its presets, and the list of tensors it implies (SPEC §7.1).
+//! Model configuration (docs/MODEL.md, "Configuration"), its presets, and the list of tensors it implies (docs/FORMATS.md, "Model weights").
 //!
 //! The weights file stores the configuration as JSON in `__metadata__["config"]`; the runtime
 //! reads every size from there. The presets mirror `tools/partdex_ref/config.py`.
 
 use serde::{Deserialize, Serialize};
 
-/// GroupNorm groups in the denoiser (fixed by SPEC §2.5).
+/// GroupNorm groups in the denoiser (fixed by docs/MODEL.md, "Denoiser").
 pub const GN_GROUPS: usize = 32;
 
 /// Upper bounds of the sizes in a model file's config and schedule, checked at load before
@@ -51,7 +51,7 @@ pub mod bounds {
     pub const MAX_ENCODER_MACS: usize = 1 << 32;
 }
 
-/// Sizes of the network. Field meanings as in SPEC §2.1; lengths in metres.
+/// Sizes of the network. Field meanings as in docs/MODEL.md, "Configuration"; lengths in metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
@@ -95,7 +95,7 @@ pub struct ModelConfig {
     pub share_encoders: bool,
 }
 
-/// The diffusion schedule stored in `__metadata__["schedule"]` (SPEC §3).
+/// The diffusion schedule stored in `__metadata__["schedule"]` (docs/MODEL.md, "Diffusion").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduleConfig {
@@ -116,7 +116,7 @@ impl Default for ScheduleConfig {
     }
 }
 
-/// Role of a tensor, which fixes how the synthesiser fills it (docs/WEIGHTS.md).
+/// Role of a tensor, which fixes how the synthesiser fills it (docs/FORMATS.md, "The weight synthesiser").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TensorKind {
     /// Linear/Conv weight.
@@ -158,7 +158,7 @@ impl TensorSpec {
 }
 
 impl ModelConfig {
-    /// The paper's sizes (SPEC §2.1).
+    /// The paper's sizes (docs/MODEL.md, "Configuration").
     pub fn paper() -> Self {
         Self {
             n_points: 2048,

@@ -7,7 +7,7 @@ use std::path::Path;
 use serde_json::json;
 
 use crate::error::LoadError;
-use crate::st::StFile;
+use crate::tensor_file::TensorFile;
 use crate::weights::{LoadOptions, ModelWeights, MODEL_FORMAT};
 
 /// What kind of file the metadata says this is.
@@ -36,7 +36,7 @@ impl FileKind {
 }
 
 /// Classify an opened file by its metadata and tensor names.
-pub fn kind_of(f: &StFile) -> FileKind {
+pub fn kind_of(f: &TensorFile) -> FileKind {
     match f.metadata.get("format").map(String::as_str) {
         Some(MODEL_FORMAT) => FileKind::Model,
         Some("partdex-bank/1") => FileKind::Bank,
@@ -64,7 +64,7 @@ pub const EXIT_INVALID: u8 = 2;
 /// be read as safetensors at all; a readable file that fails validation is a report with
 /// `valid = false`.
 pub fn report(path: &Path, json_out: bool) -> Result<Report, LoadError> {
-    let f = StFile::open(path)?;
+    let f = TensorFile::open(path)?;
     let kind = kind_of(&f);
     let validation = match kind {
         FileKind::Model => ModelWeights::load(path, LoadOptions::default()).map(|w| {

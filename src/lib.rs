@@ -13,7 +13,7 @@
 //! - [`weights`]: the `partdex/1` model file (load, validate) and synthesised weights;
 //! - [`synth`]: the deterministic weight synthesiser shared with the Python reference;
 //! - [`rng`]: the random streams of `docs/DETERMINISM.md` (noise, resampling);
-//! - [`st`]: memory-mapped safetensors access shared by every file reader;
+//! - [`tensor_file`]: memory-mapped safetensors access shared by every file reader;
 //! - [`inspect`]: the report behind `partdex-infer inspect`;
 //! - [`ply`]: PLY point clouds with part masks (streamed, bounded);
 //! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
@@ -44,8 +44,8 @@ pub mod ply;
 pub mod render;
 pub mod rng;
 pub mod select;
-pub mod st;
 pub mod synth;
+pub mod tensor_file;
 pub mod weights;
 
 pub use config::ModelConfig;

@@ -244,7 +244,7 @@ fn bench(
         let mut a = engine.clone();
         a.threads = t;
         let mut eng = partdex::cli::load_engine(&a.files())?;
-        variant = eng.variant().name().to_string();
+        variant = eng.isa().name().to_string();
         model_id = eng.model().model_id.clone();
         let req = partdex::engine::Request {
             seed: 0,

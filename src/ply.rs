@@ -1,4 +1,4 @@
-//! PLY point clouds with part masks (SPEC §7.3): ASCII and binary little-endian.
+//! PLY point clouds with part masks (docs/FORMATS.md, "PLY objects"): ASCII and binary little-endian.
 //!
 //! The reader takes the `vertex` element's `x`, `y`, `z` (float or double, metres) and an optional
 //! integer `part_mask` (bit n = part n), plus two kinds of `comment` lines written by

@@ -1,4 +1,4 @@
-//! The random streams of SPEC §11, bit-identical to `tools/partdex_ref/rng.py`.
+//! The random streams of docs/DETERMINISM.md, bit-identical to `tools/partdex_ref/rng.py`.
 //!
 //! Full definitions: `docs/DETERMINISM.md`. In short: every random choice of a request draws
 //! from its own xoshiro256++ stream, seeded (through SplitMix64) from `stream_seed(seed, tag, a, b)`;
@@ -110,7 +110,7 @@ impl NormalStream {
     }
 }
 
-/// Choose `out.len()` of `n_avail` indices into `out` (SPEC §11), using `scratch` (len ≥ `n_avail`
+/// Choose `out.len()` of `n_avail` indices into `out` (docs/DETERMINISM.md), using `scratch` (len ≥ `n_avail`
 /// when `n_avail ≥ out.len()`; unused otherwise) and the stream seeded with `stream`.
 ///
 /// `n_avail ≥ out.len()`: partial Fisher–Yates, `j = i + floor(u·(N − i))`, swap; the first

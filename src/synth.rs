@@ -1,4 +1,4 @@
-//! The deterministic weight synthesiser (docs/WEIGHTS.md), bit-identical to
+//! The deterministic weight synthesiser (docs/FORMATS.md, "The weight synthesiser"), bit-identical to
 //! `tools/partdex_ref/synth.py`: paper-size weights never need committing.
 //!
 //! Element i of tensor `name` under seed `seed`: `h = mix64(mix64(seed ^ fnv1a64(name)) ^ i)`,

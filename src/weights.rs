@@ -1,5 +1,5 @@
-//! Model weights: the `partdex/1` safetensors format (SPEC §7.1), loaded and validated, or
-//! synthesised from a seed (docs/WEIGHTS.md).
+//! Model weights: the `partdex/1` safetensors format (docs/FORMATS.md, "Model weights"), loaded and validated, or
+//! synthesised from a seed (docs/FORMATS.md, "The weight synthesiser").
 //!
 //! Loading checks the format tag, parses and validates the config (size bounds and budgets of
 //! [`crate::config::bounds`], before anything is allocated) and schedule, then checks every
@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 
 use crate::config::{ModelConfig, ScheduleConfig, TensorKind};
 use crate::error::LoadError;
-use crate::st::{StFile, StoredDtype};
 use crate::synth::synth_tensor;
+use crate::tensor_file::{StoredDtype, TensorFile};
 
 /// The format tag of model files.
 pub const MODEL_FORMAT: &str = "partdex/1";
@@ -67,7 +67,7 @@ pub struct ModelWeights {
 impl ModelWeights {
     /// Load and validate a model file.
     pub fn load(path: &Path, opts: LoadOptions) -> Result<Self, LoadError> {
-        let f = StFile::open(path)?;
+        let f = TensorFile::open(path)?;
         let pb = || path.to_path_buf();
         let bad_meta =
             |key: &str, reason: String| LoadError::Metadata { path: pb(), key: key.into(), reason };
@@ -199,7 +199,7 @@ pub const MAX_NORMALISER_SCALE: f32 = 10.0;
 /// request coordinates are bounded by 10 m, docs/DECISIONS.md).
 pub const MAX_NORMALISER_OFFSET: f32 = 10.0;
 
-/// Check a schedule's parameters (SPEC §3): kind `linear`, 2 ≤ T ≤
+/// Check a schedule's parameters (docs/MODEL.md, "Diffusion"): kind `linear`, 2 ≤ T ≤
 /// [`crate::config::bounds::MAX_STEPS`], finite betas with 0 < β_start ≤ β_end < 1 (the linear
 /// schedule is non-decreasing), and ᾱ_t = ∏(1 − β_i) strictly decreasing in
 /// [[`MIN_ALPHA_BAR`], 1). The message names the offending value.

@@ -1,4 +1,4 @@
-//! Every SPEC §10 case the engine can see gets its typed error, and the engine keeps serving
+//! Every docs/INPUTS.md case the engine can see gets its typed error, and the engine keeps serving
 //! (the next valid request gives the same answer as a fresh engine). File-level refusals are in
 //! tests/weights.rs, tests/bank.rs, tests/hand.rs and tests/ply.rs; one is repeated here.
 

@@ -138,7 +138,8 @@ fn once_refuses_bad_input_with_a_message() {
 #[test]
 fn bench_prints_a_table_and_json() {
     // the fixture request as a PLY, so that its labels match the tiny fixture bank
-    let f = partdex::st::StFile::open(&common::fixture("tiny-request.safetensors")).unwrap();
+    let f = partdex::tensor_file::TensorFile::open(&common::fixture("tiny-request.safetensors"))
+        .unwrap();
     let pts = f.f32("input.points", None).unwrap();
     let mask = f.int("input.part_mask", None).unwrap();
     let mut ply = String::from("ply\nformat ascii 1.0\ncomment category mug\n");

@@ -1,5 +1,5 @@
 //! Bit-identical responses whatever the thread count, across repeated runs, and for a candidate
-//! computed alone or inside a larger batch (SPEC §11).
+//! computed alone or inside a larger batch (docs/DETERMINISM.md).
 
 mod common;
 

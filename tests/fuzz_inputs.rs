@@ -1,4 +1,4 @@
-//! Property tests: random and mutated bytes fed to the safetensors container reader (`StFile`
+//! Property tests: random and mutated bytes fed to the safetensors container reader (`TensorFile`
 //! and `inspect`), the description-bank reader, the hand reader and the model loader. No input
 //! may panic or abort; every input is either refused with a typed [`LoadError`] or accepted, and
 //! an accepted file is consistent (its index covers its bytes, a model's config is within the
@@ -13,7 +13,7 @@ use common::mutate::{apply, Mutation};
 use common::{fixture, join_safetensors, scratch_dir, split_safetensors};
 use partdex::bank::Bank;
 use partdex::hand::{HandModel, MAX_HAND_COORD_M, MAX_HAND_VERTS};
-use partdex::st::StFile;
+use partdex::tensor_file::TensorFile;
 use partdex::{LoadOptions, ModelWeights};
 use proptest::prelude::*;
 use serde_json::{json, Value};
@@ -217,7 +217,7 @@ fn edit_header(seed_bytes: &[u8], edits: &[HeaderEdit]) -> Vec<u8> {
 // --- what accepted files must satisfy
 
 fn check_container(p: &Path) -> Result<(), TestCaseError> {
-    if let Ok(f) = StFile::open(p) {
+    if let Ok(f) = TensorFile::open(p) {
         for (name, e) in &f.tensors {
             if e.dtype.size() > 0 {
                 prop_assert_eq!(
@@ -295,8 +295,9 @@ fn check_model(p: &Path) -> Result<(), TestCaseError> {
             // and its per-engine buffers allocated (what aborted on huge sizes)
             Ok(m) => {
                 let mc = m.max_context();
-                let _ = (m.obj_encoder.workspace(), m.text.workspace(), m.eps.kv_cache(2, mc));
-                let _ = m.eps.workspace(4, mc, 2);
+                let _ =
+                    (m.obj_encoder.workspace(), m.text.workspace(), m.eps_model.kv_cache(2, mc));
+                let _ = m.eps_model.workspace(4, mc, 2);
             }
             Err(e) => prop_assert!(!e.to_string().is_empty()),
         }

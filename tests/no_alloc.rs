@@ -1,5 +1,5 @@
 //! After one warm-up request, serving a request performs zero heap allocations and frees
-//! (SPEC §6): a counting global allocator watches every thread during `infer`, for the paper
+//! (docs/ENGINE.md): a counting global allocator watches every thread during `infer`, for the paper
 //! configuration (MiniLM-width text, as the shipped bank) with 5 parts × 2 samples.
 
 use std::alloc::{GlobalAlloc, Layout, System};

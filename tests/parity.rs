@@ -15,7 +15,7 @@ fn check(what: &str, got: &[f32], want: &[f32], rel: f32) {
 
 fn encoders_text_context_first_step(config: &str) {
     let m = model(config);
-    let v = m.variant;
+    let v = m.isa;
     let (f, req, bank) = request(config);
     let pts = points(&f);
     let gather = |name: &str| -> Vec<[f32; 3]> {
@@ -49,7 +49,7 @@ fn encoders_text_context_first_step(config: &str) {
     let variant = req["variant"].as_u64().unwrap() as usize;
     let cat = bank.category("mug", "use", variant).unwrap();
     let mut tws = m.text.workspace();
-    let mut kv = m.eps.kv_cache(labels.len(), m.max_context());
+    let mut kv = m.eps_model.kv_cache(labels.len(), m.max_context());
     let mut ctx = vec![0f32; m.max_context() * m.config.context_dim];
     let cands = f.int("candidates", None).unwrap();
     let status = f.int("status", None).unwrap();
@@ -98,8 +98,8 @@ fn encoders_text_context_first_step(config: &str) {
             "{config}: valid context tokens"
         );
         check(&format!("{config} part{n} context"), &ctx[..mtok * c], &want_ctx[..mtok * c], 1e-4);
-        let mut scratch = vec![0f32; m.eps.kv_scratch_len(m.max_context())];
-        m.eps.fill_kv(v, &ctx, mtok, n, &mut kv, &mut scratch);
+        let mut scratch = vec![0f32; m.eps_model.kv_scratch_len(m.max_context())];
+        m.eps_model.fill_kv(v, &ctx, mtok, n, &mut kv, &mut scratch);
     }
 
     // first denoiser step
@@ -116,9 +116,9 @@ fn encoders_text_context_first_step(config: &str) {
         s.fill(&mut z[c * 61..(c + 1) * 61]);
     }
     let slots: Vec<usize> = (0..nc).map(|c| cands[2 * c] as usize).collect();
-    let mut dws = m.eps.workspace(nc, m.max_context(), 1);
+    let mut dws = m.eps_model.workspace(nc, m.max_context(), 1);
     let mut eps = vec![0f32; nc * 61];
-    m.eps.forward(v, &Serial, &x, nc, 99, &slots, &kv, &mut dws, &mut eps);
+    m.eps_model.forward(v, &Serial, &x, nc, 99, &slots, &kv, &mut dws, &mut eps);
     check(&format!("{config} eps_first"), &eps, &f.f32("eps_first", None).unwrap(), 1e-4);
     m.schedule.step(99, &mut x, &eps, &z);
     check(&format!("{config} x_first"), &x, &f.f32("x_first", None).unwrap(), 1e-4);

@@ -227,7 +227,7 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
     for (i, o) in objects(|p| p.map(|c| c * 100.0)).iter().enumerate() {
         let max = o.points.iter().flatten().fold(0f32, |m, c| m.max(c.abs()));
         match run(&mut eng, &mut resp, i, o) {
-            // the existing validation bound (SPEC §10) answers first where it applies
+            // the existing validation bound (docs/INPUTS.md) answers first where it applies
             Err(InferError::CoordinateOutOfRange { .. }) => assert!(max > MAX_COORD, "{}", o.name),
             Err(e) => panic!("{}: {e}", o.name),
             Ok(()) => {

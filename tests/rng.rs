@@ -5,10 +5,10 @@ mod common;
 use partdex::rng::{
     resample_indices, stream_seed, NormalStream, TAG_RESAMPLE_OBJECT, TAG_RESAMPLE_PART,
 };
-use partdex::st::StFile;
+use partdex::tensor_file::TensorFile;
 
 fn check(config: &str) {
-    let f = StFile::open(&common::fixture(&format!("{config}-request.safetensors"))).unwrap();
+    let f = TensorFile::open(&common::fixture(&format!("{config}-request.safetensors"))).unwrap();
     let req: serde_json::Value = serde_json::from_str(&f.metadata["request"]).unwrap();
     let seed = req["seed"].as_u64().unwrap();
     let noise = f.f32("noise", None).unwrap();

@@ -29,15 +29,15 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cpu::{supported, Variant};
+    use crate::cpu::{supported, Isa};
 
     #[test]
     fn variants_agree() {
         let h: Vec<f32> = (0..3 * 2 * 37).map(|i| (i as f32 * 0.37).sin() * 6.0).collect();
         let mut want = vec![0f32; 3 * 37];
-        geglu(Variant::Scalar, &h, &mut want, 3, 37);
+        geglu(Isa::Scalar, &h, &mut want, 3, 37);
         let mut s0 = vec![0f32; h.len()];
-        silu_into(Variant::Scalar, &h, &mut s0);
+        silu_into(Isa::Scalar, &h, &mut s0);
         for v in supported() {
             let mut out = vec![0f32; 3 * 37];
             geglu(v, &h, &mut out, 3, 37);

@@ -73,7 +73,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cpu::{supported, Variant};
+    use crate::cpu::{supported, Isa};
 
     #[test]
     fn attend_matches_a_direct_evaluation_and_variants_agree() {
@@ -94,7 +94,7 @@ mod tests {
         let scale = 1.0 / (d as f32).sqrt();
         let mut want = vec![0f32; heads * d];
         let mut sc = vec![0f32; ld];
-        attend(Variant::Scalar, &q, &kt, &v, heads, d, m, ld, scale, &mut sc, &mut want);
+        attend(Isa::Scalar, &q, &kt, &v, heads, d, m, ld, scale, &mut sc, &mut want);
         for h in 0..heads {
             let s: Vec<f64> = (0..m)
                 .map(|j| {
@@ -123,12 +123,12 @@ mod tests {
     #[test]
     fn masked_softmax_ignores_masked_entries() {
         let mut x = vec![1.0, 100.0, 2.0, f32::NAN];
-        masked_softmax(Variant::Scalar, &mut x, &[true, false, true, false]);
+        masked_softmax(Isa::Scalar, &mut x, &[true, false, true, false]);
         assert_eq!(x[1], 0.0);
         assert_eq!(x[3], 0.0);
         assert!((x[0] + x[2] - 1.0).abs() < 1e-6 && x[2] > x[0]);
         let mut y = vec![3.0, 4.0];
-        masked_softmax(Variant::Scalar, &mut y, &[false, false]);
+        masked_softmax(Isa::Scalar, &mut y, &[false, false]);
         assert_eq!(y, vec![0.0, 0.0]);
     }
 }

@@ -1,4 +1,4 @@
-//! Ball query (SPEC §2.2): for each centre, the first `nsample` point indices in index order
+//! Ball query (docs/MODEL.md, "Point encoders"): for each centre, the first `nsample` point indices in index order
 //! with squared distance `(dx² + dy²) + dz² < r²` (strict, f32, r² computed as `r·r` in f32);
 //! unfilled slots repeat the first hit; a centre with no hit gets index 0 in every slot.
 

@@ -1,11 +1,11 @@
-//! Runtime CPU feature detection and the kernel variant it selects.
+//! Runtime CPU feature detection and the kernel instruction set (ISA) it selects.
 
 use std::fmt;
 use std::sync::OnceLock;
 
 /// The family of kernel implementations selected for this CPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Variant {
+pub enum Isa {
     /// Portable Rust, no SIMD assumptions (always available; the reference).
     Scalar,
     /// x86-64 with AVX2 and FMA (and F16C).
@@ -14,18 +14,18 @@ pub enum Variant {
     Avx512,
 }
 
-impl Variant {
+impl Isa {
     /// Short stable name, as printed in logs and benchmark reports.
     pub fn name(self) -> &'static str {
         match self {
-            Variant::Scalar => "scalar",
-            Variant::Avx2Fma => "avx2+fma",
-            Variant::Avx512 => "avx512",
+            Isa::Scalar => "scalar",
+            Isa::Avx2Fma => "avx2+fma",
+            Isa::Avx512 => "avx512",
         }
     }
 }
 
-impl fmt::Display for Variant {
+impl fmt::Display for Isa {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
@@ -35,41 +35,38 @@ impl fmt::Display for Variant {
 ///
 /// Setting the environment variable `PARTDEX_KERNELS=scalar` (or `avx2`) before the first call
 /// caps the choice, for debugging and for comparing variants in benchmarks.
-pub fn detect() -> Variant {
-    static CHOICE: OnceLock<Variant> = OnceLock::new();
+pub fn detect() -> Isa {
+    static CHOICE: OnceLock<Isa> = OnceLock::new();
     *CHOICE.get_or_init(|| {
         let best = best_supported();
         match std::env::var("PARTDEX_KERNELS").ok().as_deref() {
-            Some("scalar") => Variant::Scalar,
-            Some("avx2") => best.min(Variant::Avx2Fma),
+            Some("scalar") => Isa::Scalar,
+            Some("avx2") => best.min(Isa::Avx2Fma),
             _ => best,
         }
     })
 }
 
 /// Every variant this CPU can run, scalar first (used by tests to check each against scalar).
-pub fn supported() -> Vec<Variant> {
+pub fn supported() -> Vec<Isa> {
     let best = best_supported();
-    [Variant::Scalar, Variant::Avx2Fma, Variant::Avx512]
-        .into_iter()
-        .filter(|v| *v <= best)
-        .collect()
+    [Isa::Scalar, Isa::Avx2Fma, Isa::Avx512].into_iter().filter(|v| *v <= best).collect()
 }
 
-fn best_supported() -> Variant {
+fn best_supported() -> Isa {
     #[cfg(target_arch = "x86_64")]
     {
         let avx2 = std::arch::is_x86_feature_detected!("avx2")
             && std::arch::is_x86_feature_detected!("fma")
             && std::arch::is_x86_feature_detected!("f16c");
         if avx2 && std::arch::is_x86_feature_detected!("avx512f") {
-            return Variant::Avx512;
+            return Isa::Avx512;
         }
         if avx2 {
-            return Variant::Avx2Fma;
+            return Isa::Avx2Fma;
         }
     }
-    Variant::Scalar
+    Isa::Scalar
 }
 
 #[cfg(test)]
@@ -81,6 +78,6 @@ mod tests {
         let v = detect();
         assert_eq!(v, detect());
         assert!(supported().contains(&v));
-        assert_eq!(supported()[0], Variant::Scalar);
+        assert_eq!(supported()[0], Isa::Scalar);
     }
 }

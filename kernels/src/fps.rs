@@ -1,4 +1,4 @@
-//! Farthest point sampling (SPEC §2.2): start at index 0, running minimum squared distance
+//! Farthest point sampling (docs/MODEL.md, "Point encoders"): start at index 0, running minimum squared distance
 //! (initially 1e10), next = argmax with the first index on ties, no origin skip. Squared
 //! distances are `(dx² + dy²) + dz²` in f32. Points are given as separate x/y/z arrays.
 
@@ -57,7 +57,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cpu::{supported, Variant};
+    use crate::cpu::{supported, Isa};
     use proptest::prelude::*;
 
     fn reference(p: &[[f32; 3]], m: usize) -> Vec<u32> {
@@ -104,7 +104,7 @@ mod tests {
         let zero = [0.0; 5];
         let mut out = [0u32; 3];
         let mut d = [0f32; 5];
-        fps(Variant::Scalar, &x, &zero, &zero, &mut d, &mut out);
+        fps(Isa::Scalar, &x, &zero, &zero, &mut d, &mut out);
         assert_eq!(out, [0, 1, 4]);
     }
 }

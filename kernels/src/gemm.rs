@@ -12,7 +12,7 @@
 //! `acc = 0; for k in 0..K { acc = fma(x[r][k], w[k][c], acc) }; out = acc + b[c]`, then the
 //! epilogue. Work is split only over column panels and row blocks, never inside the k loop.
 
-use crate::cpu::Variant;
+use crate::cpu::Isa;
 use half::{bf16, f16};
 
 /// Output columns per packed panel.
@@ -130,7 +130,7 @@ impl PackedLinear {
     /// If a buffer is too short for `m` rows (a programming error).
     pub fn forward(
         &self,
-        v: Variant,
+        v: Isa,
         x: &[f32],
         ldx: usize,
         m: usize,
@@ -147,7 +147,7 @@ impl PackedLinear {
     #[allow(clippy::too_many_arguments)]
     pub fn forward_panels(
         &self,
-        v: Variant,
+        v: Isa,
         x: &[f32],
         ldx: usize,
         m: usize,
@@ -179,7 +179,7 @@ impl PackedLinear {
     #[allow(clippy::too_many_arguments)]
     pub unsafe fn forward_panels_raw(
         &self,
-        v: Variant,
+        v: Isa,
         x: *const f32,
         ldx: usize,
         m: usize,
@@ -206,21 +206,17 @@ impl PackedLinear {
         unsafe {
             match (&self.data, v) {
                 #[cfg(target_arch = "x86_64")]
-                (Data::F32(w), Variant::Avx512) => x86::avx512::<F32W>(&a, w.as_ptr() as *const u8),
+                (Data::F32(w), Isa::Avx512) => x86::avx512::<F32W>(&a, w.as_ptr() as *const u8),
                 #[cfg(target_arch = "x86_64")]
-                (Data::F16(w), Variant::Avx512) => x86::avx512::<F16W>(&a, w.as_ptr() as *const u8),
+                (Data::F16(w), Isa::Avx512) => x86::avx512::<F16W>(&a, w.as_ptr() as *const u8),
                 #[cfg(target_arch = "x86_64")]
-                (Data::BF16(w), Variant::Avx512) => {
-                    x86::avx512::<Bf16W>(&a, w.as_ptr() as *const u8)
-                }
+                (Data::BF16(w), Isa::Avx512) => x86::avx512::<Bf16W>(&a, w.as_ptr() as *const u8),
                 #[cfg(target_arch = "x86_64")]
-                (Data::F32(w), Variant::Avx2Fma) => x86::avx2::<F32W>(&a, w.as_ptr() as *const u8),
+                (Data::F32(w), Isa::Avx2Fma) => x86::avx2::<F32W>(&a, w.as_ptr() as *const u8),
                 #[cfg(target_arch = "x86_64")]
-                (Data::F16(w), Variant::Avx2Fma) => x86::avx2::<F16W>(&a, w.as_ptr() as *const u8),
+                (Data::F16(w), Isa::Avx2Fma) => x86::avx2::<F16W>(&a, w.as_ptr() as *const u8),
                 #[cfg(target_arch = "x86_64")]
-                (Data::BF16(w), Variant::Avx2Fma) => {
-                    x86::avx2::<Bf16W>(&a, w.as_ptr() as *const u8)
-                }
+                (Data::BF16(w), Isa::Avx2Fma) => x86::avx2::<Bf16W>(&a, w.as_ptr() as *const u8),
                 (Data::F32(w), _) => scalar(&a, |i| *w.get_unchecked(i)),
                 (Data::F16(w), _) => scalar(&a, |i| f16::from_bits(*w.get_unchecked(i)).to_f32()),
                 (Data::BF16(w), _) => {

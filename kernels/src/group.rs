@@ -43,7 +43,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cpu::{supported, Variant};
+    use crate::cpu::{supported, Isa};
 
     #[test]
     fn group_and_pool() {
@@ -59,7 +59,7 @@ mod tests {
             assert_eq!(pooled, [1.0, 0.5, 2.0, 30.0, 31.0]);
         }
         let mut out = [0f32; 3];
-        group(Variant::Scalar, &x, &y, &z, &[], 0, &[0.0], &[0.0], &[0.0], &[1], 1, &mut out);
+        group(Isa::Scalar, &x, &y, &z, &[], 0, &[0.0], &[0.0], &[0.0], &[1], 1, &mut out);
         assert_eq!(out, [1.0, 0.5, 0.0]);
     }
 }

@@ -1,4 +1,4 @@
-//! Radius queries for the geometric-consistency measure E (SPEC §5): does any of a set of points
+//! Radius queries for the geometric-consistency measure E (docs/MODEL.md, "Consistency and selection"): does any of a set of points
 //! lie strictly within λ of a query point? A hashed uniform grid with cell size λ, built in
 //! preallocated buffers (no allocation after [`RadiusGrid::with_capacity`]).
 

@@ -63,7 +63,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cpu::{supported, Variant};
+    use crate::cpu::{supported, Isa};
     use proptest::prelude::*;
 
     proptest! {
@@ -74,7 +74,7 @@ mod tests {
             let gamma: Vec<f32> = (0..c).map(|i| 1.0 + i as f32 * 0.01).collect();
             let beta: Vec<f32> = (0..c).map(|i| i as f32 * -0.02).collect();
             let mut want = vec![0f32; rows * c];
-            group_norm(Variant::Scalar, &x, &mut want, rows, c, groups, &gamma, &beta, 1e-5, silu_after);
+            group_norm(Isa::Scalar, &x, &mut want, rows, c, groups, &gamma, &beta, 1e-5, silu_after);
             for v in supported() {
                 let mut out = vec![0f32; rows * c];
                 group_norm(v, &x, &mut out, rows, c, groups, &gamma, &beta, 1e-5, silu_after);
@@ -82,7 +82,7 @@ mod tests {
                 let mut ln = vec![0f32; rows * c];
                 let mut ln0 = vec![0f32; rows * c];
                 layer_norm(v, &x, &mut ln, rows, c, &gamma, &beta, 1e-5);
-                layer_norm(Variant::Scalar, &x, &mut ln0, rows, c, &gamma, &beta, 1e-5);
+                layer_norm(Isa::Scalar, &x, &mut ln0, rows, c, &gamma, &beta, 1e-5);
                 prop_assert_eq!(&ln, &ln0);
             }
             // against an f64 evaluation of the definition

@@ -1,4 +1,4 @@
-//! DDPM schedule and ancestral sampler (SPEC §3).
+//! DDPM schedule and ancestral sampler (docs/MODEL.md, "Diffusion").
 //!
 //! β_i = β_start + (β_end − β_start)·i/(T−1) in f64; α = 1 − β; ᾱ = ∏α; coefficients computed in
 //! f64 and rounded to f32; the update runs in f32 in the order

@@ -1,4 +1,4 @@
-//! The inference engine (SPEC §6): one request end to end in fixed memory.
+//! The inference engine (docs/ENGINE.md): one request end to end in fixed memory.
 //!
 //! [`Engine::new`] takes the shared model, bank and hand and a set of [`Capacities`], and
 //! allocates every buffer a request can need. [`Engine::infer`] then validates the request,
@@ -14,7 +14,7 @@ pub mod request;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use partdex_kernels::cpu::Variant;
+use partdex_kernels::cpu::Isa;
 use partdex_kernels::neighbors::RadiusGrid;
 
 pub use request::{warning, Candidate, InferError, PartStatus, Request, Response, Timings};
@@ -184,7 +184,7 @@ impl Engine {
             .map(|_| ThreadScratch {
                 enc: model.obj_encoder.workspace(),
                 text: model.text.workspace(),
-                kv: vec![0.0; model.eps.kv_scratch_len(mc)],
+                kv: vec![0.0; model.eps_model.kv_scratch_len(mc)],
                 hand: hand.workspace(),
                 grid: RadiusGrid::with_capacity(hand.surface_len()),
                 surface: vec![[0.0; 3]; hand.surface_len()],
@@ -198,8 +198,8 @@ impl Engine {
             inputs: (0..=caps.max_parts).map(|_| vec![[0.0; 3]; n_points]).collect(),
             geo: (0..=caps.max_parts).map(|_| vec![0.0; gt * gc]).collect(),
             ctx: (0..caps.max_parts).map(|_| vec![0.0; mc * cdim]).collect(),
-            kv: model.eps.kv_cache(caps.max_parts, mc),
-            den: model.eps.workspace(nb, mc, caps.threads),
+            kv: model.eps_model.kv_cache(caps.max_parts, mc),
+            den: model.eps_model.workspace(nb, mc, caps.threads),
             x: vec![0.0; nb * 61],
             eps: vec![0.0; nb * 61],
             z: vec![0.0; 61],
@@ -235,9 +235,9 @@ impl Engine {
         Arc::clone(&self.hand)
     }
 
-    /// The kernel variant in use.
-    pub fn variant(&self) -> Variant {
-        self.model.variant
+    /// The kernel instruction set in use.
+    pub fn isa(&self) -> Isa {
+        self.model.isa
     }
 
     /// A response sized for this engine.
@@ -245,7 +245,7 @@ impl Engine {
         Response::with_capacity(self.caps.max_candidates, self.hand.hand.n_verts)
     }
 
-    /// Run one request (SPEC §6) into `resp`. On error `resp` is left unspecified (its
+    /// Run one request (docs/ENGINE.md) into `resp`. On error `resp` is left unspecified (its
     /// candidate list is cleared).
     pub fn infer(&mut self, req: &Request<'_>, resp: &mut Response) -> Result<(), InferError> {
         resp.candidates.clear();
@@ -258,7 +258,7 @@ impl Engine {
         let (bank, model) = (&*bank_arc, &*model_arc);
         let (cat, variant) = validate(&self.caps, bank, req)?;
         resp.variant = variant;
-        let v = model.variant;
+        let v = model.isa;
         let n_parts = req.part_labels.len();
         let mut part_emb: [Option<Embedding<'_>>; MAX_PARTS] = [None; MAX_PARTS];
         for (n, l) in req.part_labels.iter().enumerate() {
@@ -399,7 +399,7 @@ impl Engine {
                             std::slice::from_raw_parts_mut(kt.get().add(slot * slot_len), slot_len);
                         let vvs =
                             std::slice::from_raw_parts_mut(vv.get().add(slot * slot_len), slot_len);
-                        model.eps.fill_kv_slot(v, ctx, m, ld, kts, vvs, &mut scratch.kv);
+                        model.eps_model.fill_kv_slot(v, ctx, m, ld, kts, vvs, &mut scratch.kv);
                     }
                 }
             });
@@ -409,7 +409,7 @@ impl Engine {
         drop(span);
         // --- one batched denoising loop over all candidates
         let span = tracing::debug_span!("denoise").entered();
-        let d_x = model.eps.d_x();
+        let d_x = model.eps_model.d_x();
         ws.cand.clear();
         ws.slot_of.clear();
         ws.streams.clear();
@@ -426,7 +426,7 @@ impl Engine {
         }
         let sched = &model.schedule;
         for t in (0..sched.t).rev() {
-            model.eps.forward(
+            model.eps_model.forward(
                 v,
                 &self.pool,
                 &ws.x[..b * d_x],
@@ -553,7 +553,7 @@ impl Engine {
     }
 }
 
-/// SPEC §10 checks; returns the category embedding and the description variant.
+/// docs/INPUTS.md checks; returns the category embedding and the description variant.
 fn validate<'b>(
     caps: &Capacities,
     bank: &'b Bank,

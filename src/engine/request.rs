@@ -1,4 +1,4 @@
-//! The engine's request and response types and its typed errors (SPEC §6, §10).
+//! The engine's request and response types and its typed errors (docs/ENGINE.md, docs/INPUTS.md).
 //!
 //! A [`Request`] borrows everything (the IPC layer builds one over shared memory without
 //! copying). A [`Response`] is allocated once with the engine's capacities and refilled in place.
@@ -147,7 +147,7 @@ impl Response {
     }
 }
 
-/// Why a request was refused (SPEC §10). Every variant names the offending field or value;
+/// Why a request was refused (docs/INPUTS.md). Every variant names the offending field or value;
 /// none allocates.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InferError {

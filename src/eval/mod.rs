@@ -6,7 +6,7 @@
 //! ground-truth grasps per `{name}/{task}`.
 //!
 //! For every object × task × seed the engine answers one request; the answer is measured twice:
-//! as the engine selects it (geometric consistency, SPEC §5) and with a *random part* instead (the
+//! as the engine selects it (geometric consistency, docs/MODEL.md, "Consistency and selection") and with a *random part* instead (the
 //! paper's ablation: a part drawn from the seed among the used parts, its first sample). The
 //! ground-truth grasps themselves are measured too, as the reference row. Metrics
 //! (definitions in `docs/RESULTS.md`):
@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::engine::{Engine, PartStatus, Request};
 use crate::hand::lbs::{HandLbs, HandWorkspace};
 use crate::rng::{stream_seed, Xoshiro256pp};
-use crate::st::StFile;
+use crate::tensor_file::TensorFile;
 use mesh::{ClosedMesh, VoxelSolid};
 use partdex_kernels::neighbors::RadiusGrid;
 
@@ -167,9 +167,9 @@ struct Measured {
 }
 
 /// Read the set's object list.
-pub fn read_set(set: &Path) -> Result<(StFile, Vec<SetObject>), String> {
+pub fn read_set(set: &Path) -> Result<(TensorFile, Vec<SetObject>), String> {
     let gt_path = set.join("ground-truth.safetensors");
-    let st = StFile::open(&gt_path).map_err(|e| e.to_string())?;
+    let st = TensorFile::open(&gt_path).map_err(|e| e.to_string())?;
     let fmt = st.meta("format").map_err(|e| e.to_string())?;
     if fmt != "partdex-eval/1" {
         return Err(format!("{}: format `{fmt}`, expected `partdex-eval/1`", gt_path.display()));
@@ -294,7 +294,7 @@ pub fn run(
 const MODES: [&str; 3] = ["consistency", "random part", "ground truth"];
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
-fn ground_truth(st: &StFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
+fn ground_truth(st: &TensorFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
     let Ok(e) = st.entry(key) else { return Ok(Vec::new()) };
     if e.shape.len() != 2 || e.shape[1] != 61 {
         return Err(format!("ground truth `{key}`: shape {:?}, expected [G, 61]", e.shape));

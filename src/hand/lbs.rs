@@ -1,4 +1,4 @@
-//! Batched MANO forward pass (SPEC §4): shape and pose blend shapes, the kinematic chain, linear
+//! Batched MANO forward pass (docs/MODEL.md, "Hand model"): shape and pose blend shapes, the kinematic chain, linear
 //! blend skinning, translation, and the 21-joint output. Computed in f64 per candidate (the cost
 //! is small next to the denoiser), results stored f32.
 

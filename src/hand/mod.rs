@@ -1,4 +1,4 @@
-//! The MANO-format hand (SPEC §4): the file's arrays, loaded and validated.
+//! The MANO-format hand (docs/MODEL.md, "Hand model"): the file's arrays, loaded and validated.
 //!
 //! The same reader takes the shipped stand-in (`weights/hand-standin-right.safetensors`) and a
 //! user's converted MANO file (`tools/convert_mano.py`). All arrays are kept f32, row-major, in
@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use crate::error::LoadError;
-use crate::st::StFile;
+use crate::tensor_file::TensorFile;
 
 /// Joints of the MANO kinematic tree.
 pub const N_JOINTS: usize = 16;
@@ -67,7 +67,7 @@ impl HandModel {
     /// Load a hand file, checking shapes, index ranges, the kinematic tree, finite values and
     /// row sums; errors name the offending tensor.
     pub fn load(path: &Path) -> Result<Self, LoadError> {
-        let f = StFile::open(path)?;
+        let f = TensorFile::open(path)?;
         let pb = || path.to_path_buf();
         let bad = |name: &str, reason: String| LoadError::BadValues {
             path: pb(),

@@ -1,4 +1,4 @@
-//! Zero-copy IPC with the hand controller over iceoryx2 (SPEC §8).
+//! Zero-copy IPC with the hand controller over iceoryx2 (docs/IPC.md).
 //!
 //! Services, under a prefix (default `partdex`): `{prefix}/grasp` (request–response of
 //! [`types::GraspRequest`] → [`types::GraspResponse`]), `{prefix}/results` (publish–subscribe

@@ -369,7 +369,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
     let model_id = engine.model().model_id.clone();
     let ports = open_ports(&node, opts, &model_id)?;
     let answer = engine.response();
-    tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, variant = %engine.variant(),
+    tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, isa = %engine.isa(),
         max_clients = opts.max_clients, queue = opts.queue_capacity, "serving");
     let mut d = Daemon {
         engine,

@@ -1,4 +1,4 @@
-//! The shared-memory message layouts (SPEC §8). Fixed-size `#[repr(C)]` types with explicit
+//! The shared-memory message layouts (docs/IPC.md). Fixed-size `#[repr(C)]` types with explicit
 //! iceoryx2 type names (which carry the schema version), built in place (`PlacementDefault`),
 //! never copied through the stack.
 

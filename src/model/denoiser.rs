@@ -1,7 +1,7 @@
-//! The ε-prediction network `eps_model` (SPEC §2.5): one grasp token through
+//! The ε-prediction network `eps_model` (docs/MODEL.md, "Denoiser"): one grasp token through
 //! `n_blocks × [ResBlock, SpatialTransformer]`, batched over candidates.
 //!
-//! Exact shortcuts taken (SPEC §2.5): `attn1` of a single token is `to_out(to_v(x))`, stored as
+//! Exact shortcuts taken (docs/MODEL.md, "Denoiser"): `attn1` of a single token is `to_out(to_v(x))`, stored as
 //! one fused matrix; the keys/values of `attn2` over a part's context are computed once per
 //! request ([`KvCache`]); `time_embed` and every ResBlock's `emb_layers` depend only on the step,
 //! so their outputs are tabulated for all T steps at load. Linear layers split their column
@@ -9,7 +9,7 @@
 
 use partdex_kernels::act::geglu;
 use partdex_kernels::attention::attend;
-use partdex_kernels::cpu::Variant;
+use partdex_kernels::cpu::Isa;
 use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
 use partdex_kernels::norm::{group_norm, layer_norm};
 
@@ -69,7 +69,7 @@ pub struct EpsModel {
     context_dim: usize,
     in_layer: PackedLinear,
     res: Vec<ResBlock>,
-    st: Vec<Transformer>,
+    transformers: Vec<Transformer>,
     out_gn: Norm,
     out_layer: PackedLinear,
     /// `emb[t][block][d]`: every ResBlock's time-embedding contribution, per step.
@@ -131,7 +131,7 @@ pub struct DenoiserWorkspace {
 
 fn par_linear(
     par: &dyn Parallel,
-    v: Variant,
+    v: Isa,
     lin: &PackedLinear,
     x: &[f32],
     m: usize,
@@ -185,11 +185,11 @@ impl EpsModel {
         l: &Loader<'_>,
         c: &ModelConfig,
         steps: usize,
-        v: Variant,
+        v: Isa,
     ) -> Result<Self, ModelError> {
         let e = "eps_model";
         let mut res = Vec::new();
-        let mut st = Vec::new();
+        let mut transformers = Vec::new();
         for i in 0..c.n_blocks {
             let r = format!("{e}.layers.{}", 2 * i);
             res.push(ResBlock {
@@ -229,7 +229,7 @@ impl EpsModel {
                 Some(l.f32(&format!("{b}.attn1.to_out.0.bias"))?),
                 storage,
             );
-            st.push(Transformer {
+            transformers.push(Transformer {
                 gn: Norm::load(l, &format!("{s}.norm"))?,
                 proj_in: l.linear(&format!("{s}.proj_in"), true)?,
                 ln1: Norm::load(l, &format!("{b}.norm1"))?,
@@ -268,7 +268,7 @@ impl EpsModel {
             context_dim: c.context_dim,
             in_layer: l.linear(&format!("{e}.in_layers.0"), true)?,
             res,
-            st,
+            transformers,
             out_gn: Norm::load(l, &format!("{e}.out_layers.0"))?,
             out_layer: l.linear(&format!("{e}.out_layers.2"), true)?,
             emb: Vec::new(),
@@ -284,7 +284,7 @@ impl EpsModel {
         l: &Loader<'_>,
         c: &ModelConfig,
         steps: usize,
-        v: Variant,
+        v: Isa,
     ) -> Result<Vec<f32>, ModelError> {
         let (d, te) = (c.d_model, c.time_dim());
         let half = d / 2;
@@ -333,7 +333,7 @@ impl EpsModel {
         for r in &self.res {
             b += r.lin1.weight_bytes() + r.lin2.weight_bytes();
         }
-        for s in &self.st {
+        for s in &self.transformers {
             b += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out]
                 .iter()
                 .map(|l| l.weight_bytes())
@@ -349,7 +349,7 @@ impl EpsModel {
         for r in &self.res {
             m += lin(&r.lin1) + lin(&r.lin2);
         }
-        for s in &self.st {
+        for s in &self.transformers {
             m += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out]
                 .iter()
                 .map(|l| lin(l))
@@ -361,7 +361,7 @@ impl EpsModel {
     /// A key/value cache for `parts` parts with up to `max_context` tokens each.
     pub fn kv_cache(&self, parts: usize, max_context: usize) -> KvCache {
         let per = self.inner * max_context;
-        let blocks = self.st.len();
+        let blocks = self.transformers.len();
         KvCache {
             kt: vec![0.0; parts * blocks * per],
             vv: vec![0.0; parts * blocks * per],
@@ -380,7 +380,7 @@ impl EpsModel {
     /// Fill `kv`'s slot `slot` from a context of `m` tokens (`m × context_dim`, row-major).
     pub fn fill_kv(
         &self,
-        v: Variant,
+        v: Isa,
         ctx: &[f32],
         m: usize,
         slot: usize,
@@ -400,7 +400,7 @@ impl EpsModel {
     #[allow(clippy::too_many_arguments)]
     pub fn fill_kv_slot(
         &self,
-        v: Variant,
+        v: Isa,
         ctx: &[f32],
         m: usize,
         ld: usize,
@@ -411,7 +411,7 @@ impl EpsModel {
         let (inner, h, dh) = (self.inner, self.heads, self.dim_head);
         assert!(m <= ld, "context longer than the cache");
         let per = inner * ld;
-        for (b, s) in self.st.iter().enumerate() {
+        for (b, s) in self.transformers.iter().enumerate() {
             let (ks, vs) = scratch[..2 * ld * inner].split_at_mut(ld * inner);
             s.to_k.forward(v, ctx, self.context_dim, m, ks, inner, Epilogue::None);
             s.to_v.forward(v, ctx, self.context_dim, m, vs, inner, Epilogue::None);
@@ -459,7 +459,7 @@ impl EpsModel {
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
-        v: Variant,
+        v: Isa,
         par: &dyn Parallel,
         x: &[f32],
         b: usize,
@@ -516,7 +516,7 @@ impl EpsModel {
             gn(&*t2, &mut *t1, &r.gn2, 1e-5, true);
             par_linear(par, v, &r.lin2, t1, b, h, Epilogue::Accumulate);
 
-            let s = &self.st[i];
+            let s = &self.transformers[i];
             gn(&*h, &mut *t1, &s.gn, 1e-6, false);
             par_linear(par, v, &s.proj_in, t1, b, z, Epilogue::None);
             ln(&*z, &mut *u, &s.ln1);
@@ -540,7 +540,7 @@ impl EpsModel {
     #[allow(clippy::too_many_arguments)]
     fn attend_all(
         &self,
-        v: Variant,
+        v: Isa,
         par: &dyn Parallel,
         q: &[f32],
         b: usize,

@@ -1,11 +1,11 @@
-//! PointNet++ single-scale-grouping encoder (`obj_encoder` / `part_encoder`, SPEC §2.2).
+//! PointNet++ single-scale-grouping encoder (`obj_encoder` / `part_encoder`, docs/MODEL.md, "Point encoders").
 //!
 //! Each set-abstraction layer: FPS → ball query → group `[p − c, features]` → shared MLP
 //! (1×1 conv with BatchNorm folded in, ReLU after every layer) → max over neighbours. Centres are
 //! processed in tiles of at most [`TILE_ROWS`] grouped rows so the MLP's activations stay in cache.
 
 use partdex_kernels::ball_query::ball_query;
-use partdex_kernels::cpu::Variant;
+use partdex_kernels::cpu::Isa;
 use partdex_kernels::fps::fps;
 use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
 use partdex_kernels::group::{group, max_pool};
@@ -152,7 +152,7 @@ impl PointEncoder {
     ///
     /// # Panics
     /// If `points.len() != n_points` (the engine resamples to exactly that).
-    pub fn encode(&self, v: Variant, points: &[[f32; 3]], ws: &mut EncoderWorkspace) {
+    pub fn encode(&self, v: Isa, points: &[[f32; 3]], ws: &mut EncoderWorkspace) {
         assert_eq!(points.len(), self.n_points, "encoder input size");
         for (i, p) in points.iter().enumerate() {
             ws.input[0][i] = p[0];

@@ -11,7 +11,7 @@ pub mod denoiser;
 pub mod encoder;
 pub mod text;
 
-use partdex_kernels::cpu::Variant;
+use partdex_kernels::cpu::Isa;
 use partdex_kernels::gemm::{PackedLinear, Storage};
 
 use crate::config::ModelConfig;
@@ -48,8 +48,8 @@ pub enum ModelError {
 pub struct Model {
     /// Sizes.
     pub config: ModelConfig,
-    /// Kernel variant every call uses (detected at start-up).
-    pub variant: Variant,
+    /// Kernel instruction set every call uses (detected at start-up).
+    pub isa: Isa,
     /// Object encoder.
     pub obj_encoder: encoder::PointEncoder,
     /// Part encoder (`None` when `share_encoders`: the object encoder with part radii is used).
@@ -57,7 +57,7 @@ pub struct Model {
     /// Category–part text cross-attention and `cond_proj`.
     pub text: text::TextCrossAttention,
     /// Denoiser.
-    pub eps: denoiser::EpsModel,
+    pub eps_model: denoiser::EpsModel,
     /// Schedule coefficients.
     pub schedule: Schedule,
     /// `normalizer.offset` (d_x).
@@ -84,7 +84,7 @@ impl Loader<'_> {
     }
 
     pub fn storage_of(&self, name: &str) -> Storage {
-        use crate::st::StoredDtype;
+        use crate::tensor_file::StoredDtype;
         match self.storage {
             WeightStorage::F32 => Storage::F32,
             WeightStorage::F16 => Storage::F16,
@@ -109,11 +109,7 @@ impl Loader<'_> {
 
 impl Model {
     /// Build the network from validated weights.
-    pub fn new(
-        w: &ModelWeights,
-        storage: WeightStorage,
-        variant: Variant,
-    ) -> Result<Self, ModelError> {
+    pub fn new(w: &ModelWeights, storage: WeightStorage, isa: Isa) -> Result<Self, ModelError> {
         let l = Loader { w, storage };
         let c = &w.config;
         let obj_encoder = encoder::PointEncoder::load(&l, "obj_encoder", c, &c.sa_radius)?;
@@ -124,14 +120,14 @@ impl Model {
         };
         let schedule = Schedule::new(&w.schedule).map_err(ModelError::Schedule)?;
         let text = text::TextCrossAttention::load(&l, c)?;
-        let eps = denoiser::EpsModel::load(&l, c, schedule.t, variant)?;
+        let eps_model = denoiser::EpsModel::load(&l, c, schedule.t, isa)?;
         Ok(Self {
             config: c.clone(),
-            variant,
+            isa,
             obj_encoder,
             part_encoder,
             text,
-            eps,
+            eps_model,
             schedule,
             offset: l.f32("normalizer.offset")?.to_vec(),
             scale: l.f32("normalizer.scale")?.to_vec(),
@@ -152,12 +148,12 @@ impl Model {
 
     /// Bytes of packed weights the denoiser streams per step (live weights only).
     pub fn denoiser_step_bytes(&self) -> usize {
-        self.eps.step_weight_bytes()
+        self.eps_model.step_weight_bytes()
     }
 }
 
 impl Model {
-    /// Context tokens of one part (SPEC §2.4) into `ctx` (`m × context_dim`): the object's
+    /// Context tokens of one part (docs/MODEL.md, "Condition") into `ctx` (`m × context_dim`): the object's
     /// geometry tokens, the part's, then `cond_proj(F_cat_part)` for the category rows that are
     /// not masked. Returns `m` (= `2·tokens + rows`). `f_cat`/`f_part`: real tokens only.
     #[allow(clippy::too_many_arguments)]
@@ -177,7 +173,7 @@ impl Model {
         ctx[..g * c].copy_from_slice(&obj_geo[..g * c]);
         ctx[g * c..2 * g * c].copy_from_slice(&part_geo[..g * c]);
         let rows = self.text.forward(
-            self.variant,
+            self.isa,
             f_cat,
             cat_tokens,
             f_part,

@@ -1,4 +1,4 @@
-//! Category–part text cross-attention `text_xattn` and `cond_proj` (SPEC §2.3–2.4).
+//! Category–part text cross-attention `text_xattn` and `cond_proj` (docs/MODEL.md, "Text cross-attention" and "Condition").
 //!
 //! `F_cat_part = softmax(Q Kᵀ/√d) V` with `Q = mlp_q(F_cat)`, `K = mlp_k(F_part)`,
 //! `V = mlp_v(F_part)`, each MLP `Linear → ReLU → Linear`. With `text_mask`, padded part tokens
@@ -7,7 +7,7 @@
 //! mask, descriptions are zero-padded to `text_len` and every row is computed.
 
 use partdex_kernels::attention::masked_softmax;
-use partdex_kernels::cpu::Variant;
+use partdex_kernels::cpu::Isa;
 use partdex_kernels::gemm::{Epilogue, PackedLinear};
 
 use super::{Loader, ModelError};
@@ -92,7 +92,7 @@ impl TextCrossAttention {
 
     fn mlp(
         &self,
-        v: Variant,
+        v: Isa,
         m: &[PackedLinear; 2],
         x: &[f32],
         rows: usize,
@@ -110,7 +110,7 @@ impl TextCrossAttention {
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
-        v: Variant,
+        v: Isa,
         f_cat: &[f32],
         cat_tokens: usize,
         f_part: &[f32],

@@ -1,4 +1,4 @@
-//! Geometric consistency and selection (SPEC §5).
+//! Geometric consistency and selection (docs/MODEL.md, "Consistency and selection").
 //!
 //! `E[n,k] = |{p ∈ part n : min_h ‖p − h‖ < λ}| / |part n|` over the request's points of part n
 //! and the hand surface `H` (vertices + face centroids), with squared distances

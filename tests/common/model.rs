@@ -4,7 +4,7 @@
 use partdex::bank::Bank;
 use partdex::config::ModelConfig;
 use partdex::model::{Model, WeightStorage};
-use partdex::st::StFile;
+use partdex::tensor_file::TensorFile;
 use partdex::{LoadOptions, ModelWeights};
 
 /// The fixture model of `config` (tiny: the committed file; paper: re-synthesised).
@@ -24,21 +24,21 @@ pub fn weights(config: &str) -> ModelWeights {
     }
 }
 
-/// Model for `config` with the detected kernel variant.
+/// Model for `config` with the detected kernel instruction set.
 pub fn model(config: &str) -> Model {
     Model::new(&weights(config), WeightStorage::F32, partdex_kernels::cpu::detect()).unwrap()
 }
 
 /// The fixture request file, its `request` metadata and the fixture bank.
-pub fn request(config: &str) -> (StFile, serde_json::Value, Bank) {
-    let f = StFile::open(&super::fixture(&format!("{config}-request.safetensors"))).unwrap();
+pub fn request(config: &str) -> (TensorFile, serde_json::Value, Bank) {
+    let f = TensorFile::open(&super::fixture(&format!("{config}-request.safetensors"))).unwrap();
     let req: serde_json::Value = serde_json::from_str(&f.metadata["request"]).unwrap();
     let bank = Bank::load(&super::fixture(&format!("{config}-bank.safetensors"))).unwrap();
     (f, req, bank)
 }
 
 /// Points of the request as `[x, y, z]`.
-pub fn points(f: &StFile) -> Vec<[f32; 3]> {
+pub fn points(f: &TensorFile) -> Vec<[f32; 3]> {
     f.f32("input.points", None).unwrap().chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 

@@ -97,7 +97,7 @@ impl TensorEntry {
 ///
 /// The file must not be truncated by another process while it is open (the mapping would fault);
 /// readers copy what they keep, so the file can be dropped right after loading.
-pub struct StFile {
+pub struct TensorFile {
     path: PathBuf,
     map: memmap2::Mmap,
     /// `__metadata__` string pairs (empty if absent).
@@ -106,7 +106,7 @@ pub struct StFile {
     pub tensors: BTreeMap<String, TensorEntry>,
 }
 
-impl StFile {
+impl TensorFile {
     /// Open, map and validate `path` (header, offsets, full coverage of the data).
     pub fn open(path: &Path) -> Result<Self, LoadError> {
         let io = |source| LoadError::Io { path: path.to_path_buf(), source };
