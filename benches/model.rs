@@ -26,9 +26,9 @@ fn bench(c: &mut Criterion) {
         let mut ews = m.obj_encoder.workspace();
         if storage == WeightStorage::F32 {
             g.bench_function("encoder 2048 points", |b| {
-                b.iter(|| m.obj_encoder.encode(v, &pts, &mut ews))
+                b.iter(|| m.obj_encoder.encode(v, &pts, &m.config.sa_radius, &mut ews))
             });
-            m.obj_encoder.encode(v, &pts, &mut ews);
+            m.obj_encoder.encode(v, &pts, &m.config.sa_radius, &mut ews);
             let geo = ews.feats.last().unwrap().clone();
             let (cat, part) = (vec![0.1f32; 40 * 384], vec![0.2f32; 20 * 384]);
             let mut tws = m.text.workspace();

@@ -38,6 +38,7 @@ pub mod eval;
 pub mod hand;
 pub mod inspect;
 pub mod ipc;
+pub mod limits;
 pub mod model;
 pub mod par;
 pub mod ply;

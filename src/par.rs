@@ -195,9 +195,74 @@ impl Drop for Pool {
     }
 }
 
-/// A raw pointer that may be shared with pool workers writing disjoint regions.
+/// Run `f(scratch, first, share)` on the pool: `items` holds `units` units of `unit` elements
+/// each, thread `t` gets the contiguous share [`share`]`(units, t, n)` of them (`first` = index
+/// of its first unit) and `scratch[t]` for itself, with `n = min(par.threads(), scratch.len(),
+/// units)` threads taking part. A thread with an empty share is not called. Every unit is
+/// processed by exactly one call, so a result that is a function of its unit alone does not
+/// depend on the thread count. A panic in any call reaches the caller ([`Parallel::run`]).
+///
+/// This is the one way the engine hands disjoint mutable data to the workers: the split is
+/// done here, once, and checked (`items.len()` must be a multiple of `unit`).
+pub fn for_each_share<S: Send, T: Send>(
+    par: &dyn Parallel,
+    scratch: &mut [S],
+    items: &mut [T],
+    unit: usize,
+    f: &(dyn Fn(&mut S, usize, &mut [T]) + Sync),
+) {
+    let units = items.len().checked_div(unit).unwrap_or(0);
+    assert_eq!(units * unit, items.len(), "for_each_share: items are not whole units");
+    let threads = par.threads().min(scratch.len()).min(units);
+    if threads <= 1 {
+        if let (Some(s), true) = (scratch.first_mut(), units > 0) {
+            f(s, 0, items);
+        }
+        return;
+    }
+    let sp = SyncPtr(scratch.as_mut_ptr());
+    let ip = SyncPtr(items.as_mut_ptr());
+    par.run(&|t| {
+        if t >= threads {
+            return;
+        }
+        let (u0, u1) = share(units, t, threads);
+        if u0 == u1 {
+            return;
+        }
+        // SAFETY: t < threads <= scratch.len(), and each index t is passed to exactly one call
+        // of this phase, so scratch[t] has one user; the shares [u0, u1) of different t are
+        // disjoint and lie within the `units * unit` elements of `items`. Both slices are
+        // borrowed mutably for the whole phase, which `run` does not outlive.
+        let (s, chunk) = unsafe {
+            (
+                &mut *sp.get().add(t),
+                std::slice::from_raw_parts_mut(ip.get().add(u0 * unit), (u1 - u0) * unit),
+            )
+        };
+        f(s, u0, chunk);
+    });
+}
+
+/// [`for_each_share`] without per-thread scratch, on at most `max_threads` threads:
+/// `f(first, share)`.
+pub fn for_each_share_mut<T: Send>(
+    par: &dyn Parallel,
+    max_threads: usize,
+    items: &mut [T],
+    unit: usize,
+    f: &(dyn Fn(usize, &mut [T]) + Sync),
+) {
+    let mut tokens = [(); crate::limits::MAX_THREADS];
+    let n = max_threads.min(tokens.len());
+    for_each_share(par, &mut tokens[..n], items, unit, &|_, first, chunk| f(first, chunk));
+}
+
+/// A raw pointer that may be shared with pool workers writing disjoint regions. Only for the
+/// kernels' raw panel writers, whose disjoint regions are not contiguous slices; everything
+/// else goes through [`for_each_share`].
 #[derive(Debug, Clone, Copy)]
-pub struct SyncPtr<T>(pub *mut T);
+pub(crate) struct SyncPtr<T>(pub *mut T);
 
 impl<T> SyncPtr<T> {
     /// The pointer (a method, so closures capture the `Sync` wrapper, not the raw field).
@@ -236,6 +301,46 @@ mod tests {
             });
             assert_eq!(hits.load(Ordering::Relaxed), 3, "index {bad}: the pool serves on");
         }
+    }
+
+    #[test]
+    fn every_unit_is_processed_once_whatever_the_thread_count() {
+        for threads in 1..=4 {
+            let pool = Pool::new(threads, Duration::from_micros(100)).unwrap();
+            for units in 0..9 {
+                let mut items = vec![0u32; units * 3];
+                let mut calls = vec![0usize; 5];
+                for_each_share(&pool, &mut calls, &mut items, 3, &|c, first, chunk| {
+                    *c += 1;
+                    for (u, unit) in chunk.chunks_mut(3).enumerate() {
+                        for x in unit {
+                            *x += (first + u) as u32 + 1;
+                        }
+                    }
+                });
+                let want: Vec<u32> = (0..units).flat_map(|u| [u as u32 + 1; 3]).collect();
+                assert_eq!(items, want, "threads {threads}, units {units}");
+                assert!(calls.iter().all(|&c| c <= 1));
+                assert_eq!(calls.iter().sum::<usize>(), units.min(threads));
+            }
+        }
+    }
+
+    #[test]
+    fn a_panic_inside_a_share_reaches_the_caller() {
+        let pool = Pool::new(2, Duration::from_micros(100)).unwrap();
+        let mut items = vec![0u8; 4];
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            for_each_share_mut(&pool, 2, &mut items, 1, &|first, _| {
+                if first > 0 {
+                    panic!("share {first} fails");
+                }
+            })
+        }));
+        assert!(r.is_err());
+        let mut after = vec![0u8; 4];
+        for_each_share_mut(&pool, 2, &mut after, 1, &|_, c| c.fill(7));
+        assert_eq!(after, [7; 4], "the pool serves on");
     }
 
     #[test]

@@ -5,7 +5,7 @@
 mod common;
 
 use common::model::{engine, OwnedRequest};
-use partdex::engine::{InferError, PartStatus, Request};
+use partdex::engine::{InferError, LabelField, PartStatus, Request};
 
 fn expect<'a>(
     req: &'a OwnedRequest,
@@ -137,15 +137,23 @@ fn bad_lambda_and_labels() {
         |q| q.task = "juggle",
         |e| matches!(e, InferError::UnknownTask { task, .. } if task == "juggle"),
     );
-    expect(&fine, |q| q.category = "", |e| *e == InferError::BadLabel { field: "category" });
+    expect(
+        &fine,
+        |q| q.category = "",
+        |e| *e == InferError::BadLabel { field: LabelField::Category },
+    );
     let long = "x".repeat(64);
     let long_ref: &str = &long;
-    expect(&fine, |q| q.task = long_ref, |e| *e == InferError::BadLabel { field: "task" });
+    expect(
+        &fine,
+        |q| q.task = long_ref,
+        |e| *e == InferError::BadLabel { field: LabelField::Task },
+    );
     let labels = ["body", "", "rim", "logo"];
     expect(
         &fine,
         |q| q.part_labels = &labels,
-        |e| *e == InferError::BadLabel { field: "part label 1" },
+        |e| *e == InferError::BadLabel { field: LabelField::Part(1) },
     );
     // unknown part labels are reported per part, not fatal while another part is usable
     let mut eng = engine("tiny", 1);

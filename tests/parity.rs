@@ -24,7 +24,7 @@ fn encoders_text_context_first_step(config: &str) {
 
     // encoders, every SA layer
     let mut ws = m.obj_encoder.workspace();
-    m.obj_encoder.encode(v, &gather("obj.index"), &mut ws);
+    m.obj_encoder.encode(v, &gather("obj.index"), &m.config.sa_radius, &mut ws);
     for k in 0..m.obj_encoder.layers.len() {
         let xyz = f.f32(&format!("obj.sa.{k}.xyz"), None).unwrap();
         let got: Vec<f32> = (0..ws.xyz[k][0].len())
@@ -58,7 +58,7 @@ fn encoders_text_context_first_step(config: &str) {
         if status[n] != 0 {
             continue;
         }
-        m.part_encoder().encode(v, &gather(&format!("part.{n}.index")), &mut pws);
+        m.part_encoder().encode(v, &gather(&format!("part.{n}.index")), m.part_radii(), &mut pws);
         if n == 0 {
             for k in 0..m.part_encoder().layers.len() {
                 check(
@@ -156,7 +156,9 @@ fn whole_request(config: &str) {
     let m = eng.model();
     for (c, cand) in resp.candidates.iter().enumerate() {
         assert_eq!((cand.part as i64, cand.sample as i64), (cands[2 * c], cands[2 * c + 1]));
-        let got: Vec<f32> = (0..61).map(|i| (cand.grasp[i] - m.offset[i]) / m.scale[i]).collect();
+        let got: Vec<f32> = (0..61)
+            .map(|i| (cand.grasp[i] - m.normalizer.offset[i]) / m.normalizer.scale[i])
+            .collect();
         let (e, _) = max_err(&got, &want_norm[c * 61..(c + 1) * 61]);
         assert!(e <= 1e-3, "{config}: candidate {c} normalised grasp differs by {e:e}");
     }
@@ -250,7 +252,7 @@ fn reduced_precision_storage_within_its_tolerance() {
         let mut worst = 0f32;
         for (c, cand) in resp.candidates.iter().enumerate() {
             for i in 0..61 {
-                let g = (cand.grasp[i] - m.offset[i]) / m.scale[i];
+                let g = (cand.grasp[i] - m.normalizer.offset[i]) / m.normalizer.scale[i];
                 worst = worst.max((g - want[c * 61 + i]).abs());
             }
         }

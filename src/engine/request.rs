@@ -3,18 +3,13 @@
 //! A [`Request`] borrows everything (the IPC layer builds one over shared memory without
 //! copying). A [`Response`] is allocated once with the engine's capacities and refilled in place.
 
-use crate::engine::MAX_PARTS;
+use crate::limits::MAX_PARTS;
+pub use crate::limits::{MAX_COORD, MAX_LABEL, MAX_LAMBDA};
 
 /// Default λ of the consistency measure (m).
 pub const DEFAULT_LAMBDA: f32 = 0.005;
 /// Default minimum number of points for a part to be used.
 pub const DEFAULT_MIN_PART_POINTS: usize = 64;
-/// Largest accepted |coordinate| (m): a sanity bound against garbage clouds.
-pub const MAX_COORD: f32 = 10.0;
-/// Largest accepted λ (m).
-pub const MAX_LAMBDA: f32 = 1.0;
-/// Longest category, task or part label (bytes).
-pub const MAX_LABEL: usize = 63;
 
 /// A fixed-capacity label (category, task) inside errors: no heap; longer names are cut at 32 bytes.
 pub type Label = heapless::String<32>;
@@ -27,6 +22,28 @@ fn label(s: &str) -> Label {
         }
     }
     out
+}
+
+/// Which label of a request an error is about. Displays as `category`, `task` or
+/// `part label N` (N = the part's index in `part_labels`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LabelField {
+    /// The category.
+    Category,
+    /// The task.
+    Task,
+    /// `part_labels[n]`.
+    Part(usize),
+}
+
+impl std::fmt::Display for LabelField {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Category => f.write_str("category"),
+            Self::Task => f.write_str("task"),
+            Self::Part(n) => write!(f, "part label {n}"),
+        }
+    }
 }
 
 /// One grasp request. Points in metres; bit n of `part_mask[i]` says point i belongs to part n
@@ -102,6 +119,24 @@ pub struct Timings {
     pub total_us: u32,
 }
 
+impl Timings {
+    /// The timings of a request from the instants its stages ended at: start, validation,
+    /// resampling, encoders, context, denoising, selection.
+    pub fn between(t: [std::time::Instant; 7]) -> Self {
+        let us =
+            |a: usize, b: usize| t[b].duration_since(t[a]).as_micros().min(u32::MAX as u128) as u32;
+        Self {
+            validate_us: us(0, 1),
+            resample_us: us(1, 2),
+            encode_us: us(2, 3),
+            context_us: us(3, 4),
+            denoise_us: us(4, 5),
+            select_us: us(5, 6),
+            total_us: us(0, 6),
+        }
+    }
+}
+
 /// The answer, refilled in place by [`crate::engine::Engine::infer`].
 #[derive(Debug, Clone)]
 pub struct Response {
@@ -127,6 +162,14 @@ pub struct Response {
 }
 
 impl Response {
+    /// Empty the per-request lists and flags (capacity is kept).
+    pub(crate) fn clear(&mut self) {
+        self.candidates.clear();
+        self.best_vertices.clear();
+        self.parts.clear();
+        self.warnings = 0;
+    }
+
     /// An empty response with room for `max_candidates` candidates and `n_verts` vertices.
     pub fn with_capacity(max_candidates: usize, n_verts: usize) -> Self {
         Self {
@@ -236,7 +279,7 @@ pub enum InferError {
     #[error("{field} is empty or longer than {MAX_LABEL} bytes")]
     BadLabel {
         /// Which field (`category`, `task` or `part label N`).
-        field: &'static str,
+        field: LabelField,
     },
     /// The bank has no such category.
     #[error("unknown category `{0}`")]

@@ -40,33 +40,33 @@ pub struct Refusal {
     /// Status code to answer with.
     pub status: Status,
     /// Which field (for the error text).
-    pub field: &'static str,
+    pub field: RequestField,
     /// What is wrong with it.
     pub reason: &'static str,
 }
 
-const PART_FIELDS: [&str; MAX_PARTS] = [
-    "part_labels[0]",
-    "part_labels[1]",
-    "part_labels[2]",
-    "part_labels[3]",
-    "part_labels[4]",
-    "part_labels[5]",
-    "part_labels[6]",
-    "part_labels[7]",
-    "part_labels[8]",
-    "part_labels[9]",
-    "part_labels[10]",
-    "part_labels[11]",
-    "part_labels[12]",
-    "part_labels[13]",
-    "part_labels[14]",
-    "part_labels[15]",
-];
+/// A field of [`GraspRequest`], as named in refusals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RequestField {
+    /// A scalar or string field, by its layout name (`n_points`, `category`, …).
+    Named(&'static str),
+    /// `part_labels[n]`.
+    PartLabel(usize),
+}
+
+impl std::fmt::Display for RequestField {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Named(name) => f.write_str(name),
+            Self::PartLabel(n) => write!(f, "part_labels[{n}]"),
+        }
+    }
+}
 
 /// Check the layout-level fields of `r` and call `f` with an engine request borrowing it.
 pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> Result<R, Refusal> {
-    let refuse = |status, field, reason| Err(Refusal { status, field, reason });
+    let refuse =
+        |status, field, reason| Err(Refusal { status, field: RequestField::Named(field), reason });
     if r.schema_version != SCHEMA_VERSION {
         return refuse(
             Status::SchemaMismatch,
@@ -82,7 +82,7 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
     if nparts > MAX_PARTS {
         return refuse(Status::BadCounts, "n_parts", "exceeds 16");
     }
-    fn text<'b>(b: &'b [u8], field: &'static str) -> Result<&'b str, Refusal> {
+    fn text(b: &[u8], field: RequestField) -> Result<&str, Refusal> {
         read_str(b).map_err(|e| Refusal {
             status: Status::BadField,
             field,
@@ -92,11 +92,11 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
             },
         })
     }
-    let category = text(&r.category, "category")?;
-    let task = text(&r.task, "task")?;
+    let category = text(&r.category, RequestField::Named("category"))?;
+    let task = text(&r.task, RequestField::Named("task"))?;
     let mut labels = [""; MAX_PARTS];
     for (i, l) in labels.iter_mut().enumerate().take(nparts) {
-        *l = text(&r.part_labels[i], PART_FIELDS[i])?;
+        *l = text(&r.part_labels[i], RequestField::PartLabel(i))?;
     }
     let req = Request {
         seed: r.seed,

@@ -340,7 +340,7 @@ impl Daemon<'_> {
                 }
                 Ok(Err(refusal)) => {
                     tracing::info!(
-                        field = refusal.field,
+                        field = %refusal.field,
                         reason = refusal.reason,
                         "request refused"
                     );

@@ -4,21 +4,23 @@
 
 use iceoryx2::prelude::*;
 
+use crate::limits;
+
 /// Version of these layouts; a request with another version is answered with
 /// [`Status::SchemaMismatch`].
 pub const SCHEMA_VERSION: u32 = 2;
-/// Points per request.
-pub const MAX_POINTS: usize = 8192;
-/// Parts per request.
-pub const MAX_PARTS: usize = 16;
-/// Samples per part.
-pub const MAX_SAMPLES: usize = 8;
-/// Candidates per response.
-pub const MAX_CANDIDATES: usize = 64;
-/// Hand vertices in a response (MANO's 778).
-pub const N_VERTS: usize = 778;
-/// Bytes of a category/task/part label (UTF-8, NUL-terminated, so at most 31 bytes of text).
-pub const LABEL_BYTES: usize = 32;
+/// Points per request ([`limits::LAYOUT_POINTS`]).
+pub const MAX_POINTS: usize = limits::LAYOUT_POINTS;
+/// Parts per request ([`limits::MAX_PARTS`]).
+pub const MAX_PARTS: usize = limits::MAX_PARTS;
+/// Samples per part ([`limits::LAYOUT_SAMPLES`]).
+pub const MAX_SAMPLES: usize = limits::LAYOUT_SAMPLES;
+/// Candidates per response ([`limits::LAYOUT_CANDIDATES`]).
+pub const MAX_CANDIDATES: usize = limits::LAYOUT_CANDIDATES;
+/// Hand vertices in a response ([`limits::LAYOUT_VERTS`]).
+pub const N_VERTS: usize = limits::LAYOUT_VERTS;
+/// Bytes of a category/task/part label ([`limits::LAYOUT_LABEL_BYTES`]).
+pub const LABEL_BYTES: usize = limits::LAYOUT_LABEL_BYTES;
 /// Bytes of the error text (UTF-8, NUL-terminated).
 pub const ERROR_BYTES: usize = 128;
 /// Bytes of the model id.

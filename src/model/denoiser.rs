@@ -15,7 +15,7 @@ use partdex_kernels::norm::{group_norm, layer_norm};
 
 use super::{Loader, ModelError};
 use crate::config::{ModelConfig, GN_GROUPS};
-use crate::par::{share, Parallel, SyncPtr};
+use crate::par::{for_each_share, for_each_share_mut, share, Parallel, SyncPtr};
 
 #[derive(Debug)]
 struct Norm {
@@ -24,12 +24,86 @@ struct Norm {
 }
 
 impl Norm {
-    fn load(l: &Loader<'_>, p: &str) -> Result<Self, ModelError> {
+    fn load(l: &Loader<'_>) -> Result<Self, ModelError> {
+        Ok(Self { gamma: l.f32("weight")?.to_vec(), beta: l.f32("bias")?.to_vec() })
+    }
+}
+
+impl ResBlock {
+    /// `eps_model.layers.{2i}` (its `emb_layers` are tabulated by [`EpsModel::time_table`]).
+    fn load(l: &Loader<'_>) -> Result<Self, ModelError> {
         Ok(Self {
-            gamma: l.f32(&format!("{p}.weight"))?.to_vec(),
-            beta: l.f32(&format!("{p}.bias"))?.to_vec(),
+            gn1: Norm::load(&l.pp("in_layers.0"))?,
+            lin1: l.pp("in_layers.2").linear(true)?,
+            gn2: Norm::load(&l.pp("out_layers.0"))?,
+            lin2: l.pp("out_layers.3").linear(true)?,
         })
     }
+}
+
+impl Transformer {
+    /// `eps_model.layers.{2i+1}`: a SpatialTransformer with one `transformer_blocks.0`.
+    fn load(l: &Loader<'_>, c: &ModelConfig, isa: Isa) -> Result<Self, ModelError> {
+        let b = l.pp("transformer_blocks.0");
+        let attn2 = b.pp("attn2");
+        // context k/v are computed once per request: keep them f32
+        let f32_linear = |m: &Loader<'_>| -> Result<PackedLinear, ModelError> {
+            Ok(PackedLinear::new(m.f32("weight")?, c.inner(), c.context_dim, None, Storage::F32))
+        };
+        Ok(Self {
+            gn: Norm::load(&l.pp("norm"))?,
+            proj_in: l.pp("proj_in").linear(true)?,
+            ln1: Norm::load(&b.pp("norm1"))?,
+            attn1: fused_self_attention(&b.pp("attn1"), c.inner(), isa)?,
+            ln2: Norm::load(&b.pp("norm2"))?,
+            to_q: attn2.pp("to_q").linear(false)?,
+            to_k: f32_linear(&attn2.pp("to_k"))?,
+            to_v: f32_linear(&attn2.pp("to_v"))?,
+            to_out: attn2.pp("to_out.0").linear(true)?,
+            ln3: Norm::load(&b.pp("norm3"))?,
+            ff1: b.pp("ff.net.0.proj").linear(true)?,
+            ff2: b.pp("ff.net.2").linear(true)?,
+            proj_out: l.pp("proj_out").linear(true)?,
+        })
+    }
+}
+
+/// `attn1` over one token is `to_out(to_v(x))` = `(W_out·W_v) x + b_out`: fused once at load
+/// with the GEMM kernel, `fused[o][i] = Σ_j W_out[o][j]·W_v[j][i]`. `to_q`/`to_k` are read (they
+/// belong to the format) but cancel out for a single token.
+fn fused_self_attention(
+    l: &Loader<'_>,
+    inner: usize,
+    isa: Isa,
+) -> Result<PackedLinear, ModelError> {
+    let (to_v, to_out) = (l.pp("to_v"), l.pp("to_out.0"));
+    let wv = to_v.f32("weight")?;
+    let wo = to_out.f32("weight")?;
+    l.pp("to_q").tensor("weight")?;
+    l.pp("to_k").tensor("weight")?;
+    let mut wv_t = vec![0f32; inner * inner];
+    for j in 0..inner {
+        for i2 in 0..inner {
+            wv_t[i2 * inner + j] = wv[j * inner + i2];
+        }
+    }
+    let mut fused = vec![0f32; inner * inner];
+    PackedLinear::new(&wv_t, inner, inner, None, Storage::F32).forward(
+        isa,
+        wo,
+        inner,
+        inner,
+        &mut fused,
+        inner,
+        Epilogue::None,
+    );
+    Ok(PackedLinear::new(
+        &fused,
+        inner,
+        inner,
+        Some(to_out.f32("bias")?),
+        to_v.storage_of("weight"),
+    ))
 }
 
 #[derive(Debug)]
@@ -78,38 +152,44 @@ pub struct EpsModel {
 }
 
 /// Keys/values of `attn2` over each part's context, for every block (computed once per request).
-///
-/// Layouts per (part, block): keys transposed `[heads][dim_head][ld]`, values `[heads][ld][dim_head]`,
-/// `ld` = the context capacity; `m[part]` keys are valid.
 #[derive(Debug)]
 pub struct KvCache {
+    slots: Vec<KvSlot>,
+}
+
+/// One part's keys and values for every block. Layouts per block: keys transposed
+/// `[heads][dim_head][ld]`, values `[heads][ld][dim_head]`, `ld` = the context capacity; the
+/// first `m` keys are valid.
+#[derive(Debug)]
+pub struct KvSlot {
     kt: Vec<f32>,
     vv: Vec<f32>,
-    m: Vec<usize>,
+    m: usize,
     ld: usize,
     per: usize,
-    blocks: usize,
 }
 
 impl KvCache {
-    /// Floats of one slot's keys (and of its values).
-    pub fn slot_len(&self) -> usize {
-        self.blocks * self.per
-    }
-
-    /// Context capacity (row stride of the cached keys).
-    pub fn ld(&self) -> usize {
-        self.ld
-    }
-
-    /// Raw pointers to the keys, values and valid-key counts, for disjoint per-slot writers.
-    pub fn raw_parts(&mut self) -> (*mut f32, *mut f32, *mut usize) {
-        (self.kt.as_mut_ptr(), self.vv.as_mut_ptr(), self.m.as_mut_ptr())
-    }
-
     /// Slots in this cache.
     pub fn slots(&self) -> usize {
-        self.m.len()
+        self.slots.len()
+    }
+
+    /// The slots, for writers that fill disjoint slots on different threads.
+    pub fn slots_mut(&mut self) -> &mut [KvSlot] {
+        &mut self.slots
+    }
+}
+
+impl KvSlot {
+    /// Valid keys (context tokens) in this slot.
+    pub fn len(&self) -> usize {
+        self.m
+    }
+
+    /// Whether no context has been filled in.
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
     }
 }
 
@@ -125,7 +205,7 @@ pub struct DenoiserWorkspace {
     a: Vec<f32>,
     f: Vec<f32>,
     g: Vec<f32>,
-    scores: Vec<f32>,
+    scores: Vec<Vec<f32>>,
     max_batch: usize,
 }
 
@@ -163,100 +243,25 @@ fn par_rows(
     out: &mut [f32],
     f: &(dyn Fn(usize, usize, &mut [f32]) + Sync),
 ) {
-    let threads = if b < 4 { 1 } else { par.threads().min(b) };
-    if threads == 1 {
-        return f(0, b, &mut out[..b * w]);
-    }
-    assert!(out.len() >= b * w);
-    let op = SyncPtr(out.as_mut_ptr());
-    par.run(&|t| {
-        if t >= threads {
-            return;
-        }
-        let (r0, r1) = share(b, t, threads);
-        // SAFETY: rows r0..r1 of `out` belong to thread t alone.
-        let rows = unsafe { std::slice::from_raw_parts_mut(op.get().add(r0 * w), (r1 - r0) * w) };
-        f(r0, r1, rows);
+    let max_threads = if b < 4 { 1 } else { b };
+    for_each_share_mut(par, max_threads, &mut out[..b * w], w, &|r0, rows| {
+        f(r0, r0 + rows.len() / w, rows)
     });
 }
 
 impl EpsModel {
+    /// `eps_model` (the loader is scoped to it), with the time path tabulated for `steps` steps.
     pub(super) fn load(
         l: &Loader<'_>,
         c: &ModelConfig,
         steps: usize,
-        v: Isa,
+        isa: Isa,
     ) -> Result<Self, ModelError> {
-        let e = "eps_model";
         let mut res = Vec::new();
         let mut transformers = Vec::new();
         for i in 0..c.n_blocks {
-            let r = format!("{e}.layers.{}", 2 * i);
-            res.push(ResBlock {
-                gn1: Norm::load(l, &format!("{r}.in_layers.0"))?,
-                lin1: l.linear(&format!("{r}.in_layers.2"), true)?,
-                gn2: Norm::load(l, &format!("{r}.out_layers.0"))?,
-                lin2: l.linear(&format!("{r}.out_layers.3"), true)?,
-            });
-            let s = format!("{e}.layers.{}", 2 * i + 1);
-            let b = format!("{s}.transformer_blocks.0");
-            // attn1 of one token: to_out(to_v(x)) = (W_out·W_v) x + b_out, fused once at load
-            // with the GEMM kernel: fused[o][i] = Σ_j W_out[o][j]·W_v[j][i]
-            let wv = l.f32(&format!("{b}.attn1.to_v.weight"))?;
-            let wo = l.f32(&format!("{b}.attn1.to_out.0.weight"))?;
-            let inner = c.inner();
-            let mut wv_t = vec![0f32; inner * inner];
-            for j in 0..inner {
-                for i2 in 0..inner {
-                    wv_t[i2 * inner + j] = wv[j * inner + i2];
-                }
-            }
-            let mut fused = vec![0f32; inner * inner];
-            PackedLinear::new(&wv_t, inner, inner, None, Storage::F32).forward(
-                v,
-                wo,
-                inner,
-                inner,
-                &mut fused,
-                inner,
-                Epilogue::None,
-            );
-            let storage = l.storage_of(&format!("{b}.attn1.to_v.weight"));
-            let attn1 = PackedLinear::new(
-                &fused,
-                inner,
-                inner,
-                Some(l.f32(&format!("{b}.attn1.to_out.0.bias"))?),
-                storage,
-            );
-            transformers.push(Transformer {
-                gn: Norm::load(l, &format!("{s}.norm"))?,
-                proj_in: l.linear(&format!("{s}.proj_in"), true)?,
-                ln1: Norm::load(l, &format!("{b}.norm1"))?,
-                attn1,
-                ln2: Norm::load(l, &format!("{b}.norm2"))?,
-                to_q: l.linear(&format!("{b}.attn2.to_q"), false)?,
-                // context k/v are computed once per request: keep them f32
-                to_k: PackedLinear::new(
-                    l.f32(&format!("{b}.attn2.to_k.weight"))?,
-                    inner,
-                    c.context_dim,
-                    None,
-                    Storage::F32,
-                ),
-                to_v: PackedLinear::new(
-                    l.f32(&format!("{b}.attn2.to_v.weight"))?,
-                    inner,
-                    c.context_dim,
-                    None,
-                    Storage::F32,
-                ),
-                to_out: l.linear(&format!("{b}.attn2.to_out.0"), true)?,
-                ln3: Norm::load(l, &format!("{b}.norm3"))?,
-                ff1: l.linear(&format!("{b}.ff.net.0.proj"), true)?,
-                ff2: l.linear(&format!("{b}.ff.net.2"), true)?,
-                proj_out: l.linear(&format!("{s}.proj_out"), true)?,
-            });
+            res.push(ResBlock::load(&l.pp("layers").pp(2 * i))?);
+            transformers.push(Transformer::load(&l.pp("layers").pp(2 * i + 1), c, isa)?);
         }
         let mut m = Self {
             d: c.d_model,
@@ -266,15 +271,15 @@ impl EpsModel {
             dim_head: c.dim_head,
             ff: c.inner() * c.ff_mult,
             context_dim: c.context_dim,
-            in_layer: l.linear(&format!("{e}.in_layers.0"), true)?,
+            in_layer: l.pp("in_layers.0").linear(true)?,
             res,
             transformers,
-            out_gn: Norm::load(l, &format!("{e}.out_layers.0"))?,
-            out_layer: l.linear(&format!("{e}.out_layers.2"), true)?,
+            out_gn: Norm::load(&l.pp("out_layers.0"))?,
+            out_layer: l.pp("out_layers.2").linear(true)?,
             emb: Vec::new(),
             steps,
         };
-        m.emb = m.time_table(l, c, steps, v)?;
+        m.emb = m.time_table(l, c, steps, isa)?;
         Ok(m)
     }
 
@@ -297,8 +302,8 @@ impl EpsModel {
                 sin[t * d + half + i] = arg.sin();
             }
         }
-        let te0 = l.linear("eps_model.time_embed.0", true)?;
-        let te2 = l.linear("eps_model.time_embed.2", true)?;
+        let te0 = l.pp("time_embed.0").linear(true)?;
+        let te2 = l.pp("time_embed.2").linear(true)?;
         let mut h = vec![0f32; steps * te];
         te0.forward(v, &sin, d, steps, &mut h, te, Epilogue::None);
         for x in &mut h {
@@ -312,7 +317,7 @@ impl EpsModel {
         let mut table = vec![0f32; steps * c.n_blocks * d];
         let mut tmp = vec![0f32; steps * d];
         for b in 0..c.n_blocks {
-            let lin = l.linear(&format!("eps_model.layers.{}.emb_layers.1", 2 * b), true)?;
+            let lin = l.pp("layers").pp(2 * b).pp("emb_layers.1").linear(true)?;
             lin.forward(v, &e, te, steps, &mut tmp, d, Epilogue::None);
             for t in 0..steps {
                 table[(t * c.n_blocks + b) * d..(t * c.n_blocks + b + 1) * d]
@@ -362,14 +367,14 @@ impl EpsModel {
     pub fn kv_cache(&self, parts: usize, max_context: usize) -> KvCache {
         let per = self.inner * max_context;
         let blocks = self.transformers.len();
-        KvCache {
-            kt: vec![0.0; parts * blocks * per],
-            vv: vec![0.0; parts * blocks * per],
-            m: vec![0; parts],
+        let slot = || KvSlot {
+            kt: vec![0.0; blocks * per],
+            vv: vec![0.0; blocks * per],
+            m: 0,
             ld: max_context,
             per,
-            blocks,
-        }
+        };
+        KvCache { slots: (0..parts).map(|_| slot()).collect() }
     }
 
     /// Scratch [`EpsModel::fill_kv`] needs (`2 · max_context · inner` floats).
@@ -380,42 +385,39 @@ impl EpsModel {
     /// Fill `kv`'s slot `slot` from a context of `m` tokens (`m × context_dim`, row-major).
     pub fn fill_kv(
         &self,
-        v: Isa,
+        isa: Isa,
         ctx: &[f32],
         m: usize,
         slot: usize,
         kv: &mut KvCache,
         scratch: &mut [f32],
     ) {
-        let (per, blocks) = (kv.per, kv.blocks);
-        let off = slot * blocks * per;
-        kv.m[slot] = m;
-        let ld = kv.ld;
-        let (kt, vv) = (&mut kv.kt[off..off + blocks * per], &mut kv.vv[off..off + blocks * per]);
-        self.fill_kv_slot(v, ctx, m, ld, kt, vv, scratch);
+        self.fill_kv_slot(isa, ctx, m, &mut kv.slots[slot], scratch);
     }
 
-    /// [`EpsModel::fill_kv`] on one slot's storage (`kv.slot_len()` floats each), for callers that
-    /// hand disjoint slots to different threads.
-    #[allow(clippy::too_many_arguments)]
+    /// Fill one slot from a context of `m` tokens (`m × context_dim`, row-major): every block's
+    /// `attn2` keys and values, in the slot's layouts.
+    ///
+    /// # Panics
+    /// If `m` exceeds the slot's context capacity (the model never produces more).
     pub fn fill_kv_slot(
         &self,
-        v: Isa,
+        isa: Isa,
         ctx: &[f32],
         m: usize,
-        ld: usize,
-        kt: &mut [f32],
-        vv: &mut [f32],
+        slot: &mut KvSlot,
         scratch: &mut [f32],
     ) {
         let (inner, h, dh) = (self.inner, self.heads, self.dim_head);
+        let (ld, per) = (slot.ld, slot.per);
         assert!(m <= ld, "context longer than the cache");
-        let per = inner * ld;
+        slot.m = m;
         for (b, s) in self.transformers.iter().enumerate() {
             let (ks, vs) = scratch[..2 * ld * inner].split_at_mut(ld * inner);
-            s.to_k.forward(v, ctx, self.context_dim, m, ks, inner, Epilogue::None);
-            s.to_v.forward(v, ctx, self.context_dim, m, vs, inner, Epilogue::None);
-            let (kt, vv) = (&mut kt[b * per..(b + 1) * per], &mut vv[b * per..(b + 1) * per]);
+            s.to_k.forward(isa, ctx, self.context_dim, m, ks, inner, Epilogue::None);
+            s.to_v.forward(isa, ctx, self.context_dim, m, vs, inner, Epilogue::None);
+            let kt = &mut slot.kt[b * per..(b + 1) * per];
+            let vv = &mut slot.vv[b * per..(b + 1) * per];
             for j in 0..m {
                 for hh in 0..h {
                     for e in 0..dh {
@@ -446,7 +448,7 @@ impl EpsModel {
             a: vec![0.0; b * self.inner],
             f: vec![0.0; b * 2 * self.ff],
             g: vec![0.0; b * self.ff],
-            scores: vec![0.0; threads.max(1) * max_context],
+            scores: (0..threads.max(1)).map(|_| vec![0.0; max_context]).collect(),
             max_batch: b,
         }
     }
@@ -537,46 +539,37 @@ impl EpsModel {
         par_linear(par, v, &self.out_layer, t1, b, eps, Epilogue::None);
     }
 
+    /// `attn2` of block `block` for every candidate: candidate c's query row attends to the
+    /// keys/values of slot `slot_of[c]`. Whole candidates per thread, each with its own scores.
     #[allow(clippy::too_many_arguments)]
     fn attend_all(
         &self,
-        v: Isa,
+        isa: Isa,
         par: &dyn Parallel,
         q: &[f32],
         b: usize,
         block: usize,
         slot_of: &[usize],
         kv: &KvCache,
-        scores: &mut [f32],
+        scores: &mut [Vec<f32>],
         out: &mut [f32],
     ) {
-        let (inner, ld) = (self.inner, kv.ld);
+        let inner = self.inner;
         let scale = 1.0 / (self.dim_head as f32).sqrt();
-        let threads = par.threads().min(b).max(1);
-        let op = SyncPtr(out.as_mut_ptr());
-        let sp = SyncPtr(scores.as_mut_ptr());
-        assert!(out.len() >= b * inner && scores.len() >= threads * ld);
-        par.run(&|t| {
-            if t >= threads {
-                return;
-            }
-            let (c0, c1) = share(b, t, threads);
-            // SAFETY: thread t owns candidate rows c0..c1 of `out` and scores[t·ld..(t+1)·ld].
-            let sc = unsafe { std::slice::from_raw_parts_mut(sp.get().add(t * ld), ld) };
-            for c in c0..c1 {
-                let slot = slot_of[c];
-                let off = (slot * kv.blocks + block) * kv.per;
-                // SAFETY: row c is owned by this thread (see above).
-                let o = unsafe { std::slice::from_raw_parts_mut(op.get().add(c * inner), inner) };
+        for_each_share(par, scores, &mut out[..b * inner], inner, &|sc, c0, rows| {
+            for (i, o) in rows.chunks_exact_mut(inner).enumerate() {
+                let c = c0 + i;
+                let slot = &kv.slots[slot_of[c]];
+                let off = block * slot.per;
                 attend(
-                    v,
+                    isa,
                     &q[c * inner..(c + 1) * inner],
-                    &kv.kt[off..off + kv.per],
-                    &kv.vv[off..off + kv.per],
+                    &slot.kt[off..off + slot.per],
+                    &slot.vv[off..off + slot.per],
                     self.heads,
                     self.dim_head,
-                    kv.m[slot],
-                    ld,
+                    slot.m,
+                    slot.ld,
                     scale,
                     sc,
                     o,

@@ -2,6 +2,11 @@
 //! [`encoder::PointEncoder`] (`obj_encoder`, `part_encoder`), [`text::TextCrossAttention`]
 //! (`text_xattn`) with `cond_proj`, and the denoiser [`denoiser::EpsModel`] (`eps_model`).
 //!
+//! Every module has a `load` from a [`Loader`] scoped to its prefix (the reference module's
+//! attribute path, e.g. `eps_model.layers.3.transformer_blocks.0`) and a forward pass; building
+//! a model checks that the tensors read are exactly the configuration's tensor list
+//! ([`ModelConfig::tensor_specs`]), so the loaders and the file format cannot drift apart.
+//!
 //! Built once from [`ModelWeights`] by name, with weights packed for the kernels, BatchNorm
 //! folded into the encoders' convolutions, `attn1` collapsed to one matrix (`to_out ∘ to_v`,
 //! exact for one token) and the time-embedding path tabulated for every step. A `Model` is
@@ -9,14 +14,21 @@
 
 pub mod denoiser;
 pub mod encoder;
+mod loader;
+pub mod normalizer;
 pub mod text;
 
 use partdex_kernels::cpu::Isa;
-use partdex_kernels::gemm::{PackedLinear, Storage};
 
 use crate::config::ModelConfig;
 use crate::diffusion::Schedule;
+use crate::par::Parallel;
+use crate::rng::NormalStream;
 use crate::weights::ModelWeights;
+use denoiser::{DenoiserWorkspace, KvCache, KvSlot};
+use encoder::EncoderWorkspace;
+pub(crate) use loader::Loader;
+use text::TextWorkspace;
 
 /// How packed weights are stored in memory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -38,89 +50,72 @@ pub enum ModelError {
     /// A tensor the builder needs is absent.
     #[error("model weights lack tensor `{0}`")]
     Missing(String),
+    /// A tensor of the configuration's tensor list was never read by the builder (the loaders
+    /// and [`ModelConfig::tensor_specs`] disagree: a defect of this crate, not of the file).
+    #[error("tensor `{0}` of the format is not used by the model")]
+    Unread(String),
+    /// The builder read a tensor the configuration's tensor list does not name.
+    #[error("the model reads tensor `{0}`, which the format does not list")]
+    Unlisted(String),
     /// The diffusion schedule is unusable.
     #[error("diffusion schedule: {0}")]
     Schedule(String),
 }
 
-/// The network, ready to run.
+/// The network, ready to run. The submodules mirror the reference module tree and are public
+/// for tests and benchmarks; the engine uses only the methods below.
 #[derive(Debug)]
 pub struct Model {
     /// Sizes.
     pub config: ModelConfig,
     /// Kernel instruction set every call uses (detected at start-up).
     pub isa: Isa,
-    /// Object encoder.
+    /// `obj_encoder`.
     pub obj_encoder: encoder::PointEncoder,
-    /// Part encoder (`None` when `share_encoders`: the object encoder with part radii is used).
+    /// `part_encoder` (`None` when `share_encoders`: the object encoder runs on parts, with the
+    /// part radii).
     pub part_encoder: Option<encoder::PointEncoder>,
-    /// Category–part text cross-attention and `cond_proj`.
+    /// `text_xattn` and `cond_proj`.
     pub text: text::TextCrossAttention,
-    /// Denoiser.
+    /// `eps_model`.
     pub eps_model: denoiser::EpsModel,
     /// Schedule coefficients.
     pub schedule: Schedule,
-    /// `normalizer.offset` (d_x).
-    pub offset: Vec<f32>,
-    /// `normalizer.scale` (d_x).
-    pub scale: Vec<f32>,
+    /// `normalizer`.
+    pub normalizer: normalizer::Normalizer,
     /// Model identifier (from the weights' metadata).
     pub model_id: String,
     /// What the weights were trained on (the metadata's `trained_on`).
     pub trained_on: String,
 }
 
-pub(crate) struct Loader<'a> {
-    pub w: &'a ModelWeights,
-    pub storage: WeightStorage,
-}
-
-impl Loader<'_> {
-    pub fn f32(&self, name: &str) -> Result<&[f32], ModelError> {
-        self.w
-            .get(name)
-            .map(|t| t.data.as_slice())
-            .ok_or_else(|| ModelError::Missing(name.to_string()))
-    }
-
-    pub fn storage_of(&self, name: &str) -> Storage {
-        use crate::tensor_file::StoredDtype;
-        match self.storage {
-            WeightStorage::F32 => Storage::F32,
-            WeightStorage::F16 => Storage::F16,
-            WeightStorage::BF16 => Storage::BF16,
-            WeightStorage::AsStored => match self.w.get(name).map(|t| t.stored) {
-                Some(StoredDtype::F16) => Storage::F16,
-                Some(StoredDtype::BF16) => Storage::BF16,
-                _ => Storage::F32,
-            },
-        }
-    }
-
-    /// `{prefix}.weight` (`[n, k, …]`) and `{prefix}.bias` (if `bias`) as a packed linear.
-    pub fn linear(&self, prefix: &str, bias: bool) -> Result<PackedLinear, ModelError> {
-        let wname = format!("{prefix}.weight");
-        let t = self.w.get(&wname).ok_or_else(|| ModelError::Missing(wname.clone()))?;
-        let (n, k) = (t.shape[0], t.shape[1..].iter().product());
-        let b = if bias { Some(self.f32(&format!("{prefix}.bias"))?) } else { None };
-        Ok(PackedLinear::new(&t.data, n, k, b, self.storage_of(&wname)))
-    }
+/// Scratch of one part's condition ([`Model::part_condition`]): the text cross-attention's, the
+/// context tokens and the key/value projection's (one per worker thread).
+#[derive(Debug)]
+pub struct ConditionWorkspace {
+    text: TextWorkspace,
+    ctx: Vec<f32>,
+    kv: Vec<f32>,
 }
 
 impl Model {
-    /// Build the network from validated weights.
+    /// Build the network from validated weights. Fails if a tensor is missing, or if the
+    /// tensors read differ from the configuration's tensor list.
     pub fn new(w: &ModelWeights, storage: WeightStorage, isa: Isa) -> Result<Self, ModelError> {
-        let l = Loader { w, storage };
         let c = &w.config;
-        let obj_encoder = encoder::PointEncoder::load(&l, "obj_encoder", c, &c.sa_radius)?;
+        let read = loader::ReadLog::default();
+        let root = Loader::root(w, storage, &read);
+        let obj_encoder = encoder::PointEncoder::load(&root.pp("obj_encoder"), c)?;
         let part_encoder = if c.share_encoders {
             None
         } else {
-            Some(encoder::PointEncoder::load(&l, "part_encoder", c, &c.sa_radius_part)?)
+            Some(encoder::PointEncoder::load(&root.pp("part_encoder"), c)?)
         };
         let schedule = Schedule::new(&w.schedule).map_err(ModelError::Schedule)?;
-        let text = text::TextCrossAttention::load(&l, c)?;
-        let eps_model = denoiser::EpsModel::load(&l, c, schedule.t, isa)?;
+        let text = text::TextCrossAttention::load(&root, c)?;
+        let eps_model = denoiser::EpsModel::load(&root.pp("eps_model"), c, schedule.t, isa)?;
+        let normalizer = normalizer::Normalizer::load(&root.pp("normalizer"))?;
+        read.check_against(&c.tensor_specs())?;
         Ok(Self {
             config: c.clone(),
             isa,
@@ -129,19 +124,18 @@ impl Model {
             text,
             eps_model,
             schedule,
-            offset: l.f32("normalizer.offset")?.to_vec(),
-            scale: l.f32("normalizer.scale")?.to_vec(),
+            normalizer,
             model_id: w.meta.model_id.clone(),
             trained_on: w.meta.trained_on.clone(),
         })
     }
 
-    /// The encoder used for parts, with its radii.
+    /// The encoder used for parts (the object encoder when `share_encoders`).
     pub fn part_encoder(&self) -> &encoder::PointEncoder {
         self.part_encoder.as_ref().unwrap_or(&self.obj_encoder)
     }
 
-    /// Radii the part encoder runs with.
+    /// Radii (m) the part encoder runs with, one per layer.
     pub fn part_radii(&self) -> &[f64] {
         &self.config.sa_radius_part
     }
@@ -150,9 +144,118 @@ impl Model {
     pub fn denoiser_step_bytes(&self) -> usize {
         self.eps_model.step_weight_bytes()
     }
-}
 
-impl Model {
+    /// A workspace for either encoder (both have the same layer sizes).
+    pub fn encoder_workspace(&self) -> EncoderWorkspace {
+        self.obj_encoder.workspace()
+    }
+
+    /// Encode the object's `n_points` points (m) with `obj_encoder` and the object radii;
+    /// returns the geometry tokens (`tokens × context_dim`, in `ws`).
+    pub fn encode_object<'w>(
+        &self,
+        points: &[[f32; 3]],
+        ws: &'w mut EncoderWorkspace,
+    ) -> &'w [f32] {
+        self.obj_encoder.encode(self.isa, points, &self.config.sa_radius, ws);
+        ws.tokens()
+    }
+
+    /// Encode one part's `n_points` points (m) with the part encoder and the part radii (also
+    /// when `share_encoders` makes it the object encoder); returns the geometry tokens.
+    pub fn encode_part<'w>(&self, points: &[[f32; 3]], ws: &'w mut EncoderWorkspace) -> &'w [f32] {
+        self.part_encoder().encode(self.isa, points, self.part_radii(), ws);
+        ws.tokens()
+    }
+
+    /// A workspace for [`Model::part_condition`].
+    pub fn condition_workspace(&self) -> ConditionWorkspace {
+        let mc = self.max_context();
+        ConditionWorkspace {
+            text: self.text.workspace(),
+            ctx: vec![0.0; mc * self.config.context_dim],
+            kv: vec![0.0; self.eps_model.kv_scratch_len(mc)],
+        }
+    }
+
+    /// A key/value cache for up to `parts` part conditions.
+    pub fn kv_cache(&self, parts: usize) -> KvCache {
+        self.eps_model.kv_cache(parts, self.max_context())
+    }
+
+    /// One part's condition, ready for the denoiser: its context tokens
+    /// ([`Model::context`]) projected to every block's `attn2` keys and values in `slot`.
+    /// `f_cat` / `f_part`: the category and part description embeddings (real tokens only).
+    #[allow(clippy::too_many_arguments)]
+    pub fn part_condition(
+        &self,
+        obj_geo: &[f32],
+        part_geo: &[f32],
+        f_cat: &[f32],
+        cat_tokens: usize,
+        f_part: &[f32],
+        part_tokens: usize,
+        ws: &mut ConditionWorkspace,
+        slot: &mut KvSlot,
+    ) {
+        let ConditionWorkspace { text, ctx, kv } = ws;
+        let m = self.context(obj_geo, part_geo, f_cat, cat_tokens, f_part, part_tokens, text, ctx);
+        self.eps_model.fill_kv_slot(self.isa, ctx, m, slot, kv);
+    }
+
+    /// Steps T of the sampler.
+    pub fn steps(&self) -> usize {
+        self.schedule.t
+    }
+
+    /// Width of the grasp vector (61).
+    pub fn d_x(&self) -> usize {
+        self.eps_model.d_x()
+    }
+
+    /// One ancestral step t of the sampler for `b` candidates: ε̂ of the normalised grasps `x`
+    /// (`b × d_x`; candidate c conditioned on `kv` slot `slot_of[c]`) into `eps`, then every
+    /// candidate's update in place with its next noise vector from `noise[c]` (none at t = 0),
+    /// drawn through `z` (`d_x`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn denoise_step(
+        &self,
+        par: &dyn Parallel,
+        t: usize,
+        b: usize,
+        x: &mut [f32],
+        slot_of: &[usize],
+        kv: &KvCache,
+        ws: &mut DenoiserWorkspace,
+        eps: &mut [f32],
+        noise: &mut [NormalStream],
+        z: &mut [f32],
+    ) {
+        let d_x = self.d_x();
+        self.eps_model.forward(
+            self.isa,
+            par,
+            &x[..b * d_x],
+            b,
+            t,
+            slot_of,
+            kv,
+            ws,
+            &mut eps[..b * d_x],
+        );
+        for c in 0..b {
+            if t > 0 {
+                noise[c].fill(&mut z[..d_x]);
+            }
+            self.schedule.step(
+                t,
+                &mut x[c * d_x..(c + 1) * d_x],
+                &eps[c * d_x..(c + 1) * d_x],
+                &z[..d_x],
+            );
+        }
+    }
+
     /// Context tokens of one part (docs/MODEL.md, "Condition") into `ctx` (`m × context_dim`): the object's
     /// geometry tokens, the part's, then `cond_proj(F_cat_part)` for the category rows that are
     /// not masked. Returns `m` (= `2·tokens + rows`). `f_cat`/`f_part`: real tokens only.

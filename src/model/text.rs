@@ -46,18 +46,18 @@ pub struct TextWorkspace {
 }
 
 impl TextCrossAttention {
+    /// `text_xattn` and its sibling `cond_proj` (the loader is at the model's root).
     pub(super) fn load(l: &Loader<'_>, c: &ModelConfig) -> Result<Self, ModelError> {
+        let xattn = l.pp("text_xattn");
+        // each MLP is `Linear → ReLU → Linear`: modules 0 and 2
         let two = |m: &str| -> Result<[PackedLinear; 2], ModelError> {
-            Ok([
-                l.linear(&format!("text_xattn.{m}.0"), true)?,
-                l.linear(&format!("text_xattn.{m}.2"), true)?,
-            ])
+            Ok([xattn.pp(m).pp(0).linear(true)?, xattn.pp(m).pp(2).linear(true)?])
         };
         Ok(Self {
             q: two("mlp_q")?,
             k: two("mlp_k")?,
             v: two("mlp_v")?,
-            cond_proj: l.linear("cond_proj", true)?,
+            cond_proj: l.pp("cond_proj").linear(true)?,
             text_dim: c.text_dim,
             dim: c.xattn_dim,
             text_len: c.text_len,

@@ -1,0 +1,239 @@
+//! The stages of one request, in the order [`super::Engine::infer`] runs them
+//! (docs/ENGINE.md, "Stages and the split over threads"); each mirrors a step of the reference
+//! pipeline `tools/partdex_ref/pipeline.py`. Work is split over the pool only by
+//! [`for_each_share`] — whole encoder jobs, parts or candidates per thread — so no result
+//! depends on the thread count.
+
+use super::request::{warning, Candidate, InferError, PartStatus, Request, Response};
+use super::validate::TextInputs;
+use super::workspace::{CandidateId, Workspace};
+use super::Capacities;
+use crate::hand::lbs::HandLbs;
+use crate::limits::MAX_PARTS;
+use crate::model::Model;
+use crate::par::{for_each_share, Pool};
+use crate::rng::{
+    resample_indices, stream_seed, NormalStream, TAG_RESAMPLE_OBJECT, TAG_RESAMPLE_PART,
+};
+
+/// The parts a request's candidates come from (indices into its labels), in KV-slot order.
+pub(super) type UsedParts = heapless::Vec<usize, MAX_PARTS>;
+
+/// Sort the points into their parts (a point may belong to several), give every listed part its
+/// status in `resp.parts`, and return the usable ones: known label and at least
+/// `min_part_points` points. Fails if none is usable or the candidates would not fit.
+pub(super) fn split_parts(
+    ws: &mut Workspace,
+    caps: &Capacities,
+    req: &Request<'_>,
+    text: &TextInputs<'_>,
+    resp: &mut Response,
+) -> Result<UsedParts, InferError> {
+    let n_parts = req.part_labels.len();
+    for idx in ws.part_idx.iter_mut().take(n_parts) {
+        idx.clear();
+    }
+    for (i, &m) in req.part_mask.iter().enumerate() {
+        let mut bits = m;
+        while bits != 0 {
+            let n = bits.trailing_zeros() as usize;
+            ws.part_idx[n].push(i as u32);
+            bits &= bits - 1;
+        }
+    }
+    let mut used = UsedParts::new();
+    for n in 0..n_parts {
+        let points = ws.part_idx[n].len() as u32;
+        let status = if text.parts[n].is_none() {
+            PartStatus::UnknownLabel
+        } else if (points as usize) < req.min_part_points {
+            PartStatus::TooFewPoints { points }
+        } else {
+            let _ = used.push(n);
+            PartStatus::Used { points }
+        };
+        let _ = resp.parts.push(status);
+    }
+    if used.is_empty() {
+        return Err(InferError::NoUsablePart { min: req.min_part_points });
+    }
+    let k = req.samples_per_part;
+    if used.len() * k > caps.max_candidates {
+        let max = caps.max_candidates;
+        return Err(InferError::TooManyCandidates { parts: used.len(), samples: k, max });
+    }
+    Ok(used)
+}
+
+/// Resample the object and every used part to the encoders' `n_points` with their seeded
+/// index streams (docs/DETERMINISM.md) into the encoder jobs.
+pub(super) fn resample(ws: &mut Workspace, req: &Request<'_>, used: &UsedParts) {
+    let _span = tracing::debug_span!("resample").entered();
+    let seed = stream_seed(req.seed, TAG_RESAMPLE_OBJECT, 0, 0);
+    resample_indices(seed, req.points.len(), &mut ws.sel, &mut ws.resample_scratch);
+    for (o, &i) in ws.jobs[0].points.iter_mut().zip(&ws.sel) {
+        *o = req.points[i as usize];
+    }
+    for (slot, &n) in used.iter().enumerate() {
+        let idx = &ws.part_idx[n];
+        let seed = stream_seed(req.seed, TAG_RESAMPLE_PART, n as u64, 0);
+        resample_indices(seed, idx.len(), &mut ws.sel, &mut ws.resample_scratch);
+        for (o, &i) in ws.jobs[1 + slot].points.iter_mut().zip(&ws.sel) {
+            *o = req.points[idx[i as usize] as usize];
+        }
+    }
+}
+
+/// Run the encoders: job 0 (the object) once, then every used part; whole jobs per thread.
+pub(super) fn encode(model: &Model, pool: &Pool, ws: &mut Workspace, parts: usize) {
+    let _span = tracing::debug_span!("encode", jobs = 1 + parts).entered();
+    let jobs = &mut ws.jobs[..1 + parts];
+    for_each_share(pool, &mut ws.per_thread, jobs, 1, &|scratch, first, share| {
+        for (j, job) in (first..).zip(share) {
+            let tokens = if j == 0 {
+                model.encode_object(&job.points, &mut scratch.enc)
+            } else {
+                model.encode_part(&job.points, &mut scratch.enc)
+            };
+            job.tokens.copy_from_slice(tokens);
+        }
+    });
+}
+
+/// Every used part's condition: the text cross-attention of the category and part
+/// descriptions, the context tokens and their `attn2` keys/values in KV slot `slot`; whole
+/// parts per thread.
+pub(super) fn build_context(
+    model: &Model,
+    pool: &Pool,
+    ws: &mut Workspace,
+    text: &TextInputs<'_>,
+    used: &UsedParts,
+) {
+    let _span = tracing::debug_span!("context").entered();
+    let Workspace { per_thread, jobs, kv, .. } = ws;
+    let (jobs, cat) = (&*jobs, &text.category);
+    let slots = &mut kv.slots_mut()[..used.len()];
+    for_each_share(pool, per_thread, slots, 1, &|scratch, first, share| {
+        for (slot, kv_slot) in (first..).zip(share) {
+            let Some(part) = text.parts[used[slot]] else { continue };
+            let (obj, geo) = (&jobs[0].tokens, &jobs[1 + slot].tokens);
+            let (c, p) = ((cat.data, cat.tokens), (part.data, part.tokens));
+            model.part_condition(obj, geo, c.0, c.1, p.0, p.1, &mut scratch.cond, kv_slot);
+        }
+    });
+}
+
+/// The candidates — every used part × `samples` samples, ordered by part then sample — each
+/// with its own noise stream (docs/DETERMINISM.md), and their initial noise `x_T`.
+pub(super) fn draw_candidates(
+    model: &Model,
+    ws: &mut Workspace,
+    seed: u64,
+    used: &UsedParts,
+    samples: usize,
+) {
+    let d_x = model.d_x();
+    ws.cand.clear();
+    ws.slot_of.clear();
+    ws.streams.clear();
+    for (slot, &part) in used.iter().enumerate() {
+        for sample in 0..samples {
+            ws.cand.push(CandidateId { part, sample });
+            ws.slot_of.push(slot);
+            ws.streams.push(NormalStream::candidate(seed, part as u64, sample as u64));
+        }
+    }
+    for (c, stream) in ws.streams.iter_mut().enumerate() {
+        stream.fill(&mut ws.x[c * d_x..(c + 1) * d_x]);
+    }
+}
+
+/// The sampler: T ancestral steps over all candidates as one batch, then the denormalised
+/// grasps. Fails on the first non-finite grasp.
+pub(super) fn denoise(model: &Model, pool: &Pool, ws: &mut Workspace) -> Result<(), InferError> {
+    let _span = tracing::debug_span!("denoise").entered();
+    let (b, d_x) = (ws.cand.len(), model.d_x());
+    let Workspace { x, eps, z, streams, slot_of, kv, den, grasp, cand, .. } = ws;
+    for t in (0..model.steps()).rev() {
+        model.denoise_step(pool, t, b, x, slot_of, kv, den, eps, streams, z);
+    }
+    for c in 0..b {
+        let g = &mut grasp[c * d_x..(c + 1) * d_x];
+        model.normalizer.denormalise(&x[c * d_x..(c + 1) * d_x], g);
+        if g.iter().any(|x| !x.is_finite()) {
+            return Err(non_finite(cand[c]));
+        }
+    }
+    Ok(())
+}
+
+/// Pose every candidate's hand and score its consistency E with its part (λ = `req.lambda`);
+/// whole candidates per thread. Fails if a hand or an E is not finite (finite grasps can still
+/// overflow a vertex for absurd translations): nothing non-finite reaches the controller.
+pub(super) fn pose_and_score(
+    hand: &HandLbs,
+    pool: &Pool,
+    ws: &mut Workspace,
+    req: &Request<'_>,
+    d_x: usize,
+) -> Result<(), InferError> {
+    let _span = tracing::debug_span!("hand_and_select").entered();
+    let b = ws.cand.len();
+    let Workspace { per_thread, hands, grasp, cand, part_idx, e, .. } = ws;
+    let (grasp, cand, part_idx) = (&*grasp, &*cand, &*part_idx);
+    for_each_share(pool, per_thread, &mut hands[..b], 1, &|scratch, first, share| {
+        for (c, posed) in (first..).zip(share) {
+            let g = &grasp[c * d_x..(c + 1) * d_x];
+            hand.forward(g, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
+            hand.surface(&posed.verts, &mut scratch.surface);
+            let points = part_idx[cand[c].part].iter().map(|&i| req.points[i as usize]);
+            posed.e =
+                crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
+        }
+    });
+    for (c, posed) in hands[..b].iter().enumerate() {
+        let finite = posed.joints.iter().flatten().all(|v| v.is_finite())
+            && posed.verts.iter().flatten().all(|v| v.is_finite());
+        if !finite || !posed.e.is_finite() {
+            return Err(non_finite(cand[c]));
+        }
+        e[c] = posed.e;
+    }
+    Ok(())
+}
+
+/// The selected candidate: highest E, ties to the lowest index (docs/MODEL.md, "Consistency
+/// and selection").
+pub(super) fn select(ws: &Workspace) -> usize {
+    crate::select::select(&ws.e[..ws.cand.len()]).unwrap_or(0)
+}
+
+/// Every candidate, the selected hand and the plausibility flags (docs/ENGINE.md,
+/// "Plausibility warnings", read-only over the request and the selected hand) into `resp`.
+pub(super) fn fill_response(
+    ws: &Workspace,
+    best: usize,
+    d_x: usize,
+    req: &Request<'_>,
+    resp: &mut Response,
+) {
+    for (c, id) in ws.cand.iter().enumerate() {
+        let mut grasp = [0f32; 61];
+        grasp.copy_from_slice(&ws.grasp[c * d_x..c * d_x + 61]);
+        let (part, sample) = (id.part as u16, id.sample as u16);
+        resp.candidates.push(Candidate { part, sample, e: ws.e[c], grasp });
+    }
+    let chosen = &ws.hands[best];
+    resp.best = best;
+    resp.best_joints = chosen.joints;
+    resp.best_vertices.extend_from_slice(&chosen.verts);
+    if let Some(bounds) = warning::Bounds::of(req.points) {
+        resp.warnings = warning::object_bits(&bounds)
+            | warning::grasp_bits(&bounds, ws.e[best], &resp.best_vertices);
+    }
+}
+
+fn non_finite(c: CandidateId) -> InferError {
+    InferError::NonFiniteOutput { part: c.part, sample: c.sample }
+}
