@@ -268,3 +268,30 @@ fn non_finite_hand_is_a_status_not_a_grasp() {
     ));
     assert!(resp.best_vertices.iter().flatten().all(|v| v.is_finite()));
 }
+
+fn panic_in_every_job(_seed: u64, job: usize) {
+    panic!("injected fault in encoder job {job}");
+}
+
+#[test]
+fn a_panicking_pool_job_reaches_the_caller_and_the_engine_serves_on_unchanged() {
+    let r = OwnedRequest::from_fixture("tiny");
+    let mut fresh = engine("tiny", 2);
+    let mut want = fresh.response();
+    r.with(|q| fresh.infer(q, &mut want)).unwrap();
+
+    let mut e = engine("tiny", 2);
+    let mut resp = e.response();
+    e.inject_job_fault(Some(panic_in_every_job));
+    let caught = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        r.with(|q| e.infer(q, &mut resp))
+    }));
+    assert!(caught.is_err(), "the job's panic must reach the caller");
+    e.inject_job_fault(None);
+    r.with(|q| e.infer(q, &mut resp)).unwrap();
+    assert_eq!(resp.best, want.best);
+    for (a, b) in resp.candidates.iter().zip(&want.candidates) {
+        assert_eq!(a.e.to_bits(), b.e.to_bits());
+        assert!(a.grasp.iter().zip(&b.grasp).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+}

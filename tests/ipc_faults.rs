@@ -558,3 +558,47 @@ fn a_panic_while_answering_is_answered_internal_and_the_daemon_serves_on() {
     let stats = server.join().expect("serve thread").expect("serve");
     assert_eq!((stats.served, stats.errors), (3, 1));
 }
+
+/// Panics in an encoder job that runs on a pool worker thread, for [`PANIC_SEED`] only.
+fn panic_in_a_worker_job(seed: u64, job: usize) {
+    let on_worker = std::thread::current().name().is_some_and(|n| n.starts_with("partdex-worker"));
+    if seed == PANIC_SEED && on_worker {
+        panic!("injected fault in encoder job {job} on a worker thread");
+    }
+}
+
+#[test]
+fn a_panic_inside_a_pool_job_is_answered_internal_and_the_daemon_serves_on() {
+    let _serial = serial();
+    // the panic happens on a worker thread of the engine's pool, in the middle of a request:
+    // the pool hands it to the serving thread, which answers Internal
+    let p = prefix("poolpanic");
+    let server = {
+        let p = p.clone();
+        std::thread::spawn(move || {
+            let mut engine = common::model::engine("tiny", 2);
+            engine.inject_job_fault(Some(panic_in_a_worker_job));
+            let opts = partdex::ipc::server::ServeOptions {
+                prefix: p,
+                max_requests: Some(4),
+                ..Default::default()
+            };
+            partdex::ipc::server::serve(&mut engine, &opts)
+        })
+    };
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let client = Client::connect(&p, T).expect("connect");
+    let ask = |seed: u64| {
+        client
+            .call_raw(T, |r| tiny(r, &req, seed, 1))
+            .map(|r| (Status::from_code(r.status), r.n_candidates, r.best_e.to_bits()))
+            .expect("an answer")
+    };
+    let before = ask(1);
+    assert_eq!(before.0, Status::Ok);
+    assert_eq!(ask(PANIC_SEED).0, Status::Internal);
+    assert_eq!(ask(PANIC_SEED).0, Status::Internal, "every time, not once");
+    assert_eq!(ask(1), before, "the daemon serves on, with the same answer as before");
+    let stats = server.join().expect("serve thread").expect("serve");
+    assert_eq!((stats.served, stats.errors), (4, 2));
+}

@@ -107,7 +107,12 @@ pub struct Engine {
     caps: Capacities,
     ws: Workspace,
     pool: Pool,
+    job_fault: Option<JobFault>,
 }
+
+/// A fault-injection hook for tests: called with the request's seed and the job index inside
+/// every encoder job, on whichever pool thread runs it ([`Engine::inject_job_fault`]).
+pub type JobFault = fn(seed: u64, job: usize);
 
 impl std::fmt::Debug for Engine {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -132,7 +137,7 @@ impl Engine {
         }
         let ws = Workspace::new(&model, &hand, &caps);
         let pool = Pool::new(caps.threads, Duration::from_micros(200))?;
-        Ok(Self { model, bank, hand, caps, ws, pool })
+        Ok(Self { model, bank, hand, caps, ws, pool, job_fault: None })
     }
 
     /// The capacities this engine was created with.
@@ -153,6 +158,14 @@ impl Engine {
     /// The hand, shared (for callers that keep it while the engine serves requests).
     pub fn hand_shared(&self) -> Arc<HandLbs> {
         Arc::clone(&self.hand)
+    }
+
+    /// Test hook: run `hook` inside every encoder job of later requests (on the pool's worker
+    /// threads too), so that tests can make a job panic on purpose and check that the panic
+    /// reaches the caller of [`Engine::infer`] and that the engine (and the daemon) serve on.
+    #[doc(hidden)]
+    pub fn inject_job_fault(&mut self, hook: Option<JobFault>) {
+        self.job_fault = hook;
     }
 
     /// Worker threads of the pool (including the caller's).
@@ -185,7 +198,7 @@ impl Engine {
         let used = stages::split_parts(ws, &self.caps, req, &text, resp)?;
         stages::resample(ws, req, &used);
         let t2 = Instant::now();
-        stages::encode(&model, pool, ws, used.len());
+        stages::encode(&model, pool, ws, used.len(), self.job_fault.map(|f| (f, req.seed)));
         let t3 = Instant::now();
         stages::build_context(&model, pool, ws, &text, &used);
         let t4 = Instant::now();

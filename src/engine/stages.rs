@@ -85,11 +85,21 @@ pub(super) fn resample(ws: &mut Workspace, req: &Request<'_>, used: &UsedParts) 
 }
 
 /// Run the encoders: job 0 (the object) once, then every used part; whole jobs per thread.
-pub(super) fn encode(model: &Model, pool: &Pool, ws: &mut Workspace, parts: usize) {
+/// `fault` (tests only) is called in every job with the request's seed.
+pub(super) fn encode(
+    model: &Model,
+    pool: &Pool,
+    ws: &mut Workspace,
+    parts: usize,
+    fault: Option<(super::JobFault, u64)>,
+) {
     let _span = tracing::debug_span!("encode", jobs = 1 + parts).entered();
     let jobs = &mut ws.jobs[..1 + parts];
     for_each_share(pool, &mut ws.per_thread, jobs, 1, &|scratch, first, share| {
         for (j, job) in (first..).zip(share) {
+            if let Some((hook, seed)) = fault {
+                hook(seed, j);
+            }
             let tokens = if j == 0 {
                 model.encode_object(&job.points, &mut scratch.enc)
             } else {
