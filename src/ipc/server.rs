@@ -85,6 +85,24 @@ pub enum ServeError {
         /// The library's error.
         detail: String,
     },
+    /// An engine capacity exceeds what the shared-memory layouts carry (answers would be cut).
+    #[error("capacity {capacity} = {value} does not fit the IPC layouts (at most {layout}; docs/IPC.md, \"Layouts\")")]
+    Layout {
+        /// The capacity (`max_candidates`, …).
+        capacity: &'static str,
+        /// The engine's value.
+        value: usize,
+        /// What the layout holds.
+        layout: usize,
+    },
+    /// The hand's vertex count differs from the response layout's.
+    #[error("the hand has {verts} vertices; the IPC response layout holds exactly {layout}")]
+    HandVerts {
+        /// The hand's vertices.
+        verts: usize,
+        /// What the layout holds.
+        layout: usize,
+    },
     /// An option is out of range.
     #[error("option {option} = {value} is invalid: {reason}")]
     Option {
@@ -164,6 +182,28 @@ fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
             value: opts.queue_capacity,
             reason: "must be at least 1 and at most 4 per client (max_clients × 4)",
         });
+    }
+    Ok(())
+}
+
+/// Refuse an engine whose answers the layouts could not carry whole: more points, samples or
+/// candidates than [`crate::limits`]' layout sizes, or a hand whose vertex count is not the
+/// response's.
+fn check_engine(engine: &Engine) -> Result<(), ServeError> {
+    use crate::limits::{LAYOUT_CANDIDATES, LAYOUT_POINTS, LAYOUT_SAMPLES, LAYOUT_VERTS};
+    let c = engine.capacities();
+    for (capacity, value, layout) in [
+        ("max_points", c.max_points, LAYOUT_POINTS),
+        ("max_samples", c.max_samples, LAYOUT_SAMPLES),
+        ("max_candidates", c.max_candidates, LAYOUT_CANDIDATES),
+    ] {
+        if value > layout {
+            return Err(ServeError::Layout { capacity, value, layout });
+        }
+    }
+    let verts = engine.hand().hand.n_verts;
+    if verts != LAYOUT_VERTS {
+        return Err(ServeError::HandVerts { verts, layout: LAYOUT_VERTS });
     }
     Ok(())
 }
@@ -358,8 +398,12 @@ impl Daemon<'_> {
 }
 
 /// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
+///
+/// Refuses to start if an option is out of range or the engine's capacities do not fit the
+/// layouts ([`ServeError::Layout`], [`ServeError::HandVerts`]).
 pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, ServeError> {
     check_options(opts)?;
+    check_engine(engine)?;
     let node = NodeBuilder::new()
         .name(&"partdex-infer".try_into().map_err(ipc("node name"))?)
         .create::<ipc::Service>()
@@ -380,63 +424,19 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         model_id,
         before_work: opts.before_work,
     };
-    let mut next_cleanup = Instant::now();
-    // heartbeat, dead-node cleanup (a killed client's ports stay registered until someone
-    // removes them) and the stop conditions; run between answers too, so that neither a
-    // signal nor the cleanup waits for the queue to run dry
-    let mut maintain = |d: &Daemon<'_>| -> bool {
-        if Instant::now() >= next_cleanup {
-            let _ = node.try_cleanup_dead_nodes();
-            next_cleanup = Instant::now() + opts.heartbeat;
-        }
-        if opts.max_requests.is_some_and(|m| d.ports.heartbeat.beat().stats().served >= m) {
-            return false;
-        }
-        if node.wait(Duration::ZERO).is_err() {
-            tracing::info!("termination requested");
-            return false;
-        }
-        true
-    };
+    let mut upkeep = Upkeep { node: &node, opts, next_cleanup: Instant::now() };
     'serving: loop {
         // take in, answer one, take in again: a request waits behind at most the requests
         // that were queued when it was taken in
         let mut got = d.take_in();
         while d.answer_next() {
             got |= d.take_in();
-            if !maintain(&d) {
+            if !upkeep.go_on(&d) {
                 break 'serving;
             }
         }
-        if !maintain(&d) {
+        if !upkeep.go_on(&d) || !idle(&d, &mut upkeep, got) {
             break;
-        }
-        let server = &d.ports.server;
-        if got && opts.wait == WaitMode::SpinThenBlock {
-            let until = Instant::now() + opts.spin;
-            while Instant::now() < until && !server.has_requests().unwrap_or(true) {
-                std::hint::spin_loop();
-            }
-            if server.has_requests().unwrap_or(false) {
-                continue;
-            }
-        }
-        match opts.wait {
-            WaitMode::Spin => std::hint::spin_loop(),
-            _ => {
-                let timeout = Duration::from_millis(100).min(opts.heartbeat);
-                if server.has_requests().unwrap_or(false) {
-                    continue;
-                }
-                if let Err(e) =
-                    d.ports.listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100)))
-                {
-                    tracing::info!(error = ?e, "wait interrupted");
-                    if !maintain(&d) {
-                        break;
-                    }
-                }
-            }
         }
     }
     let s = d.ports.heartbeat.beat().stats();
@@ -448,6 +448,62 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         "stopped"
     );
     Ok(s)
+}
+
+/// What runs between answers too, so that neither a signal nor the cleanup waits for the
+/// queue to run dry: dead-node cleanup (a killed client's ports stay registered until someone
+/// removes them) once per heartbeat period, and the stop conditions.
+struct Upkeep<'n> {
+    node: &'n Node<ipc::Service>,
+    opts: &'n ServeOptions,
+    next_cleanup: Instant,
+}
+
+impl Upkeep<'_> {
+    /// Do the periodic work; false when the daemon must stop (signal or `max_requests`).
+    fn go_on(&mut self, d: &Daemon<'_>) -> bool {
+        if Instant::now() >= self.next_cleanup {
+            let _ = self.node.try_cleanup_dead_nodes();
+            self.next_cleanup = Instant::now() + self.opts.heartbeat;
+        }
+        if self.opts.max_requests.is_some_and(|m| d.ports.heartbeat.beat().stats().served >= m) {
+            return false;
+        }
+        if self.node.wait(Duration::ZERO).is_err() {
+            tracing::info!("termination requested");
+            return false;
+        }
+        true
+    }
+}
+
+/// Wait for the next request as `--wait` says (spin a while after work if `got`, then block on
+/// the listener with a timeout of at most 100 ms and the heartbeat period). False when the
+/// daemon must stop.
+fn idle(d: &Daemon<'_>, upkeep: &mut Upkeep<'_>, got: bool) -> bool {
+    let (opts, server) = (upkeep.opts, &d.ports.server);
+    if got && opts.wait == WaitMode::SpinThenBlock {
+        let until = Instant::now() + opts.spin;
+        while Instant::now() < until && !server.has_requests().unwrap_or(true) {
+            std::hint::spin_loop();
+        }
+        if server.has_requests().unwrap_or(false) {
+            return true;
+        }
+    }
+    if opts.wait == WaitMode::Spin {
+        std::hint::spin_loop();
+        return true;
+    }
+    let timeout = Duration::from_millis(100).min(opts.heartbeat);
+    if server.has_requests().unwrap_or(false) {
+        return true;
+    }
+    if let Err(e) = d.ports.listener.timed_wait(|_| {}, timeout.max(Duration::from_micros(100))) {
+        tracing::info!(error = ?e, "wait interrupted");
+        return upkeep.go_on(d);
+    }
+    true
 }
 
 /// Loan a response for `active`, let `fill` write it, stamp the identity, sequence and
