@@ -265,6 +265,28 @@ impl ModelConfig {
     /// then the derived totals ([`ModelConfig::parameter_count`],
     /// [`ModelConfig::buffer_floats`], [`ModelConfig::encoder_macs`]) against their budgets.
     pub fn validate(&self) -> Result<(), String> {
+        self.validate_encoder_sizes()?;
+        self.validate_widths()?;
+        self.validate_consistency()?;
+        // derived totals (every factor is bounded above, so none of these overflow)
+        for (what, v, hi) in [
+            ("parameter count", self.parameter_count(), bounds::MAX_PARAMETERS),
+            (
+                "buffer size (f32 values)",
+                self.buffer_floats(bounds::MAX_STEPS),
+                bounds::MAX_BUFFER_FLOATS,
+            ),
+            ("encoder multiply-adds per cloud", self.encoder_macs(), bounds::MAX_ENCODER_MACS),
+        ] {
+            if v > hi {
+                return Err(format!("{what} {v} exceeds the budget {hi}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The set-abstraction lists: one entry per layer in each, every size and radius bounded.
+    fn validate_encoder_sizes(&self) -> Result<(), String> {
         use bounds::*;
         let n = self.sa_npoint.len();
         if n == 0 || n > MAX_SA_LAYERS {
@@ -280,13 +302,6 @@ impl ModelConfig {
                 return Err(format!("{k} has {len} layers, sa_npoint has {n}"));
             }
         }
-        let in_range = |k: &str, v: usize, lo: usize, hi: usize| {
-            if (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(format!("{k} = {v} is outside {lo}..={hi}"))
-            }
-        };
         in_range("n_points", self.n_points, 1, MAX_N_POINTS)?;
         for (i, &v) in self.sa_npoint.iter().enumerate() {
             in_range(&format!("sa_npoint[{i}]"), v, 1, MAX_SA_NPOINT)?;
@@ -310,6 +325,12 @@ impl ModelConfig {
                 return Err(format!("{k}[{i}] = {r} m is outside (0, {MAX_RADIUS_M}] m"));
             }
         }
+        Ok(())
+    }
+
+    /// The text, attention and denoiser widths.
+    fn validate_widths(&self) -> Result<(), String> {
+        use bounds::*;
         for (k, v, hi) in [
             ("text_dim", self.text_dim, MAX_TEXT_DIM),
             ("text_len", self.text_len, MAX_TEXT_LEN),
@@ -324,7 +345,12 @@ impl ModelConfig {
         ] {
             in_range(k, v, 1, hi)?;
         }
-        in_range("heads × dim_head", self.heads * self.dim_head, 1, MAX_INNER)?;
+        in_range("heads × dim_head", self.heads * self.dim_head, 1, MAX_INNER)
+    }
+
+    /// How the sizes must fit together (called after the bounds, so indexing is safe).
+    fn validate_consistency(&self) -> Result<(), String> {
+        let n = self.sa_npoint.len();
         if self.sa_npoint[0] > self.n_points {
             return Err(format!(
                 "sa_npoint[0] = {} exceeds n_points = {}",
@@ -342,16 +368,6 @@ impl ModelConfig {
         }
         if self.d_x != 61 {
             return Err(format!("d_x is {}, the MANO grasp vector has 61", self.d_x));
-        }
-        // derived totals (every factor is bounded above, so none of these overflow)
-        for (what, v, hi) in [
-            ("parameter count", self.parameter_count(), MAX_PARAMETERS),
-            ("buffer size (f32 values)", self.buffer_floats(MAX_STEPS), MAX_BUFFER_FLOATS),
-            ("encoder multiply-adds per cloud", self.encoder_macs(), MAX_ENCODER_MACS),
-        ] {
-            if v > hi {
-                return Err(format!("{what} {v} exceeds the budget {hi}"));
-            }
         }
         Ok(())
     }
@@ -534,6 +550,15 @@ fn norm(s: &mut Vec<TensorSpec>, name: &str, c: usize) {
         kind: TensorKind::NormBias,
         fan_in: 0,
     });
+}
+
+/// `Ok` if `lo ≤ v ≤ hi`, else a message naming `k` and the range.
+fn in_range(k: &str, v: usize, lo: usize, hi: usize) -> Result<(), String> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{k} = {v} is outside {lo}..={hi}"))
+    }
 }
 
 #[cfg(test)]

@@ -16,6 +16,9 @@ use crate::error::LoadError;
 use crate::synth::synth_tensor;
 use crate::tensor_file::{StoredDtype, TensorFile};
 
+/// The schedule check lives with the sampler; re-exported for the file loader's callers.
+pub use crate::diffusion::{validate_schedule, MIN_ALPHA_BAR};
+
 /// The format tag of model files.
 pub const MODEL_FORMAT: &str = "partdex/1";
 
@@ -185,10 +188,6 @@ impl ModelWeights {
     }
 }
 
-/// Smallest ᾱ_{T−1} a schedule may reach: x̂₀'s coefficient √(1/ᾱ) stays ≤ 10⁶, so the f32
-/// update keeps meaningful digits (docs/FORMATS.md, "Config bounds").
-pub const MIN_ALPHA_BAR: f64 = 1e-12;
-
 /// Normaliser scales must satisfy `MIN_NORMALISER_SCALE ≤ |scale| ≤ MAX_NORMALISER_SCALE`
 /// (radians, β units and metres per unit of the normalised grasp; the shipped model's lie in
 /// 0.01..1.4).
@@ -198,40 +197,6 @@ pub const MAX_NORMALISER_SCALE: f32 = 10.0;
 /// Normaliser offsets must satisfy `|offset| ≤ MAX_NORMALISER_OFFSET` (radians, β units, metres;
 /// request coordinates are bounded by 10 m, docs/DECISIONS.md).
 pub const MAX_NORMALISER_OFFSET: f32 = 10.0;
-
-/// Check a schedule's parameters (docs/MODEL.md, "Diffusion"): kind `linear`, 2 ≤ T ≤
-/// [`crate::config::bounds::MAX_STEPS`], finite betas with 0 < β_start ≤ β_end < 1 (the linear
-/// schedule is non-decreasing), and ᾱ_t = ∏(1 − β_i) strictly decreasing in
-/// [[`MIN_ALPHA_BAR`], 1). The message names the offending value.
-pub fn validate_schedule(s: &ScheduleConfig) -> Result<(), String> {
-    let max_t = crate::config::bounds::MAX_STEPS;
-    if s.kind != "linear" {
-        return Err(format!("kind {:?} is not supported (only \"linear\")", s.kind));
-    }
-    if !(2..=max_t).contains(&s.t) {
-        return Err(format!("T = {} is outside 2..={max_t}", s.t));
-    }
-    let ok = |b: f64| b.is_finite() && b > 0.0 && b < 1.0;
-    if !ok(s.beta_start) || !ok(s.beta_end) || s.beta_start > s.beta_end {
-        return Err(format!(
-            "betas {}..{} must be finite and satisfy 0 < start <= end < 1",
-            s.beta_start, s.beta_end
-        ));
-    }
-    let mut abar = 1.0f64;
-    for i in 0..s.t {
-        let b = s.beta_start + (s.beta_end - s.beta_start) * i as f64 / (s.t - 1) as f64;
-        let next = abar * (1.0 - b);
-        if !(b > 0.0 && b < 1.0 && next < abar && next >= MIN_ALPHA_BAR) {
-            return Err(format!(
-                "alpha_bar of step {i} is {next:e}: must decrease strictly and stay >= {MIN_ALPHA_BAR:e} \
-                 (too many steps or too large betas)"
-            ));
-        }
-        abar = next;
-    }
-    Ok(())
-}
 
 fn check_values(path: &Path, name: &str, kind: TensorKind, data: &[f32]) -> Result<(), LoadError> {
     let bad = |reason: String| LoadError::BadValues {

@@ -8,6 +8,44 @@
 
 use crate::config::ScheduleConfig;
 
+/// Smallest ᾱ_{T−1} a schedule may reach: x̂₀'s coefficient √(1/ᾱ) stays ≤ 10⁶, so the f32
+/// update keeps meaningful digits (docs/FORMATS.md, "Config bounds").
+pub const MIN_ALPHA_BAR: f64 = 1e-12;
+
+/// Check a schedule's parameters (docs/MODEL.md, "Diffusion"): kind `linear`, 2 ≤ T ≤
+/// [`crate::config::bounds::MAX_STEPS`], finite betas with 0 < β_start ≤ β_end < 1 (the linear
+/// schedule is non-decreasing), and ᾱ_t = ∏(1 − β_i) strictly decreasing in
+/// [[`MIN_ALPHA_BAR`], 1). The message names the offending value.
+pub fn validate_schedule(s: &ScheduleConfig) -> Result<(), String> {
+    let max_t = crate::config::bounds::MAX_STEPS;
+    if s.kind != "linear" {
+        return Err(format!("kind {:?} is not supported (only \"linear\")", s.kind));
+    }
+    if !(2..=max_t).contains(&s.t) {
+        return Err(format!("T = {} is outside 2..={max_t}", s.t));
+    }
+    let ok = |b: f64| b.is_finite() && b > 0.0 && b < 1.0;
+    if !ok(s.beta_start) || !ok(s.beta_end) || s.beta_start > s.beta_end {
+        return Err(format!(
+            "betas {}..{} must be finite and satisfy 0 < start <= end < 1",
+            s.beta_start, s.beta_end
+        ));
+    }
+    let mut abar = 1.0f64;
+    for i in 0..s.t {
+        let b = s.beta_start + (s.beta_end - s.beta_start) * i as f64 / (s.t - 1) as f64;
+        let next = abar * (1.0 - b);
+        if !(b > 0.0 && b < 1.0 && next < abar && next >= MIN_ALPHA_BAR) {
+            return Err(format!(
+                "alpha_bar of step {i} is {next:e}: must decrease strictly and stay >= {MIN_ALPHA_BAR:e} \
+                 (too many steps or too large betas)"
+            ));
+        }
+        abar = next;
+    }
+    Ok(())
+}
+
 /// Per-step coefficients (f32, index t = 0..T−1).
 #[derive(Debug, Clone)]
 pub struct Schedule {
@@ -31,7 +69,7 @@ impl Schedule {
     /// Compute and validate the coefficients: finite, ᾱ strictly decreasing in (0, 1),
     /// coefficients in [0, ∞) with c1 + c2·… sane, σ ≥ 0.
     pub fn new(c: &ScheduleConfig) -> Result<Self, String> {
-        crate::weights::validate_schedule(c)?;
+        validate_schedule(c)?;
         let n = c.t;
         let betas: Vec<f64> = (0..n)
             .map(|i| c.beta_start + (c.beta_end - c.beta_start) * i as f64 / (n - 1) as f64)
