@@ -211,7 +211,7 @@ pub struct DenoiserWorkspace {
 
 fn par_linear(
     par: &dyn Parallel,
-    v: Isa,
+    isa: Isa,
     lin: &PackedLinear,
     x: &[f32],
     m: usize,
@@ -230,7 +230,7 @@ fn par_linear(
         }
         let (p0, p1) = share(panels, t, threads);
         // SAFETY: buffers checked above; threads write disjoint panel ranges of `out`.
-        unsafe { lin.forward_panels_raw(v, xp.get(), k, m, op.get(), n, epi, p0, p1) };
+        unsafe { lin.forward_panels_raw(isa, xp.get(), k, m, op.get(), n, epi, p0, p1) };
     });
 }
 
@@ -289,7 +289,7 @@ impl EpsModel {
         l: &Loader<'_>,
         c: &ModelConfig,
         steps: usize,
-        v: Isa,
+        isa: Isa,
     ) -> Result<Vec<f32>, ModelError> {
         let (d, te) = (c.d_model, c.time_dim());
         let half = d / 2;
@@ -305,12 +305,12 @@ impl EpsModel {
         let te0 = l.pp("time_embed.0").linear(true)?;
         let te2 = l.pp("time_embed.2").linear(true)?;
         let mut h = vec![0f32; steps * te];
-        te0.forward(v, &sin, d, steps, &mut h, te, Epilogue::None);
+        te0.forward(isa, &sin, d, steps, &mut h, te, Epilogue::None);
         for x in &mut h {
             *x = partdex_kernels::math::silu(*x);
         }
         let mut e = vec![0f32; steps * te];
-        te2.forward(v, &h, te, steps, &mut e, te, Epilogue::None);
+        te2.forward(isa, &h, te, steps, &mut e, te, Epilogue::None);
         for x in &mut e {
             *x = partdex_kernels::math::silu(*x); // emb_layers = SiLU → Linear
         }
@@ -318,7 +318,7 @@ impl EpsModel {
         let mut tmp = vec![0f32; steps * d];
         for b in 0..c.n_blocks {
             let lin = l.pp("layers").pp(2 * b).pp("emb_layers.1").linear(true)?;
-            lin.forward(v, &e, te, steps, &mut tmp, d, Epilogue::None);
+            lin.forward(isa, &e, te, steps, &mut tmp, d, Epilogue::None);
             for t in 0..steps {
                 table[(t * c.n_blocks + b) * d..(t * c.n_blocks + b + 1) * d]
                     .copy_from_slice(&tmp[t * d..(t + 1) * d]);
@@ -461,7 +461,7 @@ impl EpsModel {
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
-        v: Isa,
+        isa: Isa,
         par: &dyn Parallel,
         x: &[f32],
         b: usize,
@@ -476,10 +476,10 @@ impl EpsModel {
         let nb = self.res.len();
         let DenoiserWorkspace { h, t1, t2, z, u, q, a, f, g, scores, .. } = ws;
         // per-row norms, split over the threads by rows
-        let gn = |src: &[f32], dst: &mut [f32], n: &Norm, eps: f32, act: bool| {
+        let gn = |src: &[f32], dst: &mut [f32], n: &Norm, epsilon: f32, silu: bool| {
             par_rows(par, b, d, dst, &|r0, r1, o| {
                 group_norm(
-                    v,
+                    isa,
                     &src[r0 * d..r1 * d],
                     o,
                     r1 - r0,
@@ -487,15 +487,15 @@ impl EpsModel {
                     GN_GROUPS,
                     &n.gamma,
                     &n.beta,
-                    eps,
-                    act,
+                    epsilon,
+                    silu,
                 )
             })
         };
         let ln = |src: &[f32], dst: &mut [f32], n: &Norm| {
             par_rows(par, b, inner, dst, &|r0, r1, o| {
                 layer_norm(
-                    v,
+                    isa,
                     &src[r0 * inner..r1 * inner],
                     o,
                     r1 - r0,
@@ -506,7 +506,7 @@ impl EpsModel {
                 )
             })
         };
-        par_linear(par, v, &self.in_layer, x, b, h, Epilogue::None);
+        par_linear(par, isa, &self.in_layer, x, b, h, Epilogue::None);
         for i in 0..nb {
             let r = &self.res[i];
             gn(&*h, &mut *t1, &r.gn1, 1e-5, true);
@@ -514,29 +514,29 @@ impl EpsModel {
             for row in t2[..b * d].chunks_exact_mut(d) {
                 row.copy_from_slice(emb);
             }
-            par_linear(par, v, &r.lin1, t1, b, t2, Epilogue::Accumulate);
+            par_linear(par, isa, &r.lin1, t1, b, t2, Epilogue::Accumulate);
             gn(&*t2, &mut *t1, &r.gn2, 1e-5, true);
-            par_linear(par, v, &r.lin2, t1, b, h, Epilogue::Accumulate);
+            par_linear(par, isa, &r.lin2, t1, b, h, Epilogue::Accumulate);
 
             let s = &self.transformers[i];
             gn(&*h, &mut *t1, &s.gn, 1e-6, false);
-            par_linear(par, v, &s.proj_in, t1, b, z, Epilogue::None);
+            par_linear(par, isa, &s.proj_in, t1, b, z, Epilogue::None);
             ln(&*z, &mut *u, &s.ln1);
-            par_linear(par, v, &s.attn1, u, b, z, Epilogue::Accumulate);
+            par_linear(par, isa, &s.attn1, u, b, z, Epilogue::Accumulate);
             ln(&*z, &mut *u, &s.ln2);
-            par_linear(par, v, &s.to_q, u, b, q, Epilogue::None);
-            self.attend_all(v, par, q, b, i, slot_of, kv, scores, a);
-            par_linear(par, v, &s.to_out, a, b, z, Epilogue::Accumulate);
+            par_linear(par, isa, &s.to_q, u, b, q, Epilogue::None);
+            self.attend_all(isa, par, q, b, i, slot_of, kv, scores, a);
+            par_linear(par, isa, &s.to_out, a, b, z, Epilogue::Accumulate);
             ln(&*z, &mut *u, &s.ln3);
-            par_linear(par, v, &s.ff1, u, b, f, Epilogue::None);
+            par_linear(par, isa, &s.ff1, u, b, f, Epilogue::None);
             par_rows(par, b, ff, g, &|r0, r1, o| {
-                geglu(v, &f[r0 * 2 * ff..r1 * 2 * ff], o, r1 - r0, ff)
+                geglu(isa, &f[r0 * 2 * ff..r1 * 2 * ff], o, r1 - r0, ff)
             });
-            par_linear(par, v, &s.ff2, g, b, z, Epilogue::Accumulate);
-            par_linear(par, v, &s.proj_out, z, b, h, Epilogue::Accumulate);
+            par_linear(par, isa, &s.ff2, g, b, z, Epilogue::Accumulate);
+            par_linear(par, isa, &s.proj_out, z, b, h, Epilogue::Accumulate);
         }
         gn(&*h, &mut *t1, &self.out_gn, 1e-5, true);
-        par_linear(par, v, &self.out_layer, t1, b, eps, Epilogue::None);
+        par_linear(par, isa, &self.out_layer, t1, b, eps, Epilogue::None);
     }
 
     /// `attn2` of block `block` for every candidate: candidate c's query row attends to the

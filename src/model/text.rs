@@ -16,9 +16,9 @@ use crate::config::ModelConfig;
 /// The text cross-attention and the projection of its output to context tokens.
 #[derive(Debug)]
 pub struct TextCrossAttention {
-    q: [PackedLinear; 2],
-    k: [PackedLinear; 2],
-    v: [PackedLinear; 2],
+    mlp_q: [PackedLinear; 2],
+    mlp_k: [PackedLinear; 2],
+    mlp_v: [PackedLinear; 2],
     cond_proj: PackedLinear,
     /// Embedding width T_d.
     pub text_dim: usize,
@@ -54,9 +54,9 @@ impl TextCrossAttention {
             Ok([xattn.pp(m).pp(0).linear(true)?, xattn.pp(m).pp(2).linear(true)?])
         };
         Ok(Self {
-            q: two("mlp_q")?,
-            k: two("mlp_k")?,
-            v: two("mlp_v")?,
+            mlp_q: two("mlp_q")?,
+            mlp_k: two("mlp_k")?,
+            mlp_v: two("mlp_v")?,
             cond_proj: l.pp("cond_proj").linear(true)?,
             text_dim: c.text_dim,
             dim: c.xattn_dim,
@@ -92,7 +92,7 @@ impl TextCrossAttention {
 
     fn mlp(
         &self,
-        v: Isa,
+        isa: Isa,
         m: &[PackedLinear; 2],
         x: &[f32],
         rows: usize,
@@ -100,8 +100,8 @@ impl TextCrossAttention {
         out: &mut [f32],
     ) {
         let (d, td) = (self.dim, self.text_dim);
-        m[0].forward(v, &x[..rows * td], td, rows, &mut hidden[..rows * d], d, Epilogue::Relu);
-        m[1].forward(v, &hidden[..rows * d], d, rows, &mut out[..rows * d], d, Epilogue::None);
+        m[0].forward(isa, &x[..rows * td], td, rows, &mut hidden[..rows * d], d, Epilogue::Relu);
+        m[1].forward(isa, &hidden[..rows * d], d, rows, &mut out[..rows * d], d, Epilogue::None);
     }
 
     /// Compute `F_cat_part` into `ws.f_cat_part` and its `cond_proj` into `ctx_rows`
@@ -110,7 +110,7 @@ impl TextCrossAttention {
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
-        v: Isa,
+        isa: Isa,
         f_cat: &[f32],
         cat_tokens: usize,
         f_part: &[f32],
@@ -127,9 +127,9 @@ impl TextCrossAttention {
         ws.part[..rows_k * td].fill(0.0);
         ws.part[..tp * td].copy_from_slice(&f_part[..tp * td]);
         let TextWorkspace { cat, part, hidden, q, k, vv, scores, valid, f_cat_part } = ws;
-        self.mlp(v, &self.q, cat, rows_q, hidden, q);
-        self.mlp(v, &self.k, part, rows_k, hidden, k);
-        self.mlp(v, &self.v, part, rows_k, hidden, vv);
+        self.mlp(isa, &self.mlp_q, cat, rows_q, hidden, q);
+        self.mlp(isa, &self.mlp_k, part, rows_k, hidden, k);
+        self.mlp(isa, &self.mlp_v, part, rows_k, hidden, vv);
         // scores = Q Kᵀ / √d: one linear-like product per query row, k-order fixed
         let scale = 1.0 / (d as f32).sqrt();
         valid[..rows_k].fill(true);
@@ -144,7 +144,7 @@ impl TextCrossAttention {
                 }
                 *s = acc * scale;
             }
-            masked_softmax(v, sr, &valid[..rows_k]);
+            masked_softmax(isa, sr, &valid[..rows_k]);
             let o = &mut f_cat_part[r * d..(r + 1) * d];
             o.fill(0.0);
             for (j, p) in sr.iter().enumerate() {
@@ -154,7 +154,7 @@ impl TextCrossAttention {
             }
         }
         self.cond_proj.forward(
-            v,
+            isa,
             &f_cat_part[..rows_q * d],
             d,
             rows_q,
