@@ -14,6 +14,15 @@ use crate::tensor_file::{StoredDtype, TensorFile};
 /// The format tag of bank files.
 pub const BANK_FORMAT: &str = "partdex-bank/1";
 
+/// What [`Bank::find_category`] did not find.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MissingText {
+    /// No description of the category at all.
+    Category,
+    /// The category has descriptions, but none for the task.
+    Task,
+}
+
 /// One description's token features: `tokens × dim` f32, row-major.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Embedding<'a> {
@@ -177,12 +186,23 @@ impl Bank {
         task: &str,
         variant: usize,
     ) -> Result<Embedding<'_>, BankError> {
-        let tasks =
-            self.cats.get(category).ok_or_else(|| BankError::UnknownCategory(category.into()))?;
-        let vars = tasks.get(task).ok_or_else(|| BankError::UnknownTask {
-            category: category.into(),
-            task: task.into(),
-        })?;
+        self.find_category(category, task, variant).map_err(|missing| match missing {
+            MissingText::Category => BankError::UnknownCategory(category.into()),
+            MissingText::Task => {
+                BankError::UnknownTask { category: category.into(), task: task.into() }
+            }
+        })
+    }
+
+    /// Like [`Bank::category`], without allocating on either outcome (the engine's path).
+    pub fn find_category(
+        &self,
+        category: &str,
+        task: &str,
+        variant: usize,
+    ) -> Result<Embedding<'_>, MissingText> {
+        let tasks = self.cats.get(category).ok_or(MissingText::Category)?;
+        let vars = tasks.get(task).ok_or(MissingText::Task)?;
         Ok(self.embedding(&vars[variant % vars.len()]))
     }
 

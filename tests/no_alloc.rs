@@ -116,4 +116,13 @@ fn infer_does_not_allocate_after_warm_up() {
     ON.store(false, Ordering::SeqCst);
     assert!(e.is_err());
     assert_eq!(ALLOCS.load(Ordering::SeqCst), 0);
+    // nor do an unknown category or task (the bank lookup used to build String errors)
+    for (category, task) in [("teapot", "use"), ("pen", "juggle")] {
+        let unknown = Request { category, task, ..req };
+        ON.store(true, Ordering::SeqCst);
+        let e = eng.infer(&unknown, &mut resp);
+        ON.store(false, Ordering::SeqCst);
+        assert!(e.is_err(), "{category}/{task}");
+        assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "{category}/{task}: allocations");
+    }
 }

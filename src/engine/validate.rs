@@ -3,7 +3,7 @@
 
 use super::request::{InferError, LabelField, Request};
 use super::Capacities;
-use crate::bank::{variant_for_seed, Bank, BankError, Embedding};
+use crate::bank::{variant_for_seed, Bank, Embedding, MissingText};
 use crate::limits::{MAX_COORD, MAX_LABEL, MAX_LAMBDA, MAX_PARTS};
 
 /// A request's description embeddings: the category–task description (variant `variant`) and,
@@ -98,9 +98,9 @@ fn points(req: &Request<'_>) -> Result<(), InferError> {
 fn descriptions<'b>(bank: &'b Bank, req: &Request<'_>) -> Result<TextInputs<'b>, InferError> {
     let n_var = bank.n_category_variants(req.category, req.task);
     let variant = variant_for_seed(req.seed, n_var);
-    let category = bank.category(req.category, req.task, variant).map_err(|e| match e {
-        BankError::UnknownTask { .. } => InferError::unknown_task(req.category, req.task),
-        _ => InferError::unknown_category(req.category),
+    let category = bank.find_category(req.category, req.task, variant).map_err(|m| match m {
+        MissingText::Task => InferError::unknown_task(req.category, req.task),
+        MissingText::Category => InferError::unknown_category(req.category),
     })?;
     let mut parts = [None; MAX_PARTS];
     for (n, l) in req.part_labels.iter().enumerate() {
