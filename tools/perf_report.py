@@ -1,96 +1,9 @@
 #!/usr/bin/env python3
-"""FLOPs and weight bytes per stage, computed from a config (SPEC §12), and the latency-scaling
-plot from `partdex-infer bench --json` output.
+"""Entry script of ``partdex_tools.perf_report`` (the tool's docstring and ``--help`` say what it does)."""
 
-  tools/.venv/bin/python tools/perf_report.py --config paper-minilm --cat-tokens 40 --parts 5
-  target/release/partdex-infer bench --json --sweep 1x1,1x2,1x4,1x8,2x8,4x8 > /tmp/b.json
-  tools/.venv/bin/python tools/perf_report.py --plot /tmp/b.json --out docs/scaling.png
-"""
-
-from __future__ import annotations
-
-import argparse
-import json
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from partdex_ref.config import get_config  # noqa: E402
-
-
-def stage_costs(cfg, cat_tokens=40, part_tokens=20, parts=5, samples=1, steps=100):
-    """(name, GFLOP, weight MB f32) per stage of one request."""
-    enc = 0
-    c_prev = 0
-    for npnt, ns, widths in zip(cfg["sa_npoint"], cfg["sa_nsample"], cfg["sa_mlps"]):
-        c_in = 3 + c_prev
-        macs = 0
-        for w in widths:
-            macs += c_in * w
-            c_in = w
-        enc += npnt * ns * macs
-        c_prev = widths[-1]
-    enc_w = sum((3 + ([0] + [m[-1] for m in cfg["sa_mlps"]])[i]) * cfg["sa_mlps"][i][0] + sum(a * b for a, b in zip(cfg["sa_mlps"][i], cfg["sa_mlps"][i][1:])) for i in range(len(cfg["sa_mlps"])))
-    d, inner, td, xd, ctx = cfg["d_model"], cfg["heads"] * cfg["dim_head"], cfg["text_dim"], cfg["xattn_dim"], cfg["context_dim"]
-    te, ff = d * cfg["time_embed_mult"], inner * cfg["ff_mult"]
-    tc = min(cat_tokens, cfg["text_len"]) if cfg["text_mask"] else cfg["text_len"]
-    tp = min(part_tokens, cfg["text_len"]) if cfg["text_mask"] else cfg["text_len"]
-    text = tc * (td * xd + xd * xd) + 2 * tp * (td * xd + xd * xd) + 2 * tc * tp * xd + tc * xd * ctx
-    m = 2 * cfg["sa_npoint"][-1] + tc
-    kv = cfg["n_blocks"] * 2 * m * ctx * inner
-    step_w = cfg["d_x"] * d + d * cfg["d_x"] + cfg["n_blocks"] * (2 * d * d + 2 * d * inner + 3 * inner * inner + inner * 2 * ff + ff * inner)
-    attn = cfg["n_blocks"] * 2 * inner * m
-    b = parts * samples
-    rows = [
-        ("encoders (object + parts)", 2 * enc * (1 + parts) / 1e9, 4 * enc_w * 2 / 1e6),
-        ("text cross-attention (per request)", 2 * text * parts / 1e9, 4 * (3 * (td * xd + xd * xd) + xd * ctx) / 1e6),
-        ("context k/v (per request)", 2 * kv * parts / 1e9, 4 * cfg["n_blocks"] * 2 * ctx * inner / 1e6),
-        (f"denoiser step, B = {b}", 2 * (step_w + attn) * b / 1e9, 4 * step_w / 1e6),
-        (f"denoising loop, {steps} steps", 2 * (step_w + attn) * b * steps / 1e9, 4 * step_w * steps / 1e6),
-    ]
-    return rows, step_w
-
-
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--config", default="paper-minilm")
-    ap.add_argument("--cat-tokens", type=int, default=40)
-    ap.add_argument("--parts", type=int, default=5)
-    ap.add_argument("--samples", type=int, default=1)
-    ap.add_argument("--plot", type=Path, help="bench JSON to plot latency vs candidates")
-    ap.add_argument("--out", type=Path, default=Path("docs/scaling.png"))
-    args = ap.parse_args(argv)
-    if args.plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        data = json.loads(args.plot.read_text())
-        fig, ax = plt.subplots(figsize=(6, 4))
-        for t in sorted({r["threads"] for r in data["rows"]}):
-            rows = sorted((r for r in data["rows"] if r["threads"] == t), key=lambda r: r["parts"] * r["samples"])
-            ax.plot([r["parts"] * r["samples"] for r in rows], [r["total_ms"]["p50"] for r in rows], "o-", label=f"{t} threads, whole request")
-            ax.plot([r["parts"] * r["samples"] for r in rows], [r["denoise_ms"]["p50"] for r in rows], "s--", label=f"{t} threads, denoising loop")
-        ax.set_xlabel("candidates (parts × samples)")
-        ax.set_ylabel("p50 latency (ms)")
-        ax.set_title(f"partdex latency scaling — {data['machine']['cpu']}", fontsize=8)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(args.out, dpi=110)
-        print(f"wrote {args.out}")
-        return
-    cfg = get_config(args.config)
-    rows, step_w = stage_costs(cfg, args.cat_tokens, 20, args.parts, args.samples)
-    print(f"config {args.config}: {args.parts} parts x {args.samples} samples, {args.cat_tokens} category tokens\n")
-    print("| stage | GFLOP | weights touched (MB, f32) |")
-    print("|---|---:|---:|")
-    for name, gf, mb in rows:
-        print(f"| {name} | {gf:.3f} | {mb:.1f} |")
-    total = rows[0][1] + rows[1][1] + rows[2][1] + rows[4][1]
-    print(f"| **whole request** | **{total:.2f}** | |")
-    print(f"\ndenoiser live weights per step: {step_w / 1e6:.2f} M parameters = {4 * step_w / 1e6:.1f} MB f32, {2 * step_w / 1e6:.1f} MB bf16")
-
+from partdex_tools.perf_report import main
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -80,11 +80,15 @@ def antithetic_t(batch: int, T: int, generator=None) -> torch.Tensor:
     return torch.cat([t, T - 1 - t])[:batch]
 
 
-def training_loss(eps_model, schedule: Schedule, g_norm, context, mask, generator=None):
-    """L1 between ε̂ and ε for a batch of normalised ground-truth grasps g_norm [B, d_x]."""
+def training_loss(eps_model, schedule: Schedule, g_norm, context, mask, generator=None,
+                  context_group: int = 1):
+    """L1 between ε̂ and ε for a batch of normalised ground-truth grasps g_norm [B, d_x].
+
+    ``context_group`` g: context and mask hold one row per g consecutive grasps
+    (``EpsModel.forward``); 1, the default, one row per grasp."""
     b = g_norm.shape[0]
     t = antithetic_t(b, schedule.T, generator)
     eps = torch.randn(g_norm.shape, generator=generator)
     x_t = schedule.sqrt_abar[t][:, None] * g_norm + schedule.sqrt_1m_abar[t][:, None] * eps
-    return (eps_model(x_t, t, context, mask) - eps).abs().mean()
+    return (eps_model(x_t, t, context, mask, context_group=context_group) - eps).abs().mean()
 

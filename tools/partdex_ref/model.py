@@ -202,16 +202,24 @@ class CrossAttention(nn.Module):
         self.to_v = nn.Linear(context_dim, inner, bias=False)
         self.to_out = nn.Sequential(nn.Linear(inner, query_dim), nn.Dropout(0.1))
 
-    def forward(self, x, context=None, mask=None):
-        """x [B, n, q], context [B, M, c], mask [B, M] bool (keys kept)."""
+    def forward(self, x, context=None, mask=None, context_group: int = 1):
+        """x [B, n, q], context [B, M, c], mask [B, M] bool (keys kept).
+
+        ``context_group`` g > 1 (training's shortcut): context [B/g, M, c] and mask [B/g, M] are
+        shared by consecutive groups of g rows of x; keys and values are projected once per group
+        and then repeated — the same function as repeating the context g times first.
+        """
         context = x if context is None else context
         b, n, _ = x.shape
         h = self.heads
 
         def split(t):  # head-major channels: c = h·dim_head + j
-            return t.reshape(b, t.shape[1], h, -1).permute(0, 2, 1, 3)
+            return t.reshape(t.shape[0], t.shape[1], h, -1).permute(0, 2, 1, 3)
 
         q, k, v = split(self.to_q(x)), split(self.to_k(context)), split(self.to_v(context))
+        if context_group != 1:
+            k, v = k.repeat_interleave(context_group, dim=0), v.repeat_interleave(context_group, dim=0)
+            mask = None if mask is None else mask.repeat_interleave(context_group, dim=0)
         sim = (q @ k.transpose(-1, -2)) * self.scale
         if mask is not None:
             sim = sim.masked_fill(~mask[:, None, None, :], float("-inf"))
@@ -247,9 +255,9 @@ class BasicTransformerBlock(nn.Module):
         self.attn2 = CrossAttention(dim, context_dim, heads, dim_head)
         self.norm1, self.norm2, self.norm3 = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
 
-    def forward(self, z, context, mask=None):
+    def forward(self, z, context, mask=None, context_group: int = 1):
         z = z + self.attn1(self.norm1(z))
-        z = z + self.attn2(self.norm2(z), context, mask)
+        z = z + self.attn2(self.norm2(z), context, mask, context_group)
         return z + self.ff(self.norm3(z))
 
 
@@ -263,10 +271,10 @@ class SpatialTransformer(nn.Module):
             [BasicTransformerBlock(inner, heads, dim_head, context_dim, ff_mult)])
         self.proj_out = nn.Conv1d(inner, c, 1)
 
-    def forward(self, x, context, mask=None):
+    def forward(self, x, context, mask=None, context_group: int = 1):
         h = self.proj_in(self.norm(x)).permute(0, 2, 1)  # [B, L, inner]
         for blk in self.transformer_blocks:
-            h = blk(h, context, mask)
+            h = blk(h, context, mask, context_group)
         return x + self.proj_out(h.permute(0, 2, 1))
 
 
@@ -288,12 +296,16 @@ class EpsModel(nn.Module):
         self.out_layers = nn.Sequential(nn.GroupNorm(GN_GROUPS, d, eps=1e-5), nn.SiLU(),
                                         nn.Conv1d(d, cfg["d_x"], 1))
 
-    def forward(self, x, t, context, mask=None):
-        """x [B, d_x] (normalised grasp), t [B] int, context [B, M, C], mask [B, M] -> ε̂ [B, d_x]."""
+    def forward(self, x, t, context, mask=None, context_group: int = 1):
+        """x [B, d_x] (normalised grasp), t [B] int, context [B, M, C], mask [B, M] -> ε̂ [B, d_x].
+
+        ``context_group`` g > 1: context [B/g, M, C] and mask [B/g, M] serve consecutive groups of
+        g rows of x (see ``CrossAttention.forward``); the result equals the repeated context's.
+        """
         emb = self.time_embed(timestep_embedding(t, self.d_model))
         h = self.in_layers(x[:, :, None])
         for i, layer in enumerate(self.layers):
-            h = layer(h, emb) if i % 2 == 0 else layer(h, context, mask)
+            h = layer(h, emb) if i % 2 == 0 else layer(h, context, mask, context_group)
         return self.out_layers(h)[:, :, 0]
 
 

@@ -5,8 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-import build_bank
-import describe
+from partdex_tools import build_bank, describe
 from partdex_ref.io import read_bank
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -8,8 +8,7 @@ import types
 import numpy as np
 import pytest
 
-import convert_mano
-import make_hand
+from partdex_tools import convert_mano, make_hand
 from partdex_ref.io import read_hand
 
 

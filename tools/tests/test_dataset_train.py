@@ -5,12 +5,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import make_dataset
-import train
-from make_objects import make_object_k
 from partdex_ref.config import get_config
 from partdex_ref.hand import rodrigues
 from partdex_ref.model import PartDexTOG
+from partdex_tools import make_dataset
+from partdex_tools.make_objects import make_object_k
+from partdex_tools.train import data, step
 
 ROOT = Path(__file__).resolve().parents[2]
 HAND = ROOT / "weights" / "hand-standin-right.safetensors"
@@ -56,10 +56,10 @@ def test_cached_index_encoder_and_grouped_attention_equal_the_reference(tmp_path
     cfg = get_config("compact")
     pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), 5, 3000)
     xyz = pts[:1024]
-    obj = {"clouds": {"object": [(torch.from_numpy(xyz), train.index_cloud(xyz, cfg, cfg["sa_radius"]))]}}
+    cloud = data.Cloud(torch.from_numpy(xyz), data.index_cloud(xyz, cfg, cfg["sa_radius"]))
     torch.manual_seed(0)
     model = PartDexTOG(cfg)
-    train.self_check(model, [obj], cfg)  # raises if either shortcut differs
+    step.self_check(model, cloud, cfg)  # raises if either shortcut differs
 
 
 def test_single_group_checkpoint_resumes_into_the_two_group_optimizer():
@@ -72,27 +72,25 @@ def test_single_group_checkpoint_resumes_into_the_two_group_optimizer():
     loss = sum(p.square().sum() for p in model.parameters())
     loss.backward()
     old.step()
-    args = type("A", (), {"lr": 3e-4, "text_lr": 1e-3})()
-    opt = train.make_optimizer(model, args)
+    opt = step.make_optimizer(model, 3e-4, 1e-3)
     assert [g["lr"] for g in opt.param_groups] == [3e-4, 1e-3]
-    text = {id(p) for p in train.text_params(model)}
+    text = {id(p) for p in step.text_params(model)}
     assert {id(p) for p in opt.param_groups[1]["params"]} == text
-    train.load_optimizer(opt, model, old.state_dict(), args)
+    step.load_optimizer(opt, model, old.state_dict(), 3e-4)
     for p in model.parameters():
         assert torch.equal(opt.state[p]["exp_avg"], old.state[p]["exp_avg"])
     assert [g["lr"] for g in opt.param_groups] == [3e-4, 1e-3]
     # and a two-group checkpoint round-trips, keeping the new rates
     state = opt.state_dict()
-    args2 = type("A", (), {"lr": 1e-4, "text_lr": 5e-4})()
-    opt2 = train.make_optimizer(model, args2)
-    train.load_optimizer(opt2, model, state, args2)
+    opt2 = step.make_optimizer(model, 1e-4, 5e-4)
+    step.load_optimizer(opt2, model, state, 1e-4)
     assert [g["lr"] for g in opt2.param_groups] == [1e-4, 5e-4]
     p0 = next(model.parameters())
     assert torch.equal(opt2.state[p0]["exp_avg_sq"], old.state[p0]["exp_avg_sq"])
 
 
 def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
-    """The training filter marks a ground-truth grasp iff SPEC §5's measure (reference
+    """The training filter marks a ground-truth grasp iff the consistency measure (docs/MODEL.md, "Consistency and selection"; reference
     implementation, partdex_ref.select) picks the grasp's own part among the object's parts."""
     import json
 
@@ -111,7 +109,7 @@ def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
     (tmp_path / "index.json").write_text(json.dumps([{"name": name, "labels": labels, "tasks": tasks}]))
     np.savez(tmp_path / "dataset.npz", **{f"{name}/points": pts, f"{name}/mask": mask,
                                           **{f"{name}/grasps/{t}": g for t, g in grasps.items()}})
-    ok = train.consistent_grasps(tmp_path, HAND, lambda s: None)
+    ok = data.consistent_grasps(tmp_path, HAND, lambda s: None)
     assert (tmp_path / "consistent.pt").exists()
     ref_hand = HandModel(read_hand(HAND)[1], dtype=torch.float32)
     for task, part in tasks.items():

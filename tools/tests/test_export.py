@@ -1,11 +1,11 @@
-"""tools/export.py writes SPEC §7.1 files that read back to the synthesised values."""
+"""tools/export.py writes model files (docs/FORMATS.md, "Model weights") that read back to the synthesised values."""
 
 import json
 
 import numpy as np
 import torch
 
-import export
+from partdex_tools import export
 from partdex_ref.config import get_config
 from partdex_ref.io import read_model
 from partdex_ref.model import PartDexTOG, load_weights

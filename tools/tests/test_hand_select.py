@@ -8,7 +8,7 @@ from partdex_ref.select import consistency, min_distances, select
 
 
 def _hand():
-    import make_fixtures
+    from partdex_tools import make_fixtures
     return make_fixtures.test_hand()
 
 

@@ -1,4 +1,4 @@
-"""Every property the stand-in hand promises (issue: shipped assets; SPEC §4)."""
+"""Every property the stand-in hand promises (issue: shipped assets; docs/MODEL.md, "Hand model")."""
 
 from pathlib import Path
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-import make_hand
+from partdex_tools import make_hand
 from partdex_ref import mesh
 from partdex_ref.hand import PARENTS, HandModel
 from partdex_ref.io import read_hand

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-import make_objects
+from partdex_tools import make_objects
 
 OBJ = Path(__file__).resolve().parents[2] / "weights" / "objects"
 

@@ -1,0 +1,288 @@
+#!/usr/bin/env python3
+"""Generate the sample objects ``weights/objects/*.ply`` (SPEC §7.3).
+
+Six categories — bottle, mug, knife, trigger_sprayer, pen, scissors — each as a base object and
+two variants with other proportions (``{category}.ply``, ``{category}-v1.ply``, ``{category}-v2.ply``).
+Every object is a cloud of surface points (metres, z up, resting on z = 0 or lying on the table)
+with a multi-scale part mask: bit n of ``part_mask`` marks membership of part n, and fine parts
+(a mug's rim, a bottle's body surface, a knife's edge) overlap the coarse ones they belong to.
+Base objects are ASCII PLY, variants binary little-endian, so both readers are exercised.
+
+  tools/.venv/bin/python tools/make_objects.py [--out weights/objects] [--points 6000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .paths import ROOT
+
+_cos, _sin = np.vectorize(math.cos, otypes=[float]), np.vectorize(math.sin, otypes=[float])
+_sqrt = np.sqrt  # correctly rounded everywhere
+
+CATEGORIES = ["bottle", "mug", "knife", "trigger_sprayer", "pen", "scissors"]
+
+
+class Sampler:
+    """Area-weighted sampling of labelled primitive surfaces."""
+
+    def __init__(self, rng: np.random.Generator):
+        self.rng = rng
+        self.parts = []  # (area, fn(n) -> points [n,3], label)
+
+    def add(self, area, fn, label):
+        if not area >= 0:
+            raise ValueError(f"negative or NaN area for a {label} primitive")
+        self.parts.append((float(area), fn, label))
+
+    def sample(self, n_total):
+        areas = np.array([a for a, _, _ in self.parts])
+        counts = np.floor(areas / areas.sum() * n_total).astype(int)
+        counts[np.argmax(areas)] += n_total - counts.sum()
+        pts, labels = [], []
+        for (_, fn, label), c in zip(self.parts, counts):
+            if c > 0:
+                pts.append(fn(c))
+                labels += [label] * c
+        return np.concatenate(pts), labels
+
+    # primitives ---------------------------------------------------------------
+    def u(self, n, lo=0.0, hi=1.0):
+        return self.rng.uniform(lo, hi, n)
+
+    def cylinder(self, r, z0, z1, label, cx=0.0, cy=0.0, axis="z"):
+        def fn(n):
+            t, h = self.u(n, 0, 2 * np.pi), self.u(n, z0, z1)
+            a, b = cx + r * _cos(t), cy + r * _sin(t)
+            return _axis(a, b, h, axis)
+        self.add(2 * np.pi * r * (z1 - z0), fn, label)
+
+    def disc(self, r0, r1, z, label, cx=0.0, cy=0.0, axis="z"):
+        def fn(n):
+            t = self.u(n, 0, 2 * np.pi)
+            rr = _sqrt(self.u(n, r0 * r0, r1 * r1))
+            return _axis(cx + rr * _cos(t), cy + rr * _sin(t), np.full(n, z), axis)
+        self.add(np.pi * (r1 * r1 - r0 * r0), fn, label)
+
+    def cone(self, r0, r1, z0, z1, label, axis="z"):
+        def fn(n):
+            t, s = self.u(n, 0, 2 * np.pi), self.u(n)
+            # area-uniform along the frustum
+            s = (_sqrt(r0 * r0 + s * (r1 * r1 - r0 * r0)) - r0) / (r1 - r0) if r1 != r0 else s
+            r = r0 + s * (r1 - r0)
+            return _axis(r * _cos(t), r * _sin(t), z0 + s * (z1 - z0), axis)
+        slant = math.hypot(r1 - r0, z1 - z0)
+        self.add(np.pi * (r0 + r1) * slant, fn, label)
+
+    def torus_arc(self, R, r, a0, a1, centre, label, plane="xz"):
+        def fn(n):
+            a, b = self.u(n, a0, a1), self.u(n, 0, 2 * np.pi)
+            ring = R + r * _cos(b)
+            p, q, w = ring * _cos(a), ring * _sin(a), r * _sin(b)
+            if plane == "xz":
+                pts = np.stack([p, w, q], 1)
+            else:  # xy
+                pts = np.stack([p, q, w], 1)
+            return pts + np.asarray(centre)
+        self.add(4 * np.pi * np.pi * R * r * (a1 - a0) / (2 * np.pi), fn, label)
+
+    def box(self, lo, hi, label):
+        lo, hi = np.minimum(lo, hi).astype(float), np.maximum(lo, hi).astype(float)
+        d = hi - lo
+        faces = [(0, 1, 2), (1, 2, 0), (0, 2, 1)]  # (axis u, axis v, fixed axis)
+        for (ua, va, fa) in faces:
+            for side in (0, 1):
+                def fn(n, ua=ua, va=va, fa=fa, side=side):
+                    p = np.empty((n, 3))
+                    p[:, ua] = lo[ua] + d[ua] * self.u(n)
+                    p[:, va] = lo[va] + d[va] * self.u(n)
+                    p[:, fa] = lo[fa] + d[fa] * side
+                    return p
+                self.add(d[ua] * d[va], fn, label)
+
+
+def _axis(a, b, h, axis):
+    if axis == "z":
+        return np.stack([a, b, h], 1)
+    if axis == "x":
+        return np.stack([h, a, b], 1)
+    return np.stack([a, h, b], 1)
+
+
+# ----------------------------------------------------------------------------------------------
+# Categories. Each returns (points, coarse label per point, part labels in order, fine-part rules).
+
+
+def mug(s, k):
+    r, h = 0.040 * k[0], 0.095 * k[1]
+    s.cylinder(r, 0, h, "body")
+    s.cylinder(r - 0.004, 0.006, h, "body")  # inner wall
+    s.disc(0, r, 0, "body")
+    s.disc(0, r - 0.004, 0.006, "body")  # inner floor
+    s.disc(r - 0.004, r, h, "body")  # lip
+    R = 0.030 * k[2]
+    s.torus_arc(R, 0.006, -np.pi / 2, np.pi / 2, (r - 0.004, 0, h * 0.52), "handle")
+    labels = ["body", "handle", "rim", "base"]
+    fine = {"rim": lambda p, c: (c == "body") & (p[:, 2] > h - 0.008),
+            "base": lambda p, c: (c == "body") & (p[:, 2] < 0.007) & (np.hypot(p[:, 0], p[:, 1]) > r - 0.0045)}
+    return labels, fine
+
+
+def bottle(s, k):
+    r, hb = 0.034 * k[0], 0.150 * k[1]
+    rn, hs, hn = 0.013 * k[2], 0.030, 0.028
+    s.cylinder(r, 0, hb, "body")
+    s.disc(0, r, 0, "body")
+    s.cone(r, rn, hb, hb + hs, "body")
+    s.cylinder(rn, hb + hs, hb + hs + hn, "neck")
+    z0 = hb + hs + hn - 0.004
+    s.cylinder(rn + 0.002, z0, z0 + 0.022, "cap")
+    s.disc(0, rn + 0.002, z0 + 0.022, "cap")
+    labels = ["body", "neck", "cap", "body surface"]
+    fine = {"body surface": lambda p, c: (c == "body") & (p[:, 2] > 0.2 * hb) & (p[:, 2] < 0.85 * hb)
+            & (np.hypot(p[:, 0], p[:, 1]) > r - 1e-4)}
+    return labels, fine
+
+
+def knife(s, k):
+    lh, lb, hb = 0.110 * k[0], 0.150 * k[1], 0.028 * k[2]
+    s.box((-lh, -0.010, 0.0), (0.0, 0.010, 0.016), "handle")
+    n_slices = 12
+    for i in range(n_slices):  # blade tapers in height toward the tip
+        x0, x1 = lb * i / n_slices, lb * (i + 1) / n_slices
+        hh = hb * (1 - (i + 0.5) / n_slices * 0.85)
+        s.box((x0, -0.001, 0.008 - hh / 2 + 0.0), (x1, 0.001, 0.008 + hh / 2), "blade")
+    labels = ["blade", "handle", "edge", "tip"]
+    fine = {"edge": lambda p, c: (c == "blade") & (p[:, 2] < 0.008 - 0.25 * _blade_h(p[:, 0], lb, hb)),
+            "tip": lambda p, c: (c == "blade") & (p[:, 0] > 0.8 * lb)}
+    return labels, fine
+
+
+def _blade_h(x, lb, hb):
+    i = np.clip(np.floor(x / lb * 12), 0, 11)
+    return hb * (1 - (i + 0.5) / 12 * 0.85)
+
+
+def trigger_sprayer(s, k):
+    r, hb = 0.040 * k[0], 0.170 * k[1]
+    s.cylinder(r, 0, hb, "body")
+    s.disc(0, r, 0, "body")
+    s.cone(r, 0.016, hb, hb + 0.02, "body")
+    s.cylinder(0.016, hb + 0.02, hb + 0.04, "neck")
+    z0 = hb + 0.04
+    hl = 0.085 * k[2]
+    s.box((-0.025, -0.018, z0), (hl - 0.025, 0.018, z0 + 0.05), "head")
+    s.cylinder(0.006, hl - 0.025, hl - 0.005, "nozzle", cx=0.0, cy=z0 + 0.038, axis="x")
+    s.box((hl - 0.045, -0.009, z0 - 0.055), (hl - 0.033, 0.009, z0 - 0.002), "trigger")
+    labels = ["body", "neck", "head", "trigger", "nozzle"]
+    return labels, {}
+
+
+def pen(s, k):
+    lb, r = 0.115 * k[0], 0.0055 * k[1]
+    z = r  # lying on the table
+    s.cylinder(r, 0, lb, "barrel", cx=0.0, cy=z, axis="x")
+    s.cone(r, 0.0008, lb, lb + 0.016, "nib", axis="x")
+    lc = 0.045 * k[2]
+    s.cylinder(r + 0.0006, -0.004, lc - 0.004, "cap", cx=0.0, cy=z, axis="x")
+    s.disc(0, r + 0.0006, -0.004, "cap", cx=0.0, cy=z, axis="x")
+    s.box((0.004, -0.0015, 2 * r + 0.0006), (lc - 0.012, 0.0015, 2 * r + 0.0026), "clip")
+    labels = ["barrel", "cap", "clip", "grip", "nib"]
+    # nib cone is generated around the x axis at height 0; lift it to the barrel axis
+    fine = {"grip": lambda p, c: (c == "barrel") & (p[:, 0] > 0.7 * lb)}
+    return labels, fine, "pen"
+
+
+def scissors(s, k):
+    lb = 0.085 * k[0]
+    for side in (1, -1):
+        n = 10
+        for i in range(n):
+            x0, x1 = lb * i / n, lb * (i + 1) / n
+            w = 0.011 * k[1] * (1 - (i + 0.5) / n * 0.8)
+            yc = side * w / 2
+            s.box((x0, yc - w / 2, 0.0 if side > 0 else 0.0025), (x1, yc + w / 2, 0.0015 if side > 0 else 0.004),
+                  "blade")
+        s.box((-0.03, side * 0.004, 0.0), (0.0, side * 0.004 + side * 0.006, 0.004), "handle")
+        s.torus_arc(0.013 * k[2], 0.0035, 0, 2 * np.pi, (-0.045, side * 0.018, 0.0035), "handle", plane="xy")
+    s.cylinder(0.004, 0.0, 0.006, "pivot", cx=0.002, cy=0.0)
+    labels = ["blade", "handle", "finger loop", "pivot"]
+    fine = {"finger loop": lambda p, c: (c == "handle") & (p[:, 0] < -0.028)}
+    return labels, fine
+
+
+BUILDERS = {"bottle": bottle, "mug": mug, "knife": knife, "trigger_sprayer": trigger_sprayer, "pen": pen,
+            "scissors": scissors}
+VARIANTS = [(1.0, 1.0, 1.0), (0.85, 1.15, 1.1), (1.15, 0.85, 0.9)]
+
+
+def make_object(category: str, variant: int, n_points: int):
+    """Shipped sample object ``variant`` (0, 1, 2) of ``category``: (points f32, mask u16, labels)."""
+    seed = 1000 * (CATEGORIES.index(category) + 1) + variant
+    return make_object_k(category, VARIANTS[variant], seed, n_points)
+
+
+def make_object_k(category: str, k, seed: int, n_points: int):
+    """An object of ``category`` with proportion factors ``k`` (3 floats, 1 = base size), its
+    surface points drawn from ``np.random.default_rng(seed)``: (points f32, mask u16, labels)."""
+    s = Sampler(np.random.default_rng(seed))
+    out = BUILDERS[category](s, k)
+    labels, fine = out[0], out[1]
+    pts, coarse = s.sample(n_points)
+    if category == "pen":  # the nib cone was built on the x axis: lift it onto the barrel axis
+        nib = np.array([c == "nib" for c in coarse])
+        r = 0.0055 * k[1]
+        pts[nib, 2] += r
+    coarse = np.array(coarse)
+    mask = np.zeros(len(pts), dtype=np.uint16)
+    for n, lab in enumerate(labels):
+        if lab in fine:
+            sel = fine[lab](pts, coarse)
+        else:
+            sel = coarse == lab
+        mask[sel] |= np.uint16(1 << n)
+    return pts.astype(np.float32), mask, labels
+
+
+def write_ply(path: Path, pts, mask, category, labels, binary: bool):
+    head = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
+            "comment partdex object v1 (tools/make_objects.py)", f"comment category {category}"]
+    head += [f"comment part {n} {lab}" for n, lab in enumerate(labels)]
+    head += [f"element vertex {len(pts)}", "property float x", "property float y", "property float z",
+             "property ushort part_mask", "end_header"]
+    with open(path, "wb") as f:
+        f.write(("\n".join(head) + "\n").encode())
+        if binary:
+            rec = np.zeros(len(pts), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("m", "<u2")])
+            rec["x"], rec["y"], rec["z"], rec["m"] = pts[:, 0], pts[:, 1], pts[:, 2], mask
+            f.write(rec.tobytes())
+        else:
+            for p, m in zip(pts, mask):
+                f.write(f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {int(m)}\n".encode())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=ROOT / "weights" / "objects")
+    ap.add_argument("--points", type=int, default=6000)
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for cat in CATEGORIES:
+        for v in range(3):
+            pts, mask, labels = make_object(cat, v, args.points)
+            name = f"{cat}.ply" if v == 0 else f"{cat}-v{v}.ply"
+            write_ply(args.out / name, pts, mask, cat, labels, binary=v > 0)
+            counts = [int(((mask >> n) & 1).sum()) for n in range(len(labels))]
+            ext = pts.max(0) - pts.min(0)
+            print(f"{name:<24} {len(pts)} pts  extent {np.round(ext * 100, 1).tolist()} cm  parts "
+                  + ", ".join(f"{lab}={c}" for lab, c in zip(labels, counts)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

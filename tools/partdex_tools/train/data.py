@@ -1,0 +1,292 @@
+"""The training data: prepared clouds of every object and part, the description tokens, the
+ground-truth filter and the batches (see ``partdex_tools.train.cli`` for the recipe)."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple, Optional
+
+import numpy as np
+import torch
+
+from partdex_ref import rng as prng
+from partdex_ref.model import ball_query, fps, pad_tokens
+
+MIN_PART_POINTS = 64
+LAMBDA = 0.005  # λ of the consistency measure (docs/MODEL.md, "Consistency and selection" default), m
+
+
+class SALayer(NamedTuple):
+    """The reference's FPS and ball-query indices of one set-abstraction layer of one cloud."""
+
+    fps: torch.Tensor  # [npoint] int16 (int32 for clouds of ≥ 32768 points)
+    group: torch.Tensor  # [npoint, nsample] int16
+
+
+@dataclass(frozen=True)
+class Cloud:
+    """One resampled cloud, its SA indices and, once the encoders are frozen, its tokens."""
+
+    xyz: torch.Tensor  # [n_points, 3]
+    layers: list  # [SALayer] per SA layer
+    features: Optional[torch.Tensor] = None  # [npoint_last, C], cached by ``step.freeze_encoders``
+
+
+@dataclass
+class TrainObject:
+    """One object of the dataset with its clouds and ground-truth grasps."""
+
+    entry: dict  # its ``index.json`` entry: name, category, labels, tasks, split, k
+    object_clouds: list  # [Cloud] per resample
+    part_clouds: dict  # part label -> [Cloud] per resample (parts of ≥ MIN_PART_POINTS points)
+    grasps: dict  # task -> [n, d_x] f32
+
+    @property
+    def name(self) -> str:
+        return self.entry["name"]
+
+    @property
+    def category(self) -> str:
+        return self.entry["category"]
+
+    @property
+    def split(self) -> str:
+        return self.entry["split"]
+
+
+class Tokens(NamedTuple):
+    """Description-bank tokens padded to text_len and their validity mask."""
+
+    feats: torch.Tensor  # [text_len, text_dim]
+    valid: torch.Tensor  # [text_len] bool
+
+
+class GraspRef(NamedTuple):
+    """One ground-truth grasp: ``objects[obj].grasps[task][grasp]``."""
+
+    obj: int
+    task: str
+    grasp: int
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One draw of a batch: (object, task, conditioning part, resampled clouds, description
+    variants) and ``group`` ground-truth grasps of that (object, task)."""
+
+    grasps: torch.Tensor  # [group, d_x]
+    obj: Cloud
+    part: Cloud
+    cat_text: Tokens
+    part_text: Tokens
+
+
+# ---------------------------------------------------------------------------------------------
+# Clouds and their indices, cached
+
+
+def index_cloud(xyz: np.ndarray, cfg: dict, radii) -> list:
+    """FPS/ball-query indices of every SA layer for one cloud [n_points, 3] (reference functions)."""
+    out, cur = [], xyz[None].astype(np.float32)
+    for npoint, r, ns in zip(cfg["sa_npoint"], radii, cfg["sa_nsample"]):
+        fidx = fps(cur, npoint)
+        centres = cur[np.arange(1)[:, None], fidx]
+        gidx = ball_query(cur, centres, r, ns)
+        out.append(SALayer(torch.from_numpy(fidx[0]).to(torch.int16 if cur.shape[1] < 32768 else torch.int32),
+                           torch.from_numpy(gidx[0]).to(torch.int16)))
+        cur = centres
+    return out
+
+
+def _prepare_object(oi: int, entry: dict, arrays, cfg: dict, resamples: int) -> TrainObject:
+    """The object's ``resamples`` seeded draws of its cloud and of every usable part's cloud
+    (as the runtime resamples, docs/ENGINE.md), indexed."""
+    pts = arrays[f"{entry['name']}/points"]
+    mask = arrays[f"{entry['name']}/mask"].astype(np.uint32)
+    n = cfg["n_points"]
+    object_clouds = []
+    for r in range(resamples):
+        seed = 1_000_003 * (oi + 1) + r
+        sel = prng.resample_indices(prng.stream_seed(seed, prng.TAG_RESAMPLE_OBJECT), len(pts), n)
+        xyz = pts[sel]
+        object_clouds.append(Cloud(torch.from_numpy(xyz), index_cloud(xyz, cfg, cfg["sa_radius"])))
+    part_clouds = {}
+    for pn, label in enumerate(entry["labels"]):
+        avail = np.flatnonzero((mask >> pn) & 1)
+        if len(avail) < MIN_PART_POINTS:
+            continue
+        lst = []
+        for r in range(resamples):
+            seed = 1_000_003 * (oi + 1) + r
+            sel = prng.resample_indices(prng.stream_seed(seed, prng.TAG_RESAMPLE_PART, pn), len(avail), n)
+            xyz = pts[avail[sel]]
+            lst.append(Cloud(torch.from_numpy(xyz), index_cloud(xyz, cfg, cfg["sa_radius_part"])))
+        part_clouds[label] = lst
+    grasps = {t: torch.from_numpy(arrays[f"{entry['name']}/grasps/{t}"]) for t in entry["tasks"]}
+    return TrainObject(entry, object_clouds, part_clouds, grasps)
+
+
+def _cloud_to_cache(c: Cloud):
+    return (c.xyz, [(layer.fps, layer.group) for layer in c.layers])
+
+
+def _cloud_from_cache(c) -> Cloud:
+    xyz, layers = c
+    return Cloud(xyz, [SALayer(f, g) for f, g in layers])
+
+
+def _to_cache(objects) -> list:
+    """The cache's plain form (dicts, tuples and tensors; unchanged since the first runs)."""
+    return [{**o.entry,
+             "clouds": {"object": [_cloud_to_cache(c) for c in o.object_clouds],
+                        "parts": {k: [_cloud_to_cache(c) for c in v] for k, v in o.part_clouds.items()}},
+             "grasps": o.grasps} for o in objects]
+
+
+def _from_cache(cached) -> list:
+    objects = []
+    for d in cached:
+        entry = {k: v for k, v in d.items() if k not in ("clouds", "grasps")}
+        objects.append(TrainObject(entry, [_cloud_from_cache(c) for c in d["clouds"]["object"]],
+                                   {k: [_cloud_from_cache(c) for c in v] for k, v in d["clouds"]["parts"].items()},
+                                   d["grasps"]))
+    return objects
+
+
+def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log) -> list:
+    """Resampled clouds and their SA indices for every object and usable part, cached in
+    ``{data}/prep-{cfg_name}-r{resamples}.pt``: [TrainObject] in ``index.json``'s order."""
+    cache = data / f"prep-{cfg_name}-r{resamples}.pt"
+    if cache.exists():
+        return _from_cache(torch.load(cache, weights_only=False))
+    index = json.loads((data / "index.json").read_text())
+    arrays = np.load(data / "dataset.npz")
+    objects = []
+    t0 = time.time()
+    for oi, entry in enumerate(index):
+        objects.append(_prepare_object(oi, entry, arrays, cfg, resamples))
+        if oi % 20 == 0:
+            log(f"prepared {oi + 1}/{len(index)} objects ({time.time() - t0:.0f} s)")
+    torch.save(_to_cache(objects), cache)
+    return objects
+
+
+# ---------------------------------------------------------------------------------------------
+# The ground-truth filter of --consistent-only
+
+
+def _own_part_flags(hand, pts: torch.Tensor, parts: list, grasps: torch.Tensor, target: int):
+    """For each grasp [n, d_x], whether the consistency measure run on it alone selects part
+    ``target`` among ``parts`` (point indices per part)."""
+    from partdex_ref.select import consistency, select
+
+    ok = torch.zeros(len(grasps), dtype=torch.bool)
+    if len(grasps):
+        verts, _ = hand.forward(grasps)
+        surf = hand.surface_points(verts)
+        for i in range(len(grasps)):
+            d = torch.cdist(pts, surf[i]).min(dim=1).values.numpy()
+            e = [consistency(d[p], LAMBDA) if len(p) >= MIN_PART_POINTS else -1.0 for p in parts]
+            ok[i] = select(e) == target
+    return ok
+
+
+def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
+    """For every ground-truth grasp, whether the consistency measure (docs/MODEL.md, "Consistency
+    and selection": λ = 5 mm, parts of ≥ 64 points, ties to the lowest part) run on that grasp
+    alone picks the part its task calls for. A body grasp of a mug usually scores higher on the
+    rim or the base it also touches (a larger share of a smaller part), so it teaches candidates a
+    grasp the selection then assigns to another part. ``{name}/grasps/{task}`` → bool tensor;
+    cached in ``{data}/consistent.pt``."""
+    cache = data / "consistent.pt"
+    if cache.exists():
+        return torch.load(cache, weights_only=False)
+    from partdex_ref.hand import HandModel
+    from partdex_ref.io import read_hand
+
+    _, arrays = read_hand(hand_path)
+    hand = HandModel(arrays, dtype=torch.float32)
+    index = json.loads((data / "index.json").read_text())
+    arrays = np.load(data / "dataset.npz")
+    out, t0 = {}, time.time()
+    for o in index:
+        pts = torch.from_numpy(arrays[f"{o['name']}/points"]).float()
+        mask = arrays[f"{o['name']}/mask"].astype(np.int64)
+        parts = [np.flatnonzero((mask >> b) & 1) for b in range(len(o["labels"]))]
+        for task, target in o["tasks"].items():
+            key = f"{o['name']}/grasps/{task}"
+            g = torch.from_numpy(arrays[key]).float()
+            out[key] = _own_part_flags(hand, pts, parts, g, o["labels"].index(target))
+    n = sum(int(v.sum()) for v in out.values())
+    log(f"consistency of the ground truth: {n} of {sum(len(v) for v in out.values())} grasps pick their "
+        f"own part ({time.time() - t0:.0f} s)")
+    torch.save(out, cache)
+    return out
+
+
+def keep_consistent(objects, ok: dict) -> None:
+    """Draw only the consistent grasps of each training (object, task) from now on."""
+    for o in objects:
+        if o.split == "train":
+            o.grasps = {t: g[ok[f"{o.name}/grasps/{t}"]] for t, g in o.grasps.items()}
+
+
+# ---------------------------------------------------------------------------------------------
+# Descriptions, grasp lists and batches
+
+
+class Texts:
+    """Description-bank tokens, padded to text_len, with their validity masks."""
+
+    def __init__(self, path: Path, text_len: int):
+        from partdex_ref.io import read_bank
+
+        _, entries = read_bank(path)
+        self.padded = {k: Tokens(*map(torch.from_numpy, pad_tokens(v, text_len))) for k, v in entries.items()}
+        self.variants = {}
+        for k in entries:
+            base, _, var = k.rpartition("/")
+            self.variants.setdefault(base, []).append(k)
+
+    def draw(self, base: str, gen: np.random.Generator) -> Tokens:
+        keys = self.variants[base]
+        return self.padded[keys[int(gen.integers(len(keys)))]]
+
+
+def grasp_refs(objects, train_split: bool) -> list:
+    """Every grasp of the training (or the held-out) objects, in order: [GraspRef]."""
+    return [GraspRef(oi, t, gi) for oi, o in enumerate(objects) if (o.split == "train") == train_split
+            for t, g in o.grasps.items() for gi in range(len(g))]
+
+
+def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: int, group: int) -> list:
+    """A batch of ``batch`` grasps in ``batch // group`` draws ([Draw]): a draw is one (object,
+    task, conditioning part, resampled clouds, description variants) with ``group`` of that
+    (object, task)'s ground-truth grasps, so each encoder runs once per draw. The conditioning
+    part is any part of the object, drawn uniformly."""
+    rows = []
+    for p in gen.integers(len(samples), size=max(1, batch // group)):
+        ref = samples[p]
+        o = objects[ref.obj]
+        labels = list(o.part_clouds.keys())
+        label = labels[int(gen.integers(len(labels)))]
+        obj = o.object_clouds[int(gen.integers(len(o.object_clouds)))]
+        part = o.part_clouds[label][int(gen.integers(len(o.part_clouds[label])))]
+        cat_text = texts.draw(f"cat/{o.category}/{ref.task}", gen)
+        part_text = texts.draw(f"part/{o.category}/{label}", gen)
+        g = o.grasps[ref.task]
+        gi = torch.from_numpy(gen.integers(len(g), size=group))
+        rows.append(Draw(g[gi], obj, part, cat_text, part_text))
+    return rows
+
+
+def dataset_text(objects) -> str:
+    """The training split as ``trained_on`` names it (all of its grasps, before any filter)."""
+    n_obj = sum(o.split == "train" for o in objects)
+    n_g = sum(len(g) for o in objects if o.split == "train" for g in o.grasps.values())
+    cats = sorted({o.category for o in objects if o.split == "train"})
+    return (f"synthetic task-oriented grasps (tools/make_dataset.py): {n_g} grasps on {n_obj} objects of "
+            f"{', '.join(cats)}; stand-in hand")

@@ -1,0 +1,138 @@
+"""A training run: its state (model, EMA, optimiser, random streams, phases), the checkpoint that
+holds it, and the loop (see ``partdex_tools.train.cli`` for the recipe)."""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from partdex_ref.model import PartDexTOG
+
+from .data import make_batch
+from .step import batch_loss, ema_update, load_optimizer, make_optimizer, self_check
+
+HELD_GROUP = 8  # grasps per draw in the fixed held-out batch
+HELD_BATCH = 128
+DEFAULT_PHASE = "batch 64, group 8, Adam 0.0001, EMA 0.999"  # runs from before phases were recorded
+
+
+@dataclass
+class RunState:
+    """Everything a checkpoint holds, and what the loop advances."""
+
+    model: PartDexTOG
+    ema: PartDexTOG
+    opt: torch.optim.Optimizer
+    gen: np.random.Generator  # draws of the batches
+    gen_t: torch.Generator  # steps t and noise ε of the loss
+    step: int = 0
+    trained_s: float = 0.0
+    phases: list = field(default_factory=list)  # [[first step, settings text]]
+
+
+def new_model(cfg: dict, objects, train_refs, seed: int) -> PartDexTOG:
+    """A seeded model whose normaliser is the training grasps' per-dimension mean and standard
+    deviation (at least 1e-2), checked against the reference (``step.self_check``)."""
+    torch.manual_seed(seed)
+    model = PartDexTOG(cfg)
+    g_all = torch.cat([objects[r.obj].grasps[r.task][r.grasp:r.grasp + 1] for r in train_refs]).double()
+    model.normalizer.offset.copy_(g_all.mean(0).float())
+    model.normalizer.scale.copy_(g_all.std(0).clamp(min=1e-2).float())
+    self_check(model, objects[0].object_clouds[0], cfg)
+    return model
+
+
+def new_state(model: PartDexTOG, args) -> RunState:
+    ema = copy.deepcopy(model).eval()
+    opt = make_optimizer(model, args.lr, args.text_lr)
+    return RunState(model, ema, opt, np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed))
+
+
+def resume(state: RunState, ck: dict, args, log) -> None:
+    """Continue from checkpoint ``ck``: weights, EMA, Adam's moments (at the command line's
+    rates), step, time and random streams."""
+    state.model.load_state_dict(ck["state_dict"])
+    state.ema.load_state_dict(ck["ema"])
+    load_optimizer(state.opt, state.model, ck["opt"], args.lr)
+    state.step, state.trained_s = ck["step"], ck["trained_s"]
+    state.gen.bit_generator.state = ck["np_state"]
+    state.gen_t.set_state(ck["torch_state"])
+    log(f"resumed at step {state.step} ({state.trained_s / 60:.1f} min trained)")
+    state.phases = ck.get("phases") or [[0, DEFAULT_PHASE]]
+
+
+def trained_on(data_note: str, step: int, phases) -> str:
+    runs = "; ".join(f"from step {s}: {p}" for s, p in phases)
+    return f"{data_note}; tools/train.py {step} steps ({runs})"
+
+
+def save(state: RunState, path: Path, config_name: str, data_note: str) -> None:
+    s = state
+    torch.save({"state_dict": s.model.state_dict(), "ema": s.ema.state_dict(), "opt": s.opt.state_dict(),
+                "step": s.step, "trained_s": s.trained_s, "np_state": s.gen.bit_generator.state,
+                "torch_state": s.gen_t.get_state(), "config": config_name, "phases": s.phases,
+                "trained_on": trained_on(data_note, s.step, s.phases)}, path)
+
+
+def held_out_batch(objects, texts, held_refs) -> list:
+    """The fixed held-out batch: fixed pairing, t and ε, so its loss is comparable across steps
+    (always in draws of HELD_GROUP, whatever --group is, so that phases are comparable)."""
+    hgen = np.random.default_rng(12345)
+    return make_batch(objects, texts, held_refs, hgen, HELD_BATCH, HELD_GROUP) if held_refs else []
+
+
+def held_out_loss(state: RunState, schedule, held_rows) -> str:
+    with torch.no_grad():
+        state.ema.eval()
+        return f"{batch_loss(state.ema, schedule, held_rows, torch.Generator().manual_seed(7)).item():.5f}"
+
+
+def train_step(state: RunState, schedule, objects, texts, train_refs, args):
+    """One optimiser step on a fresh batch, and the EMA after it; returns the loss."""
+    rows = make_batch(objects, texts, train_refs, state.gen, args.batch, args.group)
+    loss = batch_loss(state.model, schedule, rows, state.gen_t)
+    state.opt.zero_grad(set_to_none=True)
+    loss.backward()
+    state.opt.step()
+    ema_update(state.ema, state.model, args.ema)
+    state.step += 1
+    return loss
+
+
+def decay_rates(opt, base_lrs, left: float) -> None:
+    """Learning rates decayed linearly to 10 % as ``left`` goes from 1 to 0."""
+    for g, lr in zip(opt.param_groups, base_lrs):
+        g["lr"] = lr * (0.1 + 0.9 * left)
+
+
+def train_loop(state: RunState, schedule, objects, texts, train_refs, held_rows, args, checkpoint, logf, log):
+    """Steps until ``--minutes`` of training time or ``--max-steps``; logs the loss to ``logf``
+    (every 10 steps and at every held-out evaluation), calls ``checkpoint()`` every
+    ``--ckpt-minutes`` of wall time (not at the end: the caller saves)."""
+    last_ckpt = time.time()
+    budget = args.minutes * 60
+    state.model.train()
+    base_lrs = [g["lr"] for g in state.opt.param_groups]
+    while state.trained_s < budget and state.step < args.max_steps:
+        t0 = time.time()
+        if args.decay_minutes > 0:
+            decay_rates(state.opt, base_lrs, min(1.0, max(0.0, (budget - state.trained_s) / (args.decay_minutes * 60))))
+        loss = train_step(state, schedule, objects, texts, train_refs, args)
+        state.trained_s += time.time() - t0
+        step, held_loss = state.step, ""
+        if held_rows and step % args.eval_every == 0:
+            held_loss = held_out_loss(state, schedule, held_rows)
+        if step % 10 == 0 or held_loss:
+            logf.write(f"{step},{state.trained_s:.1f},{loss.item():.5f},{held_loss}\n")
+            logf.flush()
+        if step % 50 == 0:
+            log(f"step {step}  loss {loss.item():.4f}  {held_loss and 'held-out ' + held_loss}  "
+                f"{state.trained_s / step:.2f} s/step, {state.trained_s / 60:.1f}/{args.minutes:.0f} min")
+        if time.time() - last_ckpt > args.ckpt_minutes * 60:
+            checkpoint()
+            last_ckpt = time.time()
