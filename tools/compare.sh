@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Side-by-side speed of partdex and the PyTorch baselines on this machine, in one go (SPEC §12).
+# Side-by-side speed of partdex and the PyTorch baselines on this machine, in one go (docs/PERFORMANCE.md).
 # Runs the Rust bench and both baselines alternately for the same requests and prints the ratios.
 #   bash tools/compare.sh [SWEEP] [REPS]          e.g. bash tools/compare.sh 5x1,3x4 5
 set -euo pipefail

@@ -1,4 +1,4 @@
-"""Model configurations (SPEC §2.1) and the list of tensors a configuration implies.
+"""Model configurations (docs/MODEL.md, "Configuration") and the list of tensors a configuration implies.
 
 One registry holds every named configuration: ``paper`` (the paper's sizes), ``tiny`` (every code
 path at toy widths, for fast tests) and ``compact`` (a CPU-trainable size). The JSON form of a
@@ -13,7 +13,7 @@ import json
 import math
 from dataclasses import dataclass
 
-GN_GROUPS = 32  # GroupNorm groups everywhere in the denoiser (SPEC §2.5)
+GN_GROUPS = 32  # GroupNorm groups everywhere in the denoiser (docs/MODEL.md, "Denoiser")
 
 CONFIG_KEYS = [
     "n_points", "sa_npoint", "sa_radius", "sa_radius_part", "sa_nsample", "sa_mlps",
@@ -172,7 +172,8 @@ def encoder_specs(prefix: str, cfg: dict):
 
 
 def tensor_specs(cfg: dict):
-    """Every tensor of a model file for ``cfg``, in module order (SPEC §2, §7.1)."""
+    """Every tensor of a model file for ``cfg``, in module order (docs/MODEL.md; docs/FORMATS.md,
+    "Model weights")."""
     d, te = cfg["d_model"], cfg["d_model"] * cfg["time_embed_mult"]
     inner = cfg["heads"] * cfg["dim_head"]
     ff = inner * cfg["ff_mult"]

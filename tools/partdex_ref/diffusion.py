@@ -1,7 +1,7 @@
-"""DDPM schedule, ancestral sampler and training loss (SPEC §3).
+"""DDPM schedule, ancestral sampler and training loss (docs/MODEL.md, "Diffusion").
 
 Coefficients are computed in f64 and rounded to f32; the sampler update runs in f32 in the order
-written in SPEC §3. β_i = beta_start + (beta_end − beta_start)·i/(T−1) in f64 (i = 0..T−1).
+written there. β_i = beta_start + (beta_end − beta_start)·i/(T−1) in f64 (i = 0..T−1).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ class Schedule:
 def sample(eps_model, schedule: Schedule, context, mask, noise: torch.Tensor, trace: dict = None):
     """Run the ancestral sampler for a batch.
 
-    noise [B, T, d_x]: row 0 is x_T, row s is z at step t = T − s (SPEC §11 stream layout).
+    noise [B, T, d_x]: row 0 is x_T, row s is z at step t = T − s (docs/DETERMINISM.md stream layout).
     context [B, M, C], mask [B, M]. Returns the normalised x_0 [B, d_x]. ``trace`` (optional dict)
     receives ``eps_first`` and ``x_first`` (ε̂ and x after the first step, t = T−1).
     """

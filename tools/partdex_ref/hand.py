@@ -1,4 +1,4 @@
-"""MANO-format hand model: linear blend skinning, batched (SPEC §4).
+"""MANO-format hand model: linear blend skinning, batched (docs/MODEL.md, "Hand model").
 
 Arrays (numpy or torch, float64 recommended for the reference):
 v_template [V,3], shapedirs [V,3,10], posedirs [V,3,135], J_regressor [16,V], weights [V,16],
@@ -74,7 +74,8 @@ class HandModel:
         return verts, joints21
 
     def surface_points(self, verts: torch.Tensor) -> torch.Tensor:
-        """Vertices followed by every face centroid: [B, V + F, 3] (SPEC §5)."""
+        """Vertices followed by every face centroid: [B, V + F, 3] (docs/MODEL.md, "Consistency and
+        selection")."""
         tri = verts[:, self.faces]  # [B, F, 3, 3]
         cent = (tri[:, :, 0] + tri[:, :, 1] + tri[:, :, 2]) / 3
         return torch.cat([verts, cent], dim=1)

@@ -1,4 +1,5 @@
-"""Reading and writing the project's safetensors files: model (SPEC §7.1), bank (§7.2), hand (§4)."""
+"""Reading and writing the project's safetensors files: model and description bank
+(docs/FORMATS.md, "Model weights" and "Description bank"), hand (docs/MODEL.md, "Hand model")."""
 
 from __future__ import annotations
 

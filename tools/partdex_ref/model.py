@@ -1,7 +1,7 @@
-"""PyTorch reference of the PartDexTOG network (SPEC §2).
+"""PyTorch reference of the PartDexTOG network (docs/MODEL.md).
 
-The module tree mirrors the tensor names of the weights file (SPEC §7.1): ``obj_encoder``,
-``part_encoder``, ``text_xattn``, ``cond_proj``, ``eps_model`` and ``normalizer``. Written the way
+The module tree mirrors the tensor names of the weights file (docs/FORMATS.md, "Model weights"):
+``obj_encoder``, ``part_encoder``, ``text_xattn``, ``cond_proj``, ``eps_model`` and ``normalizer``. Written the way
 public diffusion code is written (plain eager modules, the denoiser recomputes the context's
 cross-attention keys/values at every call); it is the ground truth, not the fast path.
 
@@ -20,7 +20,7 @@ from torch import nn
 from .config import GN_GROUPS, validate_config
 
 # ---------------------------------------------------------------------------------------------
-# Point operations (index computations in numpy f32, exactly as SPEC §2.2 states them)
+# Point operations (index computations in numpy f32, exactly as docs/MODEL.md, "Point encoders" states them)
 
 
 def sq_dist(points: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -346,7 +346,7 @@ class PartDexTOG(nn.Module):
         return enc(xyz, self.cfg["sa_radius_part"], return_all)
 
     def condition(self, obj_geo, part_geo, f_cat, f_part, cat_valid, part_valid):
-        """Context [B, 32 + L, C] and its key mask [B, 32 + L] (SPEC §2.4).
+        """Context [B, 32 + L, C] and its key mask [B, 32 + L] (docs/MODEL.md, "Condition").
 
         f_cat, f_part are padded to text_len with zero rows; *_valid mark real tokens.
         """

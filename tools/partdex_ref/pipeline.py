@@ -1,4 +1,4 @@
-"""One request end to end in the reference (SPEC §6), returning every intermediate.
+"""One request end to end in the reference (docs/ENGINE.md), returning every intermediate.
 
 A request is a dict:
   points [N, 3] f32 (metres), part_mask [N] uint16 (bit n = part n), part_labels [P],

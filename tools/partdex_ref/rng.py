@@ -1,4 +1,4 @@
-"""Deterministic random streams shared bit-for-bit with the Rust runtime (SPEC §11).
+"""Deterministic random streams shared bit-for-bit with the Rust runtime (docs/DETERMINISM.md).
 
 The exact definitions are written down in ``docs/DETERMINISM.md``; this module is the executable
 form. Everything here is pure Python integers and f64 floats so that it matches the Rust code
@@ -22,7 +22,7 @@ import numpy as np
 MASK64 = (1 << 64) - 1
 GOLDEN = 0x9E3779B97F4A7C15
 
-# Stream tags (SPEC §11): one named stream per kind of random choice.
+# Stream tags (docs/DETERMINISM.md): one named stream per kind of random choice.
 TAG_NOISE = 0x6E6F697365  # "noise": (seed, part n, sample k) -> the candidate's diffusion noise
 TAG_RESAMPLE_OBJECT = 0x6F626A  # "obj": resampling of the whole object to n_points
 TAG_RESAMPLE_PART = 0x70617274  # "part": resampling of part n to n_points (a = n)
@@ -109,7 +109,7 @@ def candidate_noise(seed: int, part: int, sample: int, steps: int, d_x: int) -> 
 
 
 def resample_indices(stream: int, n_avail: int, n_out: int) -> np.ndarray:
-    """Indices (int64) choosing ``n_out`` of ``n_avail`` points (SPEC §11).
+    """Indices (int64) choosing ``n_out`` of ``n_avail`` points (docs/DETERMINISM.md).
 
     n_avail >= n_out: partial Fisher–Yates on 0..n_avail: for i < n_out, j = i + floor(u*(N-i)),
     swap(i, j); the first n_out entries are the choice.

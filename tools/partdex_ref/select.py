@@ -1,4 +1,4 @@
-"""Geometric consistency E and candidate selection (SPEC §5)."""
+"""Geometric consistency E and candidate selection (docs/MODEL.md, "Consistency and selection")."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Deterministic weight synthesiser (counter-based), identical in Python and Rust.
 
-Definition (also in docs/WEIGHTS.md):
+Definition (also in docs/FORMATS.md, "The weight synthesiser"):
 
     name_hash = FNV-1a 64 of the tensor name's UTF-8 bytes
     h_i       = mix64(mix64(seed ^ name_hash) ^ i)       i = row-major flat index

@@ -1,5 +1,4 @@
-#!/usr/bin/env python3
-"""The PyTorch baselines of SPEC §12, on the same request as `partdex-infer bench`.
+"""The PyTorch baselines of docs/PERFORMANCE.md, on the same request as `partdex-infer bench`.
 
   (a) `reference`: the reference as written, like public diffusion code — eager modules, numpy
       FPS/ball query, the condition computed once per request but the cross-attention keys and

@@ -1,5 +1,5 @@
-#!/usr/bin/env python3
-"""Convert a user's own MANO pickle (e.g. MANO_RIGHT.pkl, v1.2) to partdex's hand format (SPEC §4).
+"""Convert a user's own MANO pickle (e.g. MANO_RIGHT.pkl, v1.2) to partdex's hand format
+(docs/MODEL.md, "Hand model").
 
   tools/.venv/bin/python tools/convert_mano.py MANO_RIGHT.pkl out.safetensors
 
@@ -100,7 +100,8 @@ def load_mano_pickle(data: bytes) -> dict:
 
 
 def convert(raw: dict, side: str = "right") -> dict:
-    """Validate a MANO dict and produce the SPEC §4 arrays. Raises ValueError naming the key."""
+    """Validate a MANO dict and produce the arrays of docs/MODEL.md, "Hand model". Raises ValueError
+    naming the key."""
 
     def arr(key, shape):
         if key not in raw:

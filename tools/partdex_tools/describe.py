@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Fill the prompt templates of tools/prompts/ through an OpenAI-compatible chat endpoint.
 
   PARTDEX_LLM_BASE_URL=https://host/v1 PARTDEX_LLM_API_KEY=... PARTDEX_LLM_MODEL=name \

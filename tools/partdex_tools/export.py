@@ -1,5 +1,4 @@
-#!/usr/bin/env python3
-"""Write a partdex model file (SPEC §7.1) from a reference checkpoint or a seeded init.
+"""Write a partdex model file (docs/FORMATS.md, "Model weights") from a reference checkpoint or a seeded init.
 
   export.py --config tiny --seed 1 --out model.safetensors [--dtype f32|f16|bf16]
   export.py --checkpoint run/ckpt.pt --out model.safetensors [--dtype f16] [--trained-on TEXT]

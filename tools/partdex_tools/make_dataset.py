@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Synthetic task-oriented grasp dataset for training and evaluating the compact model.
 
 Objects: procedurally varied instances of the sample categories (``make_objects.BUILDERS`` with

@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Regenerate tests/fixtures/ from the PyTorch reference (bit-identical on re-run).
 
 For each config in (tiny, paper): a synthesised model (tiny: the file itself, in f32/f16/bf16;

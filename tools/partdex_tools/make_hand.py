@@ -1,5 +1,4 @@
-#!/usr/bin/env python3
-"""Generate the stand-in right hand ``weights/hand-standin-right.safetensors`` (SPEC §4).
+"""Generate the stand-in right hand ``weights/hand-standin-right.safetensors`` (docs/MODEL.md, "Hand model").
 
 A procedural right hand with MANO's array shapes and kinematic tree — it is NOT MANO and carries
 no MANO data. The surface is built from vertex rings (closed loops): a palm tube from the wrist

@@ -1,5 +1,4 @@
-#!/usr/bin/env python3
-"""Generate the sample objects ``weights/objects/*.ply`` (SPEC §7.3).
+"""Generate the sample objects ``weights/objects/*.ply`` (docs/FORMATS.md, "PLY objects").
 
 Six categories — bottle, mug, knife, trigger_sprayer, pen, scissors — each as a base object and
 two variants with other proportions (``{category}.ply``, ``{category}-v1.ply``, ``{category}-v2.ply``).

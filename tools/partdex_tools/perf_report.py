@@ -1,5 +1,4 @@
-#!/usr/bin/env python3
-"""FLOPs and weight bytes per stage, computed from a config (SPEC §12), and the latency-scaling
+"""FLOPs and weight bytes per stage, computed from a config (docs/PERFORMANCE.md), and the latency-scaling
 plot from `partdex-infer bench --json` output.
 
   tools/.venv/bin/python tools/perf_report.py --config paper-minilm --cat-tokens 40 --parts 5

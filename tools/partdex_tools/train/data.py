@@ -150,8 +150,9 @@ def _from_cache(cached) -> list:
     objects = []
     for d in cached:
         entry = {k: v for k, v in d.items() if k not in ("clouds", "grasps")}
-        objects.append(TrainObject(entry, [_cloud_from_cache(c) for c in d["clouds"]["object"]],
-                                   {k: [_cloud_from_cache(c) for c in v] for k, v in d["clouds"]["parts"].items()},
+        clouds = d["clouds"]
+        objects.append(TrainObject(entry, [_cloud_from_cache(c) for c in clouds["object"]],
+                                   {k: [_cloud_from_cache(c) for c in v] for k, v in clouds["parts"].items()},
                                    d["grasps"]))
     return objects
 

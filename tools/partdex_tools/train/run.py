@@ -50,7 +50,8 @@ def new_model(cfg: dict, objects, train_refs, seed: int) -> PartDexTOG:
 def new_state(model: PartDexTOG, args) -> RunState:
     ema = copy.deepcopy(model).eval()
     opt = make_optimizer(model, args.lr, args.text_lr)
-    return RunState(model, ema, opt, np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed))
+    gen, gen_t = np.random.default_rng(args.seed), torch.Generator().manual_seed(args.seed)
+    return RunState(model, ema, opt, gen, gen_t)
 
 
 def resume(state: RunState, ck: dict, args, log) -> None:
@@ -121,7 +122,8 @@ def train_loop(state: RunState, schedule, objects, texts, train_refs, held_rows,
     while state.trained_s < budget and state.step < args.max_steps:
         t0 = time.time()
         if args.decay_minutes > 0:
-            decay_rates(state.opt, base_lrs, min(1.0, max(0.0, (budget - state.trained_s) / (args.decay_minutes * 60))))
+            left = (budget - state.trained_s) / (args.decay_minutes * 60)
+            decay_rates(state.opt, base_lrs, min(1.0, max(0.0, left)))
         loss = train_step(state, schedule, objects, texts, train_refs, args)
         state.trained_s += time.time() - t0
         step, held_loss = state.step, ""
