@@ -1,9 +1,9 @@
 """PyTorch reference of the PartDexTOG network (docs/MODEL.md).
 
 The module tree mirrors the tensor names of the weights file (docs/FORMATS.md, "Model weights"):
-``obj_encoder``, ``part_encoder``, ``text_xattn``, ``cond_proj``, ``eps_model`` and ``normalizer``. Written the way
-public diffusion code is written (plain eager modules, the denoiser recomputes the context's
-cross-attention keys/values at every call); it is the ground truth, not the fast path.
+``obj_encoder``, ``part_encoder``, ``text_xattn``, ``cond_proj``, ``eps_model`` and ``normalizer``.
+Written the way public diffusion code is written (plain eager modules, the denoiser recomputes the
+context's cross-attention keys/values at every call); it is the ground truth, not the fast path.
 
 Shapes: B batch, N points, M context tokens, L text_len. Lengths in metres.
 """
@@ -20,7 +20,8 @@ from torch import nn
 from .config import GN_GROUPS, validate_config
 
 # ---------------------------------------------------------------------------------------------
-# Point operations (index computations in numpy f32, exactly as docs/MODEL.md, "Point encoders" states them)
+# Point operations (index computations in numpy f32, exactly as docs/MODEL.md, "Point encoders",
+# states them)
 
 
 def sq_dist(points: np.ndarray, c: np.ndarray) -> np.ndarray:
