@@ -69,7 +69,7 @@ impl Workspace {
     /// Allocate for `caps` (already checked).
     pub fn new(model: &Model, hand: &HandLbs, caps: &Capacities) -> Self {
         let n_points = model.config.n_points;
-        let (gt, gc) = model.obj_encoder.out_shape();
+        let (gt, gc) = model.token_shape();
         let (nb, d_x, nv) = (caps.max_candidates, model.d_x(), hand.hand.n_verts);
         let per_thread = (0..caps.threads)
             .map(|_| ThreadScratch {
@@ -89,7 +89,7 @@ impl Workspace {
             sel: vec![0; n_points],
             jobs: (0..=caps.max_parts).map(|_| job()).collect(),
             kv: model.kv_cache(caps.max_parts),
-            den: model.eps_model.workspace(nb, model.max_context(), caps.threads),
+            den: model.denoiser_workspace(nb, caps.threads),
             x: vec![0.0; nb * d_x],
             eps: vec![0.0; nb * d_x],
             z: vec![0.0; d_x],

@@ -178,6 +178,16 @@ impl Model {
         }
     }
 
+    /// Geometry tokens per encoded cloud and their width (`context_dim`).
+    pub fn token_shape(&self) -> (usize, usize) {
+        self.obj_encoder.out_shape()
+    }
+
+    /// Scratch of [`Model::denoise_step`] for up to `max_batch` candidates on `threads` threads.
+    pub fn denoiser_workspace(&self, max_batch: usize, threads: usize) -> DenoiserWorkspace {
+        self.eps_model.workspace(max_batch, self.max_context(), threads)
+    }
+
     /// A key/value cache for up to `parts` part conditions.
     pub fn kv_cache(&self, parts: usize) -> KvCache {
         self.eps_model.kv_cache(parts, self.max_context())
