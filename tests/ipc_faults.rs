@@ -525,25 +525,37 @@ fn panic_on_seed(r: &GraspRequest) {
     }
 }
 
+/// The daemon's own loop (`ipc::server::serve`) on a thread of this process, over the tiny
+/// engine with the given fault hooks, for `max_requests` answers.
+fn serve_with_faults(
+    p: &str,
+    max_requests: u64,
+    before_work: Option<fn(&GraspRequest)>,
+    job_fault: Option<partdex::engine::JobFault>,
+) -> std::thread::JoinHandle<
+    Result<partdex::ipc::server::ServeStats, partdex::ipc::server::ServeError>,
+> {
+    let p = p.to_string();
+    std::thread::spawn(move || {
+        let mut engine = common::model::engine("tiny", 2);
+        engine.inject_job_fault(job_fault);
+        let opts = partdex::ipc::server::ServeOptions {
+            prefix: p,
+            max_requests: Some(max_requests),
+            before_work,
+            ..Default::default()
+        };
+        partdex::ipc::server::serve(&mut engine, &opts)
+    })
+}
+
 #[test]
 fn a_panic_while_answering_is_answered_internal_and_the_daemon_serves_on() {
     let _serial = serial();
     // the daemon's own loop (`ipc::server::serve`) on a thread of this process, with a hook
     // that panics on purpose for one seed: what the binary does for a bug in the engine
     let p = prefix("panic");
-    let server = {
-        let p = p.clone();
-        std::thread::spawn(move || {
-            let mut engine = common::model::engine("tiny", 2);
-            let opts = partdex::ipc::server::ServeOptions {
-                prefix: p,
-                max_requests: Some(3),
-                before_work: Some(panic_on_seed),
-                ..Default::default()
-            };
-            partdex::ipc::server::serve(&mut engine, &opts)
-        })
-    };
+    let server = serve_with_faults(&p, 3, Some(panic_on_seed), None);
     let req = common::model::OwnedRequest::from_fixture("tiny");
     let client = Client::connect(&p, T).expect("connect");
     let ask = |seed: u64| {
@@ -573,19 +585,7 @@ fn a_panic_inside_a_pool_job_is_answered_internal_and_the_daemon_serves_on() {
     // the panic happens on a worker thread of the engine's pool, in the middle of a request:
     // the pool hands it to the serving thread, which answers Internal
     let p = prefix("poolpanic");
-    let server = {
-        let p = p.clone();
-        std::thread::spawn(move || {
-            let mut engine = common::model::engine("tiny", 2);
-            engine.inject_job_fault(Some(panic_in_a_worker_job));
-            let opts = partdex::ipc::server::ServeOptions {
-                prefix: p,
-                max_requests: Some(4),
-                ..Default::default()
-            };
-            partdex::ipc::server::serve(&mut engine, &opts)
-        })
-    };
+    let server = serve_with_faults(&p, 4, None, Some(panic_in_a_worker_job));
     let req = common::model::OwnedRequest::from_fixture("tiny");
     let client = Client::connect(&p, T).expect("connect");
     let ask = |seed: u64| {
