@@ -5,8 +5,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use partdex::cli::{load_engine, EngineFiles};
 use partdex::engine::{Capacities, Request};
+use partdex::files::{load_engine, EngineFiles};
 use partdex::model::WeightStorage;
 
 fn bench(c: &mut Criterion) {

@@ -15,20 +15,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let task = args.next().unwrap_or_else(|| "use".into());
     let prefix = args.next().unwrap_or_else(|| partdex::ipc::DEFAULT_PREFIX.into());
     let cloud = partdex::ply::read_ply(path.as_ref())?;
-    let category = cloud.category.clone().ok_or("the PLY has no category comment")?;
-    let mask = cloud.part_mask.clone().ok_or("the PLY has no part_mask")?;
-    let labels: Vec<&str> = cloud.part_labels.iter().map(String::as_str).collect();
+    let obj = cloud.object(None)?;
 
     let client = Client::connect(&prefix, Duration::from_secs(10))?;
     for seed in 0..3u64 {
         let t0 = Instant::now();
         let reply = client.call(Duration::from_secs(30), |r| {
-            Client::fill_cloud(r, &category, &task, &labels, &cloud.points, &mask);
+            Client::fill_cloud(r, obj.category, &task, &obj.part_labels, obj.points, obj.part_mask);
             r.seed = seed;
             r.samples_per_part = 2;
         })?;
         let rtt = t0.elapsed();
-        let part = labels.get(reply.best_part as usize).copied().unwrap_or("?");
+        let part = obj.part_labels.get(reply.best_part as usize).copied().unwrap_or("?");
         println!(
             "seed {seed}: grasp on `{part}` (sample {}, E = {:.3}) wrist at {:?} m; model {}; engine {} µs, round trip {} µs",
             reply.best_sample,

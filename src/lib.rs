@@ -14,34 +14,37 @@
 //! - [`synth`]: the deterministic weight synthesiser shared with the Python reference;
 //! - [`rng`]: the random streams of `docs/DETERMINISM.md` (noise, resampling);
 //! - [`tensor_file`]: memory-mapped safetensors access shared by every file reader;
-//! - [`inspect`]: the report behind `partdex-infer inspect`;
+//! - [`inspect`]: the report behind `partdex-infer inspect` (a file's metadata, tensors, validity);
 //! - [`ply`]: PLY point clouds with part masks (streamed, bounded);
+//! - [`object`]: a PLY cloud as the object of grasp requests (the request-from-PLY helper);
+//! - [`files`]: the shipped default files and loading an engine from files;
 //! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
 //!   consistency measure and the request path;
 //! - [`par`]: the fixed worker pool;
 //! - [`ipc`]: the daemon and the client over iceoryx2;
-//! - [`eval`]: the held-out evaluation behind `partdex-infer eval` (hand-mesh penetration, contact, part selection);
 //! - [`error`]: typed load errors.
+//!
+//! The command-line tool `partdex-infer` (its argument parsing, `once` outputs, `bench` report,
+//! `eval` and rendering) lives with the binary in `src/bin/partdex-infer/` and is built with the
+//! default feature `cli`; `partdex = { default-features = false }` is the library alone.
 
 #![warn(missing_docs)]
 // Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
 #![allow(clippy::needless_range_loop)]
 
 pub mod bank;
-pub mod bench;
-pub mod cli;
 pub mod config;
 pub mod diffusion;
 pub mod engine;
 pub mod error;
-pub mod eval;
+pub mod files;
 pub mod hand;
 pub mod inspect;
 pub mod ipc;
 pub mod model;
+pub mod object;
 pub mod par;
 pub mod ply;
-pub mod render;
 pub mod rng;
 pub mod select;
 pub mod synth;

@@ -242,19 +242,45 @@ fn stream(source: std::io::Error) -> PlyError {
 /// (ASCII; nothing at all in binary) follows — reading at most one byte past that allowance. The
 /// memory used grows with the data actually read, never with the counts the header declares.
 pub fn read_ply_from<R: BufRead>(mut r: R) -> Result<PointCloud, PlyError> {
-    // --- header: lines up to and including `end_header`, parsed as they arrive
+    let header = read_header(&mut r)?;
+    let last = header.last_line;
+    let format = header.format.ok_or_else(|| herr(2, "no format line"))?;
+    let layout = VertexLayout::of(&header.elements, last)?;
+    let part_labels = part_labels(header.labels, last)?;
+    let mut body = Body { r: &mut r, ascii: format == Format::Ascii, line: Vec::new(), at: 0 };
+    let (points, mask) = body.records(&header.elements, &layout)?;
+    let records: usize = header.elements.iter().map(|e| e.count).sum();
+    body.finish(records)?;
+    Ok(PointCloud { points, part_mask: mask, category: header.category, part_labels })
+}
+
+/// What the header declares, collected line by line.
+#[derive(Default)]
+struct Header {
+    /// The `format` line's format.
+    format: Option<Format>,
+    /// Elements in declaration order with their properties.
+    elements: Vec<Element>,
+    /// `comment category NAME`.
+    category: Option<String>,
+    /// `comment part N LABEL` lines as (N, LABEL), in file order.
+    labels: Vec<(usize, String)>,
+    /// Line number of `end_header`.
+    last_line: usize,
+}
+
+/// Read the header: lines up to and including `end_header` (at most [`MAX_HEADER_BYTES`]),
+/// parsed as they arrive.
+fn read_header<R: BufRead>(r: &mut R) -> Result<Header, PlyError> {
+    let mut h = Header::default();
     let mut header_bytes = 0usize;
     let mut buf = Vec::new();
     let mut ln = 0usize;
-    let mut format = None;
-    let mut elements: Vec<Element> = Vec::new();
-    let mut category: Option<String> = None;
-    let mut labels: Vec<(usize, String)> = Vec::new();
     loop {
         ln += 1;
         buf.clear();
         let left = MAX_HEADER_BYTES - header_bytes;
-        let n = (&mut r).take(left as u64).read_until(b'\n', &mut buf).map_err(stream)?;
+        let n = (&mut *r).take(left as u64).read_until(b'\n', &mut buf).map_err(stream)?;
         header_bytes += n;
         if buf.last() != Some(&b'\n') {
             let why = if header_bytes >= MAX_HEADER_BYTES {
@@ -273,120 +299,190 @@ pub fn read_ply_from<R: BufRead>(mut r: R) -> Result<PointCloud, PlyError> {
             }
             continue;
         }
+        if h.line(ln, line)? {
+            h.last_line = ln;
+            return Ok(h);
+        }
+    }
+}
+
+impl Header {
+    /// Take header line `ln` (after the magic line); true at `end_header`.
+    fn line(&mut self, ln: usize, line: &str) -> Result<bool, PlyError> {
         let mut tok = line.split_whitespace();
         match tok.next() {
-            Some("end_header") => break,
-            Some("format") => {
-                if format.is_some() {
-                    return Err(herr(ln, "second format line"));
-                }
-                format = Some(match (tok.next(), tok.next(), tok.next()) {
-                    (Some("ascii"), Some("1.0"), None) => Format::Ascii,
-                    (Some("binary_little_endian"), Some("1.0"), None) => Format::BinaryLe,
-                    (Some(f), _, _) => return Err(herr(ln, format!("unsupported format `{f}`"))),
-                    _ => return Err(herr(ln, "malformed format line")),
-                })
-            }
-            Some("comment") => {
-                let rest: Vec<&str> = tok.collect();
-                match rest.as_slice() {
-                    ["category", name] => {
-                        if category.is_some() {
-                            return Err(herr(ln, "second `comment category` line"));
-                        }
-                        category = Some(name.to_string());
-                    }
-                    ["part", n, label @ ..] if !label.is_empty() => {
-                        let n: usize =
-                            n.parse().map_err(|_| herr(ln, "part comment needs an index"))?;
-                        if labels.iter().any(|(k, _)| *k == n) {
-                            return Err(herr(ln, format!("part {n} is named twice")));
-                        }
-                        labels.push((n, label.join(" ")));
-                    }
-                    _ => {}
-                }
-            }
+            Some("end_header") => return Ok(true),
+            Some("format") => self.format_line(ln, tok)?,
+            Some("comment") => self.comment(ln, tok.collect())?,
             Some("obj_info") => {}
-            Some("element") => {
-                let (Some(name), Some(count), None) = (tok.next(), tok.next(), tok.next()) else {
-                    return Err(herr(ln, "malformed element line"));
-                };
-                if elements.iter().any(|e| e.name == name) {
-                    return Err(PlyError::DuplicateElement { line: ln, name: name.to_string() });
-                }
-                let count: usize =
-                    count.parse().map_err(|_| herr(ln, "element count is not a number"))?;
-                let max = if name == "vertex" { MAX_VERTICES } else { MAX_RECORDS };
-                if count > max {
-                    return Err(herr(
-                        ln,
-                        format!("element `{name}` count {count} exceeds the maximum {max}"),
-                    ));
-                }
-                // all records together are bounded too: records of elements without properties
-                // cost no bytes, so only this keeps the time of a small file bounded
-                let total: usize = elements.iter().map(|e| e.count).sum::<usize>() + count;
-                if total > MAX_RECORDS {
-                    return Err(herr(
-                        ln,
-                        format!(
-                            "the elements declare {total} records in all, more than {MAX_RECORDS}"
-                        ),
-                    ));
-                }
-                elements.push(Element { name: name.to_string(), count, props: Vec::new() });
-            }
-            Some("property") => {
-                let Some(el) = elements.last_mut() else {
-                    return Err(herr(ln, "property before any element"));
-                };
-                let t: Vec<&str> = tok.collect();
-                let prop = match t.as_slice() {
-                    ["list", c, v, name] => match (Scalar::parse(c), Scalar::parse(v)) {
-                        (Some(c), Some(v)) if c.is_int() => Property::List(name.to_string(), c, v),
-                        _ => return Err(herr(ln, "bad list property types")),
-                    },
-                    [ty, name] => match Scalar::parse(ty) {
-                        Some(s) => Property::Scalar(name.to_string(), s),
-                        None => return Err(herr(ln, format!("unknown property type `{ty}`"))),
-                    },
-                    _ => return Err(herr(ln, "malformed property line")),
-                };
-                if el.props.iter().any(|p| p.name() == prop.name()) {
-                    return Err(PlyError::DuplicateProperty {
-                        line: ln,
-                        element: el.name.clone(),
-                        property: prop.name().to_string(),
-                    });
-                }
-                el.props.push(prop);
-            }
+            Some("element") => self.element(ln, tok)?,
+            Some("property") => self.property(ln, tok.collect())?,
             Some(other) => return Err(herr(ln, format!("unknown header keyword `{other}`"))),
             None => {}
         }
+        Ok(false)
     }
-    let last = ln;
-    let format = format.ok_or_else(|| herr(2, "no format line"))?;
-    let vi = elements
-        .iter()
-        .position(|e| e.name == "vertex")
-        .ok_or_else(|| herr(last, "no vertex element"))?;
-    let vprops = &elements[vi].props;
-    let find =
-        |name: &str| vprops.iter().position(|p| matches!(p, Property::Scalar(n, _) if n == name));
-    let (Some(px), Some(py), Some(pz)) = (find("x"), find("y"), find("z")) else {
-        return Err(herr(last, "vertex element lacks x, y or z"));
-    };
-    let pm = find("part_mask");
-    if let Some(Property::Scalar(_, s)) = pm.and_then(|i| vprops.get(i)) {
-        if !s.is_int() {
-            return Err(herr(last, "part_mask must be an integer property"));
+
+    fn format_line<'a>(
+        &mut self,
+        ln: usize,
+        mut tok: impl Iterator<Item = &'a str>,
+    ) -> Result<(), PlyError> {
+        if self.format.is_some() {
+            return Err(herr(ln, "second format line"));
         }
+        self.format = Some(match (tok.next(), tok.next(), tok.next()) {
+            (Some("ascii"), Some("1.0"), None) => Format::Ascii,
+            (Some("binary_little_endian"), Some("1.0"), None) => Format::BinaryLe,
+            (Some(f), _, _) => return Err(herr(ln, format!("unsupported format `{f}`"))),
+            _ => return Err(herr(ln, "malformed format line")),
+        });
+        Ok(())
     }
-    if vprops.iter().any(|p| matches!(p, Property::List(..))) {
-        return Err(herr(last, "list properties on vertices are not supported"));
+
+    /// `comment category NAME` and `comment part N LABEL`; other comments are ignored.
+    fn comment(&mut self, ln: usize, rest: Vec<&str>) -> Result<(), PlyError> {
+        match rest.as_slice() {
+            ["category", name] => {
+                if self.category.is_some() {
+                    return Err(herr(ln, "second `comment category` line"));
+                }
+                self.category = Some(name.to_string());
+            }
+            ["part", n, label @ ..] if !label.is_empty() => {
+                let n: usize = n.parse().map_err(|_| herr(ln, "part comment needs an index"))?;
+                if self.labels.iter().any(|(k, _)| *k == n) {
+                    return Err(herr(ln, format!("part {n} is named twice")));
+                }
+                self.labels.push((n, label.join(" ")));
+            }
+            _ => {}
+        }
+        Ok(())
     }
+
+    /// `element NAME COUNT`, its count bounded alone and with the elements before it.
+    fn element<'a>(
+        &mut self,
+        ln: usize,
+        mut tok: impl Iterator<Item = &'a str>,
+    ) -> Result<(), PlyError> {
+        let (Some(name), Some(count), None) = (tok.next(), tok.next(), tok.next()) else {
+            return Err(herr(ln, "malformed element line"));
+        };
+        if self.elements.iter().any(|e| e.name == name) {
+            return Err(PlyError::DuplicateElement { line: ln, name: name.to_string() });
+        }
+        let count: usize = count.parse().map_err(|_| herr(ln, "element count is not a number"))?;
+        let max = if name == "vertex" { MAX_VERTICES } else { MAX_RECORDS };
+        if count > max {
+            return Err(herr(
+                ln,
+                format!("element `{name}` count {count} exceeds the maximum {max}"),
+            ));
+        }
+        // all records together are bounded too: records of elements without properties
+        // cost no bytes, so only this keeps the time of a small file bounded
+        let total: usize = self.elements.iter().map(|e| e.count).sum::<usize>() + count;
+        if total > MAX_RECORDS {
+            return Err(herr(
+                ln,
+                format!("the elements declare {total} records in all, more than {MAX_RECORDS}"),
+            ));
+        }
+        self.elements.push(Element { name: name.to_string(), count, props: Vec::new() });
+        Ok(())
+    }
+
+    /// `property TYPE NAME` or `property list COUNT_TYPE VALUE_TYPE NAME` of the last element.
+    fn property(&mut self, ln: usize, t: Vec<&str>) -> Result<(), PlyError> {
+        let Some(el) = self.elements.last_mut() else {
+            return Err(herr(ln, "property before any element"));
+        };
+        let prop = match t.as_slice() {
+            ["list", c, v, name] => match (Scalar::parse(c), Scalar::parse(v)) {
+                (Some(c), Some(v)) if c.is_int() => Property::List(name.to_string(), c, v),
+                _ => return Err(herr(ln, "bad list property types")),
+            },
+            [ty, name] => match Scalar::parse(ty) {
+                Some(s) => Property::Scalar(name.to_string(), s),
+                None => return Err(herr(ln, format!("unknown property type `{ty}`"))),
+            },
+            _ => return Err(herr(ln, "malformed property line")),
+        };
+        if el.props.iter().any(|p| p.name() == prop.name()) {
+            return Err(PlyError::DuplicateProperty {
+                line: ln,
+                element: el.name.clone(),
+                property: prop.name().to_string(),
+            });
+        }
+        el.props.push(prop);
+        Ok(())
+    }
+}
+
+/// Where the vertex element and its `x`, `y`, `z` and `part_mask` properties are.
+struct VertexLayout {
+    /// Index of the `vertex` element.
+    element: usize,
+    /// Property indices of x, y, z.
+    xyz: [usize; 3],
+    /// Property index of `part_mask`, if any.
+    mask: Option<usize>,
+}
+
+impl VertexLayout {
+    /// Find the layout in `elements`; errors are reported on line `last` (`end_header`).
+    fn of(elements: &[Element], last: usize) -> Result<Self, PlyError> {
+        let vi = elements
+            .iter()
+            .position(|e| e.name == "vertex")
+            .ok_or_else(|| herr(last, "no vertex element"))?;
+        let vprops = &elements[vi].props;
+        let find = |name: &str| {
+            vprops.iter().position(|p| matches!(p, Property::Scalar(n, _) if n == name))
+        };
+        let (Some(px), Some(py), Some(pz)) = (find("x"), find("y"), find("z")) else {
+            return Err(herr(last, "vertex element lacks x, y or z"));
+        };
+        let pm = find("part_mask");
+        if let Some(Property::Scalar(_, s)) = pm.and_then(|i| vprops.get(i)) {
+            if !s.is_int() {
+                return Err(herr(last, "part_mask must be an integer property"));
+            }
+        }
+        if vprops.iter().any(|p| matches!(p, Property::List(..))) {
+            return Err(herr(last, "list properties on vertices are not supported"));
+        }
+        Ok(Self { element: vi, xyz: [px, py, pz], mask: pm })
+    }
+
+    /// The point and part mask of one vertex record's values `row`.
+    fn vertex(
+        &self,
+        row: &[f64],
+        berr: impl Fn(String) -> PlyError,
+    ) -> Result<([f32; 3], Option<u16>), PlyError> {
+        let mut p = [0f32; 3];
+        for (c, (&k, axis)) in self.xyz.iter().zip(["x", "y", "z"]).enumerate() {
+            let v = row.get(k).copied().unwrap_or(f64::NAN) as f32;
+            if !v.is_finite() {
+                return Err(berr(format!("{axis} = {v} is not a finite f32")));
+            }
+            p[c] = v;
+        }
+        let Some(i) = self.mask else { return Ok((p, None)) };
+        let v = row.get(i).copied().unwrap_or(f64::NAN);
+        if !(0.0..=65535.0).contains(&v) || v.fract() != 0.0 {
+            return Err(berr(format!("part_mask {v} does not fit in 16 bits")));
+        }
+        Ok((p, Some(v as u16)))
+    }
+}
+
+/// The `comment part N` labels in part order; they must number parts 0..P−1 without gaps.
+fn part_labels(mut labels: Vec<(usize, String)>, last: usize) -> Result<Vec<String>, PlyError> {
     labels.sort_by_key(|(n, _)| *n);
     for (k, (n, _)) in labels.iter().enumerate() {
         if *n != k {
@@ -396,63 +492,7 @@ pub fn read_ply_from<R: BufRead>(mut r: R) -> Result<PointCloud, PlyError> {
             ));
         }
     }
-    let part_labels: Vec<String> = labels.into_iter().map(|(_, l)| l).collect();
-
-    // --- body
-    let nv = elements[vi].count;
-    // capacity follows the data actually read, not the declared count
-    let mut points = Vec::with_capacity(nv.min(1 << 12));
-    let mut mask = pm.map(|_| Vec::with_capacity(nv.min(1 << 12)));
-    let mut row: Vec<f64> = Vec::new();
-    let mut body = Body { r: &mut r, ascii: format == Format::Ascii, line: Vec::new(), at: 0 };
-    for (ei, el) in elements.iter().enumerate() {
-        for index in 0..el.count {
-            let berr = |reason: String| PlyError::Body { element: el.name.clone(), index, reason };
-            row.clear();
-            body.start_record().map_err(|e| e.into_ply(&berr))?;
-            for p in &el.props {
-                match p {
-                    Property::Scalar(_, s) => {
-                        row.push(body.value(*s).map_err(|e| e.into_ply(&berr))?)
-                    }
-                    Property::List(name, c, v) => {
-                        let n = body.value(*c).map_err(|e| e.into_ply(&berr))?;
-                        if !(0.0..=MAX_LIST_LEN as f64).contains(&n) {
-                            return Err(berr(format!(
-                                "list `{name}` has length {n} (allowed 0..={MAX_LIST_LEN})"
-                            )));
-                        }
-                        for _ in 0..n as usize {
-                            body.value(*v).map_err(|e| e.into_ply(&berr))?;
-                        }
-                        row.push(n);
-                    }
-                }
-            }
-            body.end_record().map_err(|e| e.into_ply(&berr))?;
-            if ei == vi {
-                let mut p = [0f32; 3];
-                for (c, (&k, axis)) in [px, py, pz].iter().zip(["x", "y", "z"]).enumerate() {
-                    let v = row.get(k).copied().unwrap_or(f64::NAN) as f32;
-                    if !v.is_finite() {
-                        return Err(berr(format!("{axis} = {v} is not a finite f32")));
-                    }
-                    p[c] = v;
-                }
-                points.push(p);
-                if let (Some(i), Some(m)) = (pm, mask.as_mut()) {
-                    let v = row.get(i).copied().unwrap_or(f64::NAN);
-                    if !(0.0..=65535.0).contains(&v) || v.fract() != 0.0 {
-                        return Err(berr(format!("part_mask {v} does not fit in 16 bits")));
-                    }
-                    m.push(v as u16);
-                }
-            }
-        }
-    }
-    let records: usize = elements.iter().map(|e| e.count).sum();
-    body.finish(records)?;
-    Ok(PointCloud { points, part_mask: mask, category, part_labels })
+    Ok(labels.into_iter().map(|(_, l)| l).collect())
 }
 
 /// A body read failure: a message for the record, or an I/O error of the stream.
@@ -479,7 +519,67 @@ struct Body<'a, R: BufRead> {
     at: usize,
 }
 
+/// Points and (if the vertices have one) part masks read from the body.
+type Vertices = (Vec<[f32; 3]>, Option<Vec<u16>>);
+
 impl<R: BufRead> Body<'_, R> {
+    /// Read every element's records in order, keeping the vertices' points and part masks.
+    fn records(
+        &mut self,
+        elements: &[Element],
+        layout: &VertexLayout,
+    ) -> Result<Vertices, PlyError> {
+        let nv = elements[layout.element].count;
+        // capacity follows the data actually read, not the declared count
+        let mut points = Vec::with_capacity(nv.min(1 << 12));
+        let mut mask = layout.mask.map(|_| Vec::with_capacity(nv.min(1 << 12)));
+        let mut row: Vec<f64> = Vec::new();
+        for (ei, el) in elements.iter().enumerate() {
+            for index in 0..el.count {
+                let berr =
+                    |reason: String| PlyError::Body { element: el.name.clone(), index, reason };
+                self.record(el, &mut row, &berr)?;
+                if ei == layout.element {
+                    let (p, m) = layout.vertex(&row, berr)?;
+                    points.push(p);
+                    if let (Some(m), Some(mask)) = (m, mask.as_mut()) {
+                        mask.push(m);
+                    }
+                }
+            }
+        }
+        Ok((points, mask))
+    }
+
+    /// Read one record of `el` into `row` (one value per property; a list's length for a list).
+    fn record(
+        &mut self,
+        el: &Element,
+        row: &mut Vec<f64>,
+        berr: &impl Fn(String) -> PlyError,
+    ) -> Result<(), PlyError> {
+        row.clear();
+        self.start_record().map_err(|e| e.into_ply(berr))?;
+        for p in &el.props {
+            match p {
+                Property::Scalar(_, s) => row.push(self.value(*s).map_err(|e| e.into_ply(berr))?),
+                Property::List(name, c, v) => {
+                    let n = self.value(*c).map_err(|e| e.into_ply(berr))?;
+                    if !(0.0..=MAX_LIST_LEN as f64).contains(&n) {
+                        return Err(berr(format!(
+                            "list `{name}` has length {n} (allowed 0..={MAX_LIST_LEN})"
+                        )));
+                    }
+                    for _ in 0..n as usize {
+                        self.value(*v).map_err(|e| e.into_ply(berr))?;
+                    }
+                    row.push(n);
+                }
+            }
+        }
+        self.end_record().map_err(|e| e.into_ply(berr))
+    }
+
     fn start_record(&mut self) -> Result<(), BodyErr> {
         if !self.ascii {
             return Ok(());

@@ -94,7 +94,7 @@ fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["category"], "mug");
-    assert_eq!(v["model_id"], partdex::cli::DEFAULT_MODEL_ID);
+    assert_eq!(v["model_id"], partdex::files::DEFAULT_MODEL_ID);
     assert_eq!(v["candidates"].as_array().unwrap().len(), 32); // 4 parts × 8 samples (default)
     assert_eq!(v["best"]["theta"].as_array().unwrap().len(), 48);
     assert_eq!(v["best"]["joints"].as_array().unwrap().len(), 21);

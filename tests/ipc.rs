@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::daemon::{default_files, objects, prefix, serial, spawn, tiny_files};
-use partdex::cli::load_engine;
+use partdex::files::load_engine;
 use partdex::ipc::types::{read_str, write_str, GraspRequest, Status, MAX_POINTS, SCHEMA_VERSION};
 use partdex::ipc::{Client, ClientError};
 
@@ -65,7 +65,7 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
             bits(reply.best_vertices.as_flattened()),
             bits(resp.best_vertices.as_flattened())
         );
-        assert_eq!(read_str(&reply.model_id).unwrap(), partdex::cli::DEFAULT_MODEL_ID);
+        assert_eq!(read_str(&reply.model_id).unwrap(), partdex::files::DEFAULT_MODEL_ID);
     }
 }
 

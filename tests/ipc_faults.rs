@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::daemon::{default_files, prefix, serial, spawn, spawn_with, tiny_files};
-use partdex::cli::load_engine;
+use partdex::files::load_engine;
 use partdex::ipc::types::{GraspRequest, Status};
 use partdex::ipc::{Client, ClientError};
 use partdex::ply::PointCloud;

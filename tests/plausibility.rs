@@ -9,9 +9,9 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use partdex::cli::load_engine;
 use partdex::engine::request::MAX_COORD;
 use partdex::engine::{warning, Engine, InferError, Request, Response};
+use partdex::files::load_engine;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -21,6 +21,56 @@ pub fn rodrigues(r: [f64; 3]) -> Matrix3<f64> {
     }
 }
 
+/// Pose-corrective features: `R_j − I` of joints 1..15, row-major.
+#[inline(always)]
+fn pose_features(rot: &[Matrix3<f64>; N_JOINTS]) -> [f64; N_POSE_FEATURES] {
+    let mut feat = [0f64; N_POSE_FEATURES];
+    for j in 1..N_JOINTS {
+        for a in 0..3 {
+            for b in 0..3 {
+                feat[9 * (j - 1) + 3 * a + b] = rot[j][(a, b)] - if a == b { 1.0 } else { 0.0 };
+            }
+        }
+    }
+    feat
+}
+
+/// The kinematic chain: each joint's world transform, as the skinning transform `a[j]` (3 × 4,
+/// row-major: rotation | translation minus the rotated rest joint); the posed joints plus `tau`
+/// into `joints[..16]`.
+#[inline(always)]
+fn chain(
+    jn: &[Vector3<f64>; N_JOINTS],
+    rot: &[Matrix3<f64>; N_JOINTS],
+    tau: &Vector3<f64>,
+    joints: &mut [[f32; 3]; 21],
+) -> [[f64; 12]; N_JOINTS] {
+    let mut gm = [Matrix4::<f64>::identity(); N_JOINTS];
+    for j in 0..N_JOINTS {
+        let p = PARENTS[j];
+        let t = if p < 0 { jn[j] } else { jn[j] - jn[p as usize] };
+        let mut l = Matrix4::identity();
+        l.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot[j]);
+        l.fixed_view_mut::<3, 1>(0, 3).copy_from(&t);
+        gm[j] = if p < 0 { l } else { gm[p as usize] * l };
+    }
+    let mut a = [[0f64; 12]; N_JOINTS];
+    for j in 0..N_JOINTS {
+        let rg = gm[j].fixed_view::<3, 3>(0, 0).into_owned();
+        let jp: Vector3<f64> = gm[j].fixed_view::<3, 1>(0, 3).into_owned();
+        let tr = jp - rg * jn[j];
+        for r in 0..3 {
+            for c in 0..3 {
+                a[j][r * 4 + c] = rg[(r, c)];
+            }
+            a[j][r * 4 + 3] = tr[r];
+        }
+        let posed = jp + tau;
+        joints[j] = [posed[0] as f32, posed[1] as f32, posed[2] as f32];
+    }
+    a
+}
+
 /// Precomputed hand data for the forward pass (shared read-only).
 #[derive(Debug)]
 pub struct HandLbs {
@@ -67,6 +117,9 @@ impl HandLbs {
 
     /// Forward pass of one denormalised grasp `g` (θ 48 | β 10 | τ 3): vertices (`V × 3`, m)
     /// into `verts`, the 21 joints into `joints`.
+    ///
+    /// The steps below are `#[inline(always)]`: this is the request's hot path, and the split is
+    /// for reading only (same loops, same arithmetic order as one function).
     pub fn forward(
         &self,
         g: &[f32],
@@ -74,11 +127,22 @@ impl HandLbs {
         verts: &mut [[f32; 3]],
         joints: &mut [[f32; 3]; 21],
     ) {
-        let h = &self.hand;
-        let nv = h.n_verts;
         let beta: [f64; N_BETAS] = std::array::from_fn(|l| g[48 + l] as f64);
         let tau = Vector3::new(g[58] as f64, g[59] as f64, g[60] as f64);
-        // joints from the shaped template (J = J_tmpl + JS·β)
+        let jn = self.shaped_joints(&beta);
+        let rot: [Matrix3<f64>; N_JOINTS] = std::array::from_fn(|j| {
+            rodrigues([g[3 * j] as f64, g[3 * j + 1] as f64, g[3 * j + 2] as f64])
+        });
+        let feat = pose_features(&rot);
+        self.shape_and_pose(&beta, &feat, &mut ws.v_shaped);
+        let a = chain(&jn, &rot, &tau, joints);
+        self.skin(&a, &ws.v_shaped, &tau, verts);
+        self.reorder(verts, joints);
+    }
+
+    /// Joints of the shaped template: `J = J_tmpl + JS·β`.
+    #[inline(always)]
+    fn shaped_joints(&self, beta: &[f64; N_BETAS]) -> [Vector3<f64>; N_JOINTS] {
         let mut jn = [Vector3::zeros(); N_JOINTS];
         for (j, jv) in jn.iter_mut().enumerate() {
             for c in 0..3 {
@@ -89,19 +153,19 @@ impl HandLbs {
                 jv[c] = s;
             }
         }
-        let rot: [Matrix3<f64>; N_JOINTS] = std::array::from_fn(|j| {
-            rodrigues([g[3 * j] as f64, g[3 * j + 1] as f64, g[3 * j + 2] as f64])
-        });
-        let mut feat = [0f64; N_POSE_FEATURES];
-        for j in 1..N_JOINTS {
-            for a in 0..3 {
-                for b in 0..3 {
-                    feat[9 * (j - 1) + 3 * a + b] = rot[j][(a, b)] - if a == b { 1.0 } else { 0.0 };
-                }
-            }
-        }
-        // shaped + posed template
-        for v in 0..nv {
+        jn
+    }
+
+    /// The shaped and posed template `v_template + shapedirs·β + posedirs·feat` into `v_shaped`.
+    #[inline(always)]
+    fn shape_and_pose(
+        &self,
+        beta: &[f64; N_BETAS],
+        feat: &[f64; N_POSE_FEATURES],
+        v_shaped: &mut [f64],
+    ) {
+        let h = &self.hand;
+        for v in 0..h.n_verts {
             for c in 0..3 {
                 let i = v * 3 + c;
                 let mut s = h.v_template[i] as f64;
@@ -113,35 +177,22 @@ impl HandLbs {
                 for k in 0..N_POSE_FEATURES {
                     s += pd[k] as f64 * feat[k];
                 }
-                ws.v_shaped[i] = s;
+                v_shaped[i] = s;
             }
         }
-        // kinematic chain
-        let mut gm = [Matrix4::<f64>::identity(); N_JOINTS];
-        for j in 0..N_JOINTS {
-            let p = PARENTS[j];
-            let t = if p < 0 { jn[j] } else { jn[j] - jn[p as usize] };
-            let mut l = Matrix4::identity();
-            l.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot[j]);
-            l.fixed_view_mut::<3, 1>(0, 3).copy_from(&t);
-            gm[j] = if p < 0 { l } else { gm[p as usize] * l };
-        }
-        let mut a = [[0f64; 12]; N_JOINTS];
-        for j in 0..N_JOINTS {
-            let rg = gm[j].fixed_view::<3, 3>(0, 0).into_owned();
-            let jp: Vector3<f64> = gm[j].fixed_view::<3, 1>(0, 3).into_owned();
-            let tr = jp - rg * jn[j];
-            for r in 0..3 {
-                for c in 0..3 {
-                    a[j][r * 4 + c] = rg[(r, c)];
-                }
-                a[j][r * 4 + 3] = tr[r];
-            }
-            let posed = jp + tau;
-            joints[j] = [posed[0] as f32, posed[1] as f32, posed[2] as f32];
-        }
-        // skinning
-        for v in 0..nv {
+    }
+
+    /// Linear blend skinning of `v_shaped` by the joint transforms `a`, plus `tau`, into `verts`.
+    #[inline(always)]
+    fn skin(
+        &self,
+        a: &[[f64; 12]; N_JOINTS],
+        v_shaped: &[f64],
+        tau: &Vector3<f64>,
+        verts: &mut [[f32; 3]],
+    ) {
+        let h = &self.hand;
+        for v in 0..h.n_verts {
             let w = &h.weights[v * N_JOINTS..(v + 1) * N_JOINTS];
             let mut t = [0f64; 12];
             for j in 0..N_JOINTS {
@@ -152,7 +203,7 @@ impl HandLbs {
                     }
                 }
             }
-            let p = &ws.v_shaped[v * 3..v * 3 + 3];
+            let p = &v_shaped[v * 3..v * 3 + 3];
             for r in 0..3 {
                 let val = t[r * 4] * p[0]
                     + t[r * 4 + 1] * p[1]
@@ -162,10 +213,16 @@ impl HandLbs {
                 verts[v][r] = val as f32;
             }
         }
+    }
+
+    /// The 21-joint output: the 16 posed joints in `joints` and the 5 fingertip vertices, in
+    /// [`REORDER_21`] order.
+    #[inline(always)]
+    fn reorder(&self, verts: &[[f32; 3]], joints: &mut [[f32; 3]; 21]) {
         let j16 = *joints;
         let mut all = [[0f32; 3]; 21];
         all[..16].copy_from_slice(&j16[..16]);
-        for (i, &tip) in h.tip_vertex_ids.iter().enumerate() {
+        for (i, &tip) in self.hand.tip_vertex_ids.iter().enumerate() {
             all[16 + i] = verts[tip as usize];
         }
         for (o, &src) in joints.iter_mut().zip(REORDER_21.iter()) {

@@ -63,22 +63,73 @@ pub const MAX_HAND_FACES: usize = 20_000;
 /// shapes are centimetres.
 pub const MAX_HAND_COORD_M: f32 = 1.0;
 
-impl HandModel {
-    /// Load a hand file, checking shapes, index ranges, the kinematic tree, finite values and
-    /// row sums; errors name the offending tensor.
-    pub fn load(path: &Path) -> Result<Self, LoadError> {
-        let f = TensorFile::open(path)?;
-        let pb = || path.to_path_buf();
-        let bad = |name: &str, reason: String| LoadError::BadValues {
-            path: pb(),
-            name: name.into(),
-            reason,
-        };
+/// The checks of one hand file's arrays; every error names the file and the tensor.
+struct Checks<'a> {
+    path: &'a Path,
+}
+
+impl Checks<'_> {
+    fn bad(&self, name: &str, reason: String) -> LoadError {
+        LoadError::BadValues { path: self.path.to_path_buf(), name: name.into(), reason }
+    }
+
+    /// Every value of `v` is finite.
+    fn finite(&self, name: &str, v: Vec<f32>) -> Result<Vec<f32>, LoadError> {
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(self.bad(name, format!("element {i} is {}", v[i]))),
+            None => Ok(v),
+        }
+    }
+
+    /// Every value of `v` is finite and at most [`MAX_HAND_COORD_M`] in magnitude.
+    fn bounded(&self, name: &str, v: Vec<f32>) -> Result<Vec<f32>, LoadError> {
+        let v = self.finite(name, v)?;
+        match v.iter().position(|x| x.abs() > MAX_HAND_COORD_M) {
+            Some(i) => Err(self.bad(
+                name,
+                format!(
+                    "element {i} is {} (|value| must be <= {MAX_HAND_COORD_M} m: not a hand)",
+                    v[i]
+                ),
+            )),
+            None => Ok(v),
+        }
+    }
+
+    /// Every row of `data` (rows of `row` values) sums to 1 within [`ROW_SUM_TOL`] and has no
+    /// value below −[`ROW_SUM_TOL`].
+    fn row_sums(&self, name: &str, data: &[f32], row: usize) -> Result<(), LoadError> {
+        for (r, chunk) in data.chunks_exact(row).enumerate() {
+            let s: f32 = chunk.iter().sum();
+            if (s - 1.0).abs() > ROW_SUM_TOL || chunk.iter().any(|w| *w < -ROW_SUM_TOL) {
+                return Err(
+                    self.bad(name, format!("row {r} sums to {s} (must be 1, non-negative)"))
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Vertex indices `v`, each in `0..nv`.
+    fn index(&self, name: &str, v: &[i64], nv: usize) -> Result<Vec<u32>, LoadError> {
+        v.iter()
+            .map(|&i| {
+                if i >= 0 && (i as usize) < nv {
+                    Ok(i as u32)
+                } else {
+                    Err(self.bad(name, format!("vertex index {i} outside 0..{nv}")))
+                }
+            })
+            .collect()
+    }
+
+    /// The vertex count V from `v_template`'s shape `[V, 3]`, at most [`MAX_HAND_VERTS`].
+    fn vertex_count(&self, f: &TensorFile) -> Result<usize, LoadError> {
         let nv = match f.entry("v_template")?.shape.as_slice() {
             [v, 3] if *v > 0 => *v,
             other => {
                 return Err(LoadError::Shape {
-                    path: pb(),
+                    path: self.path.to_path_buf(),
                     name: "v_template".into(),
                     found: other.to_vec(),
                     expected: vec![778, 3],
@@ -86,60 +137,13 @@ impl HandModel {
             }
         };
         if nv > MAX_HAND_VERTS {
-            return Err(bad("v_template", format!("{nv} vertices exceed {MAX_HAND_VERTS}")));
+            return Err(self.bad("v_template", format!("{nv} vertices exceed {MAX_HAND_VERTS}")));
         }
-        let finite = |name: &str, v: Vec<f32>| -> Result<Vec<f32>, LoadError> {
-            match v.iter().position(|x| !x.is_finite()) {
-                Some(i) => Err(bad(name, format!("element {i} is {}", v[i]))),
-                None => Ok(v),
-            }
-        };
-        let bounded = |name: &str, v: Vec<f32>| -> Result<Vec<f32>, LoadError> {
-            let v = finite(name, v)?;
-            match v.iter().position(|x| x.abs() > MAX_HAND_COORD_M) {
-                Some(i) => Err(bad(
-                    name,
-                    format!(
-                        "element {i} is {} (|value| must be <= {MAX_HAND_COORD_M} m: not a hand)",
-                        v[i]
-                    ),
-                )),
-                None => Ok(v),
-            }
-        };
-        let v_template = bounded("v_template", f.f32("v_template", Some(&[nv, 3]))?)?;
-        let shapedirs = bounded("shapedirs", f.f32("shapedirs", Some(&[nv, 3, N_BETAS]))?)?;
-        let posedirs = bounded("posedirs", f.f32("posedirs", Some(&[nv, 3, N_POSE_FEATURES]))?)?;
-        let j_regressor = finite("J_regressor", f.f32("J_regressor", Some(&[N_JOINTS, nv]))?)?;
-        let weights = finite("weights", f.f32("weights", Some(&[nv, N_JOINTS]))?)?;
-        for (name, data, row) in
-            [("weights", &weights, N_JOINTS), ("J_regressor", &j_regressor, nv)]
-        {
-            for (r, chunk) in data.chunks_exact(row).enumerate() {
-                let s: f32 = chunk.iter().sum();
-                if (s - 1.0).abs() > ROW_SUM_TOL || chunk.iter().any(|w| *w < -ROW_SUM_TOL) {
-                    return Err(bad(
-                        name,
-                        format!("row {r} sums to {s} (must be 1, non-negative)"),
-                    ));
-                }
-            }
-        }
-        let parents = f.int("parents", Some(&[N_JOINTS]))?;
-        if parents.iter().zip(PARENTS).any(|(a, b)| *a != b as i64) {
-            return Err(bad("parents", format!("{parents:?} is not MANO's tree {PARENTS:?}")));
-        }
-        let index = |name: &str, v: &[i64]| -> Result<Vec<u32>, LoadError> {
-            v.iter()
-                .map(|&i| {
-                    if i >= 0 && (i as usize) < nv {
-                        Ok(i as u32)
-                    } else {
-                        Err(bad(name, format!("vertex index {i} outside 0..{nv}")))
-                    }
-                })
-                .collect()
-        };
+        Ok(nv)
+    }
+
+    /// The `faces` `[F, 3]` (1 ≤ F ≤ [`MAX_HAND_FACES`]), every index a vertex.
+    fn faces(&self, f: &TensorFile, nv: usize) -> Result<Vec<[u32; 3]>, LoadError> {
         let fe = f.entry("faces")?;
         if fe.shape.len() != 2
             || fe.shape[1] != 3
@@ -147,26 +151,72 @@ impl HandModel {
             || fe.shape[0] > MAX_HAND_FACES
         {
             return Err(LoadError::Shape {
-                path: pb(),
+                path: self.path.to_path_buf(),
                 name: "faces".into(),
                 found: fe.shape.clone(),
                 expected: vec![1538, 3],
             });
         }
-        let faces: Vec<[u32; 3]> = index("faces", &f.int("faces", None)?)?
+        Ok(self
+            .index("faces", &f.int("faces", None)?, nv)?
             .chunks_exact(3)
             .map(|c| [c[0], c[1], c[2]])
-            .collect();
-        let tips = index("tip_vertex_ids", &f.int("tip_vertex_ids", Some(&[5]))?)?;
-        let wrist = index("wrist_boundary", &f.int("wrist_boundary", Some(&[16]))?)?;
+            .collect())
+    }
+
+    /// Metadata `side`: `right` or `left`.
+    fn side(&self, f: &TensorFile) -> Result<String, LoadError> {
         let side = f.meta("side")?.to_string();
         if side != "right" && side != "left" {
             return Err(LoadError::Metadata {
-                path: pb(),
+                path: self.path.to_path_buf(),
                 key: "side".into(),
                 reason: format!("{side:?} is not right or left"),
             });
         }
+        Ok(side)
+    }
+
+    /// Every rest joint coordinate is finite and at most [`MAX_HAND_COORD_M`] in magnitude.
+    fn rest_joints(&self, hand: &HandModel) -> Result<(), LoadError> {
+        let joints = hand.rest_joints();
+        if let Some((j, c)) = joints.iter().enumerate().find_map(|(j, p)| {
+            p.iter().find(|c| !(c.is_finite() && c.abs() <= MAX_HAND_COORD_M)).map(|c| (j, *c))
+        }) {
+            return Err(self.bad(
+                "J_regressor",
+                format!(
+                    "rest joint {j} has coordinate {c} (|value| must be <= {MAX_HAND_COORD_M} m)"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl HandModel {
+    /// Load a hand file, checking shapes, index ranges, the kinematic tree, finite values and
+    /// row sums; errors name the offending tensor.
+    pub fn load(path: &Path) -> Result<Self, LoadError> {
+        let f = TensorFile::open(path)?;
+        let ck = Checks { path };
+        let nv = ck.vertex_count(&f)?;
+        let v_template = ck.bounded("v_template", f.f32("v_template", Some(&[nv, 3]))?)?;
+        let shapedirs = ck.bounded("shapedirs", f.f32("shapedirs", Some(&[nv, 3, N_BETAS]))?)?;
+        let posedirs =
+            ck.bounded("posedirs", f.f32("posedirs", Some(&[nv, 3, N_POSE_FEATURES]))?)?;
+        let j_regressor = ck.finite("J_regressor", f.f32("J_regressor", Some(&[N_JOINTS, nv]))?)?;
+        let weights = ck.finite("weights", f.f32("weights", Some(&[nv, N_JOINTS]))?)?;
+        ck.row_sums("weights", &weights, N_JOINTS)?;
+        ck.row_sums("J_regressor", &j_regressor, nv)?;
+        let parents = f.int("parents", Some(&[N_JOINTS]))?;
+        if parents.iter().zip(PARENTS).any(|(a, b)| *a != b as i64) {
+            return Err(ck.bad("parents", format!("{parents:?} is not MANO's tree {PARENTS:?}")));
+        }
+        let faces = ck.faces(&f, nv)?;
+        let tips = ck.index("tip_vertex_ids", &f.int("tip_vertex_ids", Some(&[5]))?, nv)?;
+        let wrist = ck.index("wrist_boundary", &f.int("wrist_boundary", Some(&[16]))?, nv)?;
+        let side = ck.side(&f)?;
         let mut hand = Self {
             n_verts: nv,
             v_template,
@@ -183,17 +233,7 @@ impl HandModel {
         };
         hand.tip_vertex_ids.copy_from_slice(&tips);
         hand.wrist_boundary.copy_from_slice(&wrist);
-        let joints = hand.rest_joints();
-        if let Some((j, c)) = joints.iter().enumerate().find_map(|(j, p)| {
-            p.iter().find(|c| !(c.is_finite() && c.abs() <= MAX_HAND_COORD_M)).map(|c| (j, *c))
-        }) {
-            return Err(bad(
-                "J_regressor",
-                format!(
-                    "rest joint {j} has coordinate {c} (|value| must be <= {MAX_HAND_COORD_M} m)"
-                ),
-            ));
-        }
+        ck.rest_joints(&hand)?;
         Ok(hand)
     }
 

@@ -3,8 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-use partdex::cli::EngineFiles;
 use partdex::engine::Capacities;
+use partdex::files::EngineFiles;
 use partdex::model::WeightStorage;
 
 /// The daemons of one test binary run one at a time (they share two cores with the tests).
@@ -60,9 +60,9 @@ pub fn spawn(prefix: &str, files: &EngineFiles) -> Daemon {
 /// The shipped model, bank and hand.
 pub fn default_files() -> EngineFiles {
     EngineFiles {
-        weights: root().join(partdex::cli::DEFAULT_WEIGHTS).display().to_string(),
-        bank: root().join(partdex::cli::DEFAULT_BANK),
-        hand: root().join(partdex::cli::DEFAULT_HAND),
+        weights: root().join(partdex::files::DEFAULT_WEIGHTS).display().to_string(),
+        bank: root().join(partdex::files::DEFAULT_BANK),
+        hand: root().join(partdex::files::DEFAULT_HAND),
         storage: WeightStorage::AsStored,
         caps: Capacities::default(),
         allow_encoder_mismatch: false,

@@ -206,44 +206,63 @@ pub struct VoxelSolid {
     solid: Vec<bool>,
 }
 
-impl VoxelSolid {
-    /// Build the solid of `points` (m) with voxel edge `voxel` (m, > 0).
-    pub fn new(points: &[[f32; 3]], voxel: f32) -> Self {
-        let (lo, hi) = if points.is_empty() { ([0.0; 3], [0.0; 3]) } else { bounds(points) };
-        let pad = 3.0 * voxel;
-        let origin = lo.map(|l| l - pad);
-        let dims: [usize; 3] =
-            std::array::from_fn(|k| (((hi[k] - lo[k] + 2.0 * pad) / voxel).ceil() as usize).max(1));
-        let n = dims[0] * dims[1] * dims[2];
-        let idx = |x: usize, y: usize, z: usize| (z * dims[1] + y) * dims[0] + x;
-        let mut occ = vec![false; n];
+/// The voxel grid's dimensions and index arithmetic.
+#[derive(Clone, Copy)]
+struct Grid {
+    dims: [usize; 3],
+}
+
+impl Grid {
+    fn len(self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    fn idx(self, x: usize, y: usize, z: usize) -> usize {
+        (z * self.dims[1] + y) * self.dims[0] + x
+    }
+
+    /// The index of the voxel at `(x, y, z) + (dx, dy, dz)`, if inside the grid.
+    fn offset(self, [x, y, z]: [usize; 3], dx: i64, dy: i64, dz: i64) -> Option<usize> {
+        let (a, b, c) = (x as i64 + dx, y as i64 + dy, z as i64 + dz);
+        let inside = a >= 0
+            && b >= 0
+            && c >= 0
+            && (a as usize) < self.dims[0]
+            && (b as usize) < self.dims[1]
+            && (c as usize) < self.dims[2];
+        inside.then(|| self.idx(a as usize, b as usize, c as usize))
+    }
+
+    /// Voxels holding a point of `points`, grown by one voxel (26-neighbourhood).
+    fn occupied(self, points: &[[f32; 3]], origin: [f32; 3], voxel: f32) -> Vec<bool> {
+        let mut occ = vec![false; self.len()];
         for p in points {
-            let c: [usize; 3] =
-                std::array::from_fn(|k| (((p[k] - origin[k]) / voxel) as usize).min(dims[k] - 1));
+            let c: [usize; 3] = std::array::from_fn(|k| {
+                (((p[k] - origin[k]) / voxel) as usize).min(self.dims[k] - 1)
+            });
             for dz in -1i64..=1 {
                 for dy in -1i64..=1 {
                     for dx in -1i64..=1 {
-                        let (x, y, z) = (c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz);
-                        if x >= 0
-                            && y >= 0
-                            && z >= 0
-                            && (x as usize) < dims[0]
-                            && (y as usize) < dims[1]
-                            && (z as usize) < dims[2]
-                        {
-                            occ[idx(x as usize, y as usize, z as usize)] = true;
+                        if let Some(i) = self.offset(c, dx, dy, dz) {
+                            occ[i] = true;
                         }
                     }
                 }
             }
         }
-        // flood the outside from the (empty, padded) corner
-        let mut outside = vec![false; n];
+        occ
+    }
+
+    /// The voxels reachable from the (empty, padded) corner without crossing `occ`
+    /// (6-connected flood fill).
+    fn outside(self, occ: &[bool]) -> Vec<bool> {
+        let dims = self.dims;
+        let mut outside = vec![false; self.len()];
         let mut stack = vec![(0usize, 0usize, 0usize)];
         outside[0] = true;
         while let Some((x, y, z)) = stack.pop() {
             let mut visit = |x: usize, y: usize, z: usize| {
-                let i = idx(x, y, z);
+                let i = self.idx(x, y, z);
                 if !occ[i] && !outside[i] {
                     outside[i] = true;
                     stack.push((x, y, z));
@@ -268,13 +287,17 @@ impl VoxelSolid {
                 visit(x, y, z + 1);
             }
         }
-        // erode the filled solid by one voxel, undoing the growth (a morphological closing)
-        let filled: Vec<bool> = outside.iter().map(|o| !o).collect();
-        let mut solid = filled.clone();
-        for z in 0..dims[2] {
-            for y in 0..dims[1] {
-                for x in 0..dims[0] {
-                    let i = idx(x, y, z);
+        outside
+    }
+
+    /// Erode `filled` by one voxel: a voxel stays if its whole 26-neighbourhood (inside the grid)
+    /// is filled.
+    fn erode(self, filled: &[bool]) -> Vec<bool> {
+        let mut solid = filled.to_vec();
+        for z in 0..self.dims[2] {
+            for y in 0..self.dims[1] {
+                for x in 0..self.dims[0] {
+                    let i = self.idx(x, y, z);
                     if !filled[i] {
                         continue;
                     }
@@ -282,14 +305,7 @@ impl VoxelSolid {
                     'n: for dz in -1i64..=1 {
                         for dy in -1i64..=1 {
                             for dx in -1i64..=1 {
-                                let (a, b, c) = (x as i64 + dx, y as i64 + dy, z as i64 + dz);
-                                let inside = a >= 0
-                                    && b >= 0
-                                    && c >= 0
-                                    && (a as usize) < dims[0]
-                                    && (b as usize) < dims[1]
-                                    && (c as usize) < dims[2];
-                                if !inside || !filled[idx(a as usize, b as usize, c as usize)] {
+                                if !self.offset([x, y, z], dx, dy, dz).is_some_and(|j| filled[j]) {
                                     all = false;
                                     break 'n;
                                 }
@@ -300,12 +316,25 @@ impl VoxelSolid {
                 }
             }
         }
-        Self { voxel, origin, dims, solid }
+        solid
     }
+}
 
-    /// Number of solid voxels.
-    pub fn count(&self) -> usize {
-        self.solid.iter().filter(|s| **s).count()
+impl VoxelSolid {
+    /// Build the solid of `points` (m) with voxel edge `voxel` (m, > 0).
+    pub fn new(points: &[[f32; 3]], voxel: f32) -> Self {
+        let (lo, hi) = if points.is_empty() { ([0.0; 3], [0.0; 3]) } else { bounds(points) };
+        let pad = 3.0 * voxel;
+        let origin = lo.map(|l| l - pad);
+        let dims: [usize; 3] =
+            std::array::from_fn(|k| (((hi[k] - lo[k] + 2.0 * pad) / voxel).ceil() as usize).max(1));
+        let grid = Grid { dims };
+        let occ = grid.occupied(points, origin, voxel);
+        // fill every cavity not reachable from outside, then erode the filled solid by one
+        // voxel, undoing the growth (a morphological closing)
+        let filled: Vec<bool> = grid.outside(&occ).iter().map(|o| !o).collect();
+        let solid = grid.erode(&filled);
+        Self { voxel, origin, dims, solid }
     }
 
     /// Volume (m³) of the solid voxels whose centres `inside` accepts, visiting only voxels whose

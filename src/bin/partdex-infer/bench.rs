@@ -4,9 +4,13 @@
 
 use std::fmt::Write as _;
 
+use std::path::Path;
+
+use partdex::engine::{Engine, Request, Response, Timings};
+use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
-use crate::engine::{Engine, Request, Response, Timings};
+use crate::cli::EngineArgs;
 
 /// What to measure.
 #[derive(Debug, Clone)]
@@ -137,4 +141,68 @@ pub fn to_json(rows: &[BenchRow], machine: serde_json::Value) -> serde_json::Val
         })
         .collect();
     json!({"machine": machine, "rows": rows})
+}
+
+/// `parts x samples` pairs of `--sweep` (comma-separated, e.g. `5x1,3x4`).
+fn parse_sweep(sweep: &str) -> Result<Vec<(usize, usize)>, String> {
+    sweep
+        .split(',')
+        .map(|p| {
+            let (a, b) = p.split_once('x').ok_or(format!("bad sweep entry `{p}`"))?;
+            Ok((
+                a.trim().parse().map_err(|_| format!("bad parts in `{p}`"))?,
+                b.trim().parse().map_err(|_| format!("bad samples in `{p}`"))?,
+            ))
+        })
+        .collect()
+}
+
+/// `partdex-infer bench`: measure the sweep for every thread count of `threads` (comma-separated)
+/// and print the report (markdown, or JSON with `json`).
+#[allow(clippy::too_many_arguments)]
+pub fn command(
+    object: &Path,
+    task: &str,
+    threads: &str,
+    sweep: &str,
+    reps: usize,
+    warmup: usize,
+    json: bool,
+    engine: &EngineArgs,
+) -> Result<(), String> {
+    let pc = partdex::ply::read_ply(object).map_err(|e| e.to_string())?;
+    let obj = pc.object(None).map_err(|e| match e {
+        ObjectError::NoCategory => "object has no category",
+        ObjectError::NoPartMask => "object has no part_mask",
+    })?;
+    let opts = BenchOptions { reps, warmup, sweep: parse_sweep(sweep)? };
+    let params = RequestParams { seed: 0, samples_per_part: 1, lambda: 0.005, min_part_points: 32 };
+    let req = obj.request(task, params);
+    let n_labels = obj.part_labels.len();
+    let mut rows = Vec::new();
+    let mut variant = String::new();
+    let mut model_id = String::new();
+    for t in threads.split(',') {
+        let t: usize = t.trim().parse().map_err(|_| format!("bad thread count `{t}`"))?;
+        let mut a = engine.clone();
+        a.threads = t;
+        let mut eng = partdex::files::load_engine(&a.files()).map_err(|e| e.to_string())?;
+        variant = eng.isa().name().to_string();
+        model_id = eng.model().model_id.clone();
+        let mut mask = Vec::with_capacity(req.part_mask.len());
+        for &(p, k) in &opts.sweep {
+            rows.push(measure(&mut eng, &req, &mut mask, p.min(n_labels), k, &opts)?);
+        }
+    }
+    let machine = serde_json::json!({
+        "cpu": cpu_model(), "kernels": variant, "model": model_id, "object": object.display().to_string(),
+        "storage": format!("{:?}", engine.files().storage), "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&to_json(&rows, machine)).unwrap_or_default());
+    } else {
+        let header = format!("partdex-infer bench — {} | kernels {} | model {} | object {} | {} reps after {} warm-up", machine["cpu"].as_str().unwrap_or("?"), variant, model_id, object.display(), reps, warmup);
+        println!("{}", markdown(&rows, &header));
+    }
+    Ok(())
 }

@@ -31,11 +31,13 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::{Engine, PartStatus, Request};
-use crate::hand::lbs::{HandLbs, HandWorkspace};
-use crate::rng::{stream_seed, Xoshiro256pp};
-use crate::tensor_file::TensorFile;
 use mesh::{ClosedMesh, VoxelSolid};
+use partdex::engine::request::DEFAULT_MIN_PART_POINTS;
+use partdex::engine::{Engine, InferError, PartStatus, Request, Response};
+use partdex::hand::lbs::{HandLbs, HandWorkspace};
+use partdex::object::{Object, RequestParams};
+use partdex::rng::{stream_seed, Xoshiro256pp};
+use partdex::tensor_file::TensorFile;
 use partdex_kernels::neighbors::RadiusGrid;
 
 /// Default location of the evaluation set.
@@ -187,98 +189,33 @@ pub fn run(
 ) -> Result<Report, String> {
     let (st, objs) = read_set(&o.set)?;
     let hand_arc = engine.hand_shared();
-    let hand: &HandLbs = &hand_arc;
-    let mut pose = Pose::new(hand);
-    let mut cells: Cells = BTreeMap::new();
-    let mut resp = engine.response();
+    let resp = engine.response();
+    let mut ev = Evaluation {
+        engine,
+        o,
+        st: &st,
+        hand: &hand_arc,
+        pose: Pose::new(&hand_arc),
+        cells: BTreeMap::new(),
+        resp,
+    };
     let mut n_objects = 0;
     for obj in &objs {
         if o.filter.as_deref().is_some_and(|f| !obj.name.contains(f)) {
             continue;
         }
         n_objects += 1;
-        let path = o.set.join(&obj.file);
-        let pc = crate::ply::read_ply(&path).map_err(|e| e.to_string())?;
-        let mask =
-            pc.part_mask.clone().ok_or_else(|| format!("{}: no part_mask", path.display()))?;
-        let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
-        let scene = Scene {
-            hand,
-            points: &pc.points,
-            mask: &mask,
-            solid: VoxelSolid::new(&pc.points, VOXEL_M),
-        };
-        let mut line = format!("{:<26}", obj.name);
-        for (task, part) in &obj.tasks {
-            let target = labels.iter().position(|l| l == part).ok_or_else(|| {
-                format!("{}: task `{task}` names part `{part}` the object lacks", obj.name)
-            })?;
-            let gt_grasps = ground_truth(&st, &format!("{}/{}", obj.name, task))?;
-            let mut gt_joints = Vec::with_capacity(gt_grasps.len());
-            for g in &gt_grasps {
-                let m = scene.measure(&mut pose, target, target, g, &[]);
-                gt_joints.push(m.joints);
-                record(&mut cells, &obj.split, MODES[2], &m);
-            }
-            record_diversity(&mut cells, &obj.split, MODES[2], &gt_grasps);
-            let pair_key = fnv1a(&format!("{}/{task}", obj.name));
-            let mut picked: [Vec<[f32; 61]>; 2] = [Vec::new(), Vec::new()];
-            let mut ok = [0usize; 2];
-            for seed in 0..o.seeds {
-                let req = Request {
-                    seed,
-                    samples_per_part: o.samples,
-                    lambda: o.lambda,
-                    min_part_points: crate::engine::request::DEFAULT_MIN_PART_POINTS,
-                    category: &obj.category,
-                    task,
-                    part_labels: &labels,
-                    points: &pc.points,
-                    part_mask: &mask,
-                };
-                engine
-                    .infer(&req, &mut resp)
-                    .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
-                let used: Vec<u16> = resp
-                    .parts
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, s)| matches!(s, PartStatus::Used { .. }))
-                    .map(|(n, _)| n as u16)
-                    .collect();
-                let mut rng = Xoshiro256pp::new(stream_seed(seed, TAG_RANDOM_PART, pair_key, 0));
-                let rand_part = used[(rng.next_u64() % used.len().max(1) as u64) as usize];
-                let choices = [
-                    resp.best_candidate().map(|c| (c.part, c.grasp)),
-                    resp.candidates
-                        .iter()
-                        .find(|c| c.part == rand_part && c.sample == 0)
-                        .map(|c| (c.part, c.grasp)),
-                ];
-                for (mode, ch) in choices.into_iter().enumerate() {
-                    let Some((part_n, grasp)) = ch else { continue };
-                    let m = scene.measure(&mut pose, part_n as usize, target, &grasp, &gt_joints);
-                    ok[mode] += m.strict as usize;
-                    picked[mode].push(grasp);
-                    record(&mut cells, &obj.split, MODES[mode], &m);
-                }
-            }
-            for (mode, grasps) in picked.iter().enumerate() {
-                record_diversity(&mut cells, &obj.split, MODES[mode], grasps);
-            }
-            let _ = write!(line, " {task}:{}/{}", ok[0], o.seeds);
-        }
-        progress(&line);
+        progress(&ev.object(obj)?);
     }
-    let model = engine.model();
     let mut rows = Vec::new();
     for split in ["held-out object", "held-out category", "all"] {
         for mode in MODES {
-            if let Some(c) = cells.get(&(split.to_string(), mode)) {
+            if let Some(c) = ev.cells.get(&(split.to_string(), mode)) {
                 rows.push(row(split, mode, c));
             }
         }
     }
+    let model = ev.engine.model();
     Ok(Report {
         model_id: model.model_id.clone(),
         trained_on: model.trained_on.clone(),
@@ -288,6 +225,116 @@ pub fn run(
         rows,
     })
 }
+
+/// One evaluation run's state: the engine and its response, the reused posed hand, the sums.
+struct Evaluation<'a> {
+    engine: &'a mut Engine,
+    o: &'a EvalOptions,
+    st: &'a TensorFile,
+    hand: &'a HandLbs,
+    pose: Pose,
+    cells: Cells,
+    resp: Response,
+}
+
+impl Evaluation<'_> {
+    /// Measure every task of one object; returns its progress line.
+    fn object(&mut self, obj: &SetObject) -> Result<String, String> {
+        let path = self.o.set.join(&obj.file);
+        let pc = partdex::ply::read_ply(&path).map_err(|e| e.to_string())?;
+        let object = pc
+            .object(Some(&obj.category))
+            .map_err(|_| format!("{}: no part_mask", path.display()))?;
+        let scene = Scene {
+            hand: self.hand,
+            points: object.points,
+            mask: object.part_mask,
+            solid: VoxelSolid::new(object.points, VOXEL_M),
+        };
+        let mut line = format!("{:<26}", obj.name);
+        for (task, part) in &obj.tasks {
+            let target = object.part_labels.iter().position(|l| l == part).ok_or_else(|| {
+                format!("{}: task `{task}` names part `{part}` the object lacks", obj.name)
+            })?;
+            let strict = self.task(obj, &object, &scene, task, target)?;
+            let _ = write!(line, " {task}:{strict}/{}", self.o.seeds);
+        }
+        Ok(line)
+    }
+
+    /// Measure one object × task: its ground truth, then every seed's answer as selected and
+    /// with a random part. Returns how many selected answers hold the task's part.
+    fn task(
+        &mut self,
+        obj: &SetObject,
+        object: &Object<'_>,
+        scene: &Scene<'_>,
+        task: &str,
+        target: usize,
+    ) -> Result<usize, String> {
+        let gt_grasps = ground_truth(self.st, &format!("{}/{}", obj.name, task))?;
+        let mut gt_joints = Vec::with_capacity(gt_grasps.len());
+        for g in &gt_grasps {
+            let m = scene.measure(&mut self.pose, target, target, g, &[]);
+            gt_joints.push(m.joints);
+            record(&mut self.cells, &obj.split, MODES[2], &m);
+        }
+        record_diversity(&mut self.cells, &obj.split, MODES[2], &gt_grasps);
+        let pair_key = fnv1a(&format!("{}/{task}", obj.name));
+        let mut picked: [Vec<[f32; 61]>; 2] = [Vec::new(), Vec::new()];
+        let mut ok = [0usize; 2];
+        for seed in 0..self.o.seeds {
+            let params = RequestParams {
+                seed,
+                samples_per_part: self.o.samples,
+                lambda: self.o.lambda,
+                min_part_points: DEFAULT_MIN_PART_POINTS,
+            };
+            let choices = self
+                .answer(&object.request(task, params), pair_key)
+                .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+            for (mode, ch) in choices.into_iter().enumerate() {
+                let Some((part_n, grasp)) = ch else { continue };
+                let m = scene.measure(&mut self.pose, part_n as usize, target, &grasp, &gt_joints);
+                ok[mode] += m.strict as usize;
+                picked[mode].push(grasp);
+                record(&mut self.cells, &obj.split, MODES[mode], &m);
+            }
+        }
+        for (mode, grasps) in picked.iter().enumerate() {
+            record_diversity(&mut self.cells, &obj.split, MODES[mode], grasps);
+        }
+        Ok(ok[0])
+    }
+
+    /// Answer `req`; returns the engine's selected candidate and the random-part ablation's (a
+    /// part drawn from the seed among the used parts, its first sample), as (part, grasp).
+    fn answer(&mut self, req: &Request<'_>, pair_key: u64) -> Result<[Choice; 2], InferError> {
+        let resp = &mut self.resp;
+        self.engine.infer(req, resp)?;
+        let used: Vec<u16> = resp
+            .parts
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| matches!(s, PartStatus::Used { .. }))
+            .map(|(n, _)| n as u16)
+            .collect();
+        let mut rng = Xoshiro256pp::new(stream_seed(req.seed, TAG_RANDOM_PART, pair_key, 0));
+        let draw = (rng.next_u64() % used.len().max(1) as u64) as usize;
+        // no used part (an answer always has one): no ablation candidate
+        let rand_part = used.get(draw).copied().unwrap_or(u16::MAX);
+        Ok([
+            resp.best_candidate().map(|c| (c.part, c.grasp)),
+            resp.candidates
+                .iter()
+                .find(|c| c.part == rand_part && c.sample == 0)
+                .map(|c| (c.part, c.grasp)),
+        ])
+    }
+}
+
+/// A selected candidate: its part and grasp.
+type Choice = Option<(u16, [f32; 61])>;
 
 /// Selection modes, in table order: the engine's answer, the random-part ablation, and the
 /// ground-truth grasps themselves (the data's own quality under the same measures).

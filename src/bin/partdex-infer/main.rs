@@ -1,0 +1,146 @@
+//! `partdex-infer`: the partdex command-line tool (see `--help`).
+//!
+//! Modules: [`cli`] the command line, [`once`] one request and its files, [`bench`] the latency
+//! report, [`eval`] the held-out evaluation, [`render`] the mesh files and the picture.
+
+// Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
+#![allow(clippy::needless_range_loop)]
+
+mod bench;
+mod cli;
+mod eval;
+mod once;
+mod render;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Parser;
+use cli::{Cli, Command, EngineArgs};
+use partdex::engine::Engine;
+use partdex::ipc::server::ServeOptions;
+
+/// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only).
+fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG")
+                .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
+        )
+        .with_writer(std::io::stderr)
+        .with_span_events(tracing_subscriber::fmt::format::FmtSpan::CLOSE)
+        .init();
+}
+
+/// Load the engine the options name, then run `f` on it.
+fn with_engine(
+    engine: &EngineArgs,
+    f: impl FnOnce(&mut Engine) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut eng = partdex::files::load_engine(&engine.files()).map_err(|e| e.to_string())?;
+    f(&mut eng)
+}
+
+/// `inspect`: print the report; exit status 0 valid, 1 unreadable, 2 invalid.
+fn inspect(file: &std::path::Path, json: bool) -> ExitCode {
+    match partdex::inspect::report(file, json) {
+        Ok(r) => {
+            println!("{}", r.text);
+            if r.valid {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(partdex::inspect::EXIT_INVALID)
+            }
+        }
+        Err(e) => fail(&e.to_string()),
+    }
+}
+
+/// `eval`: print the Markdown table, and write the JSON report to `json` if given.
+fn eval(eng: &mut Engine, o: &eval::EvalOptions, json: Option<PathBuf>) -> Result<(), String> {
+    let rep = eval::run(eng, o, |l| eprintln!("{l}"))?;
+    println!("{}", eval::markdown(&rep));
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Run a subcommand; errors are printed as `error: …` with exit status 1.
+fn run(command: Command) -> ExitCode {
+    let result = match command {
+        Command::Inspect { file, json } => return inspect(&file, json),
+        Command::Once {
+            ply,
+            category,
+            task,
+            seed,
+            samples,
+            lambda,
+            min_part_points,
+            out,
+            engine,
+        } => with_engine(&engine, |eng| {
+            let o = once::OnceOptions {
+                ply,
+                category,
+                task,
+                seed,
+                samples,
+                lambda,
+                min_part_points,
+                out,
+            };
+            once::once(eng, &o)
+                .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
+        }),
+        Command::Bench { object, task, threads_list, sweep, reps, warmup, json, engine } => {
+            bench::command(&object, &task, &threads_list, &sweep, reps, warmup, json, &engine)
+        }
+        Command::Eval { set, seeds, samples, lambda, only, json, engine } => {
+            with_engine(&engine, |eng| {
+                let o = eval::EvalOptions { set, seeds, samples, lambda, filter: only };
+                eval(eng, &o, json)
+            })
+        }
+        Command::Serve {
+            prefix,
+            wait,
+            spin_us,
+            heartbeat_ms,
+            max_clients,
+            queue,
+            max_requests,
+            engine,
+        } => with_engine(&engine, |eng| {
+            let opts = ServeOptions {
+                prefix,
+                wait: wait.mode(),
+                spin: Duration::from_micros(spin_us),
+                heartbeat: Duration::from_millis(heartbeat_ms),
+                max_clients,
+                queue_capacity: queue.unwrap_or(2 * max_clients),
+                max_requests,
+                before_work: None,
+            };
+            partdex::ipc::server::serve(eng, &opts).map(|_| ()).map_err(|e| e.to_string())
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(&e),
+    }
+}
+
+/// Print `error: {e}` and exit with status 1.
+fn fail(e: &str) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(1)
+}
+
+fn main() -> ExitCode {
+    init_logging();
+    run(Cli::parse().command)
+}

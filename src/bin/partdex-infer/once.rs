@@ -1,0 +1,117 @@
+//! `partdex-infer once`: one request from a PLY file, its JSON report and the files written
+//! for it (object and hand meshes, a picture).
+
+use std::path::{Path, PathBuf};
+
+use partdex::engine::{Engine, PartStatus, Request, Response};
+use partdex::object::{ObjectError, RequestParams};
+use serde_json::json;
+
+/// Options of `once`.
+#[derive(Debug, Clone)]
+pub struct OnceOptions {
+    /// The object.
+    pub ply: PathBuf,
+    /// Category (default: the PLY's `comment category`).
+    pub category: Option<String>,
+    /// Task.
+    pub task: String,
+    /// Seed.
+    pub seed: u64,
+    /// Samples per part.
+    pub samples: usize,
+    /// λ (m).
+    pub lambda: f32,
+    /// Minimum points per part.
+    pub min_part_points: usize,
+    /// Directory for the object/hand files and the picture.
+    pub out: Option<PathBuf>,
+}
+
+/// Run one request from a PLY file; returns the JSON report.
+pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, String> {
+    let pc = partdex::ply::read_ply(&o.ply).map_err(|e| e.to_string())?;
+    let obj = pc.object(o.category.as_deref()).map_err(|e| match e {
+        ObjectError::NoCategory => format!("{e}; pass --category"),
+        ObjectError::NoPartMask => e.to_string(),
+    })?;
+    let params = RequestParams {
+        seed: o.seed,
+        samples_per_part: o.samples,
+        lambda: o.lambda,
+        min_part_points: o.min_part_points,
+    };
+    let req = obj.request(&o.task, params);
+    let mut resp = engine.response();
+    engine.infer(&req, &mut resp).map_err(|e| e.to_string())?;
+    let report = report(engine, &req, &resp);
+    if let Some(dir) = &o.out {
+        write_outputs(engine, dir, req.points, req.part_mask, &resp)
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    Ok(report)
+}
+
+fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Value {
+    let label = |n: u16| req.part_labels.get(n as usize).copied().unwrap_or("?");
+    let best = resp.best_candidate();
+    json!({
+        "model_id": engine.model().model_id,
+        "category": req.category,
+        "task": req.task,
+        "seed": req.seed,
+        "description_variant": resp.variant,
+        "best": best.map(|b| json!({
+            "part": b.part, "label": label(b.part), "sample": b.sample, "e": b.e,
+            "theta": &b.grasp[..48], "beta": &b.grasp[48..58], "translation": &b.grasp[58..61],
+            "joints": resp.best_joints,
+        })),
+        "candidates": resp.candidates.iter().map(|c| json!({"part": c.part, "label": label(c.part), "sample": c.sample, "e": c.e})).collect::<Vec<_>>(),
+        "parts": resp.parts.iter().enumerate().map(|(n, s)| match s {
+            PartStatus::Used { points } => json!({"label": req.part_labels[n], "status": "used", "points": points}),
+            PartStatus::TooFewPoints { points } => json!({"label": req.part_labels[n], "status": "too_few_points", "points": points}),
+            PartStatus::UnknownLabel => json!({"label": req.part_labels[n], "status": "unknown_label"}),
+        }).collect::<Vec<_>>(),
+        "timings_us": {
+            "validate": resp.timings.validate_us, "resample": resp.timings.resample_us, "encode": resp.timings.encode_us,
+            "context": resp.timings.context_us, "denoise": resp.timings.denoise_us, "select": resp.timings.select_us,
+            "total": resp.timings.total_us,
+        },
+        "warnings": partdex::engine::warning::names(resp.warnings).collect::<Vec<_>>(),
+        "warning_text": partdex::engine::warning::describe(resp.warnings).collect::<Vec<_>>(),
+        "kernels": engine.isa().name(),
+        "threads": engine.capacities().threads,
+    })
+}
+
+fn write_outputs(
+    engine: &Engine,
+    dir: &Path,
+    pts: &[[f32; 3]],
+    mask: &[u16],
+    resp: &Response,
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let best_part = resp.best_candidate().map_or(u16::MAX, |b| b.part);
+    let colour = |i: usize| {
+        let m = mask[i];
+        if best_part < 16 && (m >> best_part) & 1 == 1 {
+            [220, 30, 30]
+        } else if m == 0 {
+            [160, 160, 160]
+        } else {
+            let c = crate::render::part_colour(m.trailing_zeros() as usize);
+            [
+                (c[0] as u16 / 2 + 100) as u8,
+                (c[1] as u16 / 2 + 100) as u8,
+                (c[2] as u16 / 2 + 100) as u8,
+            ]
+        }
+    };
+    crate::render::write_points_ply(&dir.join("object.ply"), pts, colour)?;
+    let faces = &engine.hand().hand.faces;
+    crate::render::write_obj(&dir.join("hand.obj"), &resp.best_vertices, faces)?;
+    crate::render::write_mesh_ply(&dir.join("hand.ply"), &resp.best_vertices, faces)?;
+    let pic = crate::render::grasp_picture(pts, colour, &resp.best_vertices, faces);
+    std::fs::write(dir.join("grasp.png"), pic.png())
+}
