@@ -10,7 +10,7 @@
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::Parser;
@@ -59,13 +59,17 @@ fn objects(dir: &Path) -> Result<Vec<Object>, Box<dyn std::error::Error>> {
     let mut out = Vec::new();
     for p in paths {
         let pc = partdex::ply::read_ply(&p)?;
-        let (Some(category), Some(mask)) = (pc.category.clone(), pc.part_mask.clone()) else {
-            continue;
-        };
-        let part_points = (0..pc.part_labels.len())
-            .map(|n| mask.iter().filter(|&&m| m & (1 << n) != 0).count() as u32)
+        let Ok(obj) = pc.object(None) else { continue };
+        let part_points = (0..obj.part_labels.len())
+            .map(|n| obj.part_mask.iter().filter(|&&m| m & (1 << n) != 0).count() as u32)
             .collect();
-        out.push(Object { category, labels: pc.part_labels, points: pc.points, mask, part_points });
+        out.push(Object {
+            category: obj.category.to_string(),
+            labels: pc.part_labels.clone(),
+            points: obj.points.to_vec(),
+            mask: obj.part_mask.to_vec(),
+            part_points,
+        });
     }
     Ok(out)
 }
@@ -132,36 +136,29 @@ fn rss_kib(pid: u32) -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut a = Args::parse();
-    if let Some(n) = a.child {
-        return child(n, &a);
-    }
-    let exe = std::env::current_exe()?;
-    let mut daemon = None;
-    if a.serve {
-        a.prefix = format!("partdex-load-{}", std::process::id());
-        let bin = exe
-            .parent()
-            .and_then(|d| d.parent())
-            .map(|d| d.join("partdex-infer"))
-            .ok_or("cannot find partdex-infer next to this program")?;
-        daemon = Some(
-            Command::new(bin)
-                .args(["serve", "--prefix", &a.prefix])
-                .env("PARTDEX_LOG", "warn")
-                .stdout(Stdio::null())
-                .spawn()?,
-        );
-    }
-    let probe = Client::connect(&a.prefix, Duration::from_secs(60))?;
-    let health = probe.health(Duration::from_secs(5))?.ok_or("no heartbeat from the daemon")?;
-    let pid = health.health.pid;
-    let rss_before = rss_kib(pid);
-    drop(probe);
+/// Start `partdex-infer serve` (next to this program) under a fresh prefix, set in `a`.
+fn start_daemon(a: &mut Args, exe: &Path) -> Result<Child, Box<dyn std::error::Error>> {
+    a.prefix = format!("partdex-load-{}", std::process::id());
+    let bin = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .map(|d| d.join("partdex-infer"))
+        .ok_or("cannot find partdex-infer next to this program")?;
+    Ok(Command::new(bin)
+        .args(["serve", "--prefix", &a.prefix])
+        .env("PARTDEX_LOG", "warn")
+        .stdout(Stdio::null())
+        .spawn()?)
+}
+
+/// A started controller and its output.
+type Controller = (Child, BufReader<ChildStdout>);
+
+/// Start the controllers (this program again, `--child N`) and wait until each says "ready".
+fn spawn_controllers(a: &Args, exe: &Path) -> Result<Vec<Controller>, Box<dyn std::error::Error>> {
     let mut kids = Vec::new();
     for n in 0..a.clients {
-        let mut c = Command::new(&exe)
+        let mut c = Command::new(exe)
             .args(["--child", &n.to_string(), "--prefix", &a.prefix])
             .args(["--requests", &a.requests.to_string(), "--samples", &a.samples.to_string()])
             .arg("--objects")
@@ -177,51 +174,94 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         kids.push((c, out));
     }
-    let t0 = Instant::now();
-    for (c, _) in &mut kids {
-        writeln!(c.stdin.as_mut().ok_or("child stdin")?, "go")?;
-    }
-    let (mut answered, mut busy, mut mismatched, mut failed, mut discarded) = (0, 0, 0, 0, 0);
-    let mut engine_us = 0u64;
-    let mut first_ms: f64 = 0.0;
-    let mut rtts: Vec<f64> = Vec::new();
-    for (n, (mut c, mut out)) in kids.into_iter().enumerate() {
-        let mut line = String::new();
-        out.read_line(&mut line)?;
-        let _ = c.wait();
+    Ok(kids)
+}
+
+/// The controllers' results added up.
+#[derive(Default)]
+struct Totals {
+    answered: u64,
+    busy: u64,
+    mismatched: u64,
+    failed: u64,
+    discarded: u64,
+    engine_us: u64,
+    first_ms: f64,
+    rtts: Vec<f64>,
+}
+
+impl Totals {
+    /// Add controller `n`'s `result …` line.
+    fn add(&mut self, n: usize, line: &str) -> Result<(), Box<dyn std::error::Error>> {
         let f: Vec<&str> = line.split_whitespace().collect();
         if f.len() != 9 || f[0] != "result" {
             return Err(format!("controller {n} reported {line:?}").into());
         }
         let num = |i: usize| f[i].parse::<u64>().unwrap_or(0);
-        answered += num(1);
-        busy += num(2);
-        mismatched += num(3);
-        failed += num(4);
-        discarded += num(5);
-        first_ms = first_ms.max(f[6].parse().unwrap_or(f64::NAN));
-        engine_us += num(7);
-        rtts.extend(f[8].split(',').filter_map(|x| x.parse::<f64>().ok()));
+        self.answered += num(1);
+        self.busy += num(2);
+        self.mismatched += num(3);
+        self.failed += num(4);
+        self.discarded += num(5);
+        self.first_ms = self.first_ms.max(f[6].parse().unwrap_or(f64::NAN));
+        self.engine_us += num(7);
+        self.rtts.extend(f[8].split(',').filter_map(|x| x.parse::<f64>().ok()));
+        Ok(())
+    }
+
+    /// Print the summary table (RSS in KiB before and after, wall time of the run).
+    fn print(mut self, a: &Args, rss: [Option<u64>; 2], wall: Duration) {
+        let Totals { answered, busy, mismatched, failed, discarded, first_ms, .. } = self;
+        self.rtts.sort_by(f64::total_cmp);
+        let rtts = &self.rtts;
+        let q = |p: f64| {
+            rtts.get(((rtts.len().max(1) - 1) as f64 * p) as usize).copied().unwrap_or(0.0)
+        };
+        let mb = |k: Option<u64>| k.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0));
+        println!("| clients × requests | answered | busy | failed | mismatched | foreign replies discarded | worst first answer | round trip p50 / p99 / max | engine mean | daemon RSS before → after | wall |");
+        println!("|---|---:|---:|---:|---:|---:|---:|---|---:|---|---:|");
+        println!(
+            "| {} × {} | {answered} | {busy} | {failed} | {mismatched} | {discarded} | {first_ms:.0} ms | {:.0} / {:.0} / {:.0} ms | {:.0} ms | {} → {} MB | {:.1} s |",
+            a.clients,
+            a.requests,
+            q(0.5),
+            q(0.99),
+            q(1.0),
+            self.engine_us as f64 / 1e3 / answered.max(1) as f64,
+            mb(rss[0]),
+            mb(rss[1]),
+            wall.as_secs_f64()
+        );
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut a = Args::parse();
+    if let Some(n) = a.child {
+        return child(n, &a);
+    }
+    let exe = std::env::current_exe()?;
+    let daemon = if a.serve { Some(start_daemon(&mut a, &exe)?) } else { None };
+    let probe = Client::connect(&a.prefix, Duration::from_secs(60))?;
+    let health = probe.health(Duration::from_secs(5))?.ok_or("no heartbeat from the daemon")?;
+    let pid = health.health.pid;
+    let rss_before = rss_kib(pid);
+    drop(probe);
+    let mut kids = spawn_controllers(&a, &exe)?;
+    let t0 = Instant::now();
+    for (c, _) in &mut kids {
+        writeln!(c.stdin.as_mut().ok_or("child stdin")?, "go")?;
+    }
+    let mut totals = Totals::default();
+    for (n, (mut c, mut out)) in kids.into_iter().enumerate() {
+        let mut line = String::new();
+        out.read_line(&mut line)?;
+        let _ = c.wait();
+        totals.add(n, &line)?;
     }
     let wall = t0.elapsed();
-    let rss_after = rss_kib(pid);
-    rtts.sort_by(f64::total_cmp);
-    let q =
-        |p: f64| rtts.get(((rtts.len().max(1) - 1) as f64 * p) as usize).copied().unwrap_or(0.0);
-    println!("| clients × requests | answered | busy | failed | mismatched | foreign replies discarded | worst first answer | round trip p50 / p99 / max | engine mean | daemon RSS before → after | wall |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---|---:|---|---:|");
-    println!(
-        "| {} × {} | {answered} | {busy} | {failed} | {mismatched} | {discarded} | {first_ms:.0} ms | {:.0} / {:.0} / {:.0} ms | {:.0} ms | {} → {} MB | {:.1} s |",
-        a.clients,
-        a.requests,
-        q(0.5),
-        q(0.99),
-        q(1.0),
-        engine_us as f64 / 1e3 / answered.max(1) as f64,
-        rss_before.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0)),
-        rss_after.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0)),
-        wall.as_secs_f64()
-    );
+    let (mismatched, failed) = (totals.mismatched, totals.failed);
+    totals.print(&a, [rss_before, rss_kib(pid)], wall);
     if let Some(mut d) = daemon {
         let _ = d.kill();
         let _ = d.wait();
