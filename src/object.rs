@@ -3,7 +3,6 @@
 //! builds the [`Request`] for a task. Every caller that asks for grasps on a PLY (the CLI's
 //! `once`, `bench` and `eval`, the examples) goes through these two steps.
 
-use crate::engine::request::{DEFAULT_LAMBDA, DEFAULT_MIN_PART_POINTS};
 use crate::engine::Request;
 use crate::ply::PointCloud;
 
@@ -18,7 +17,9 @@ pub enum ObjectError {
     NoPartMask,
 }
 
-/// A request's settings other than the object and the task.
+/// A request's settings other than the object and the task (defaults for λ and the minimum
+/// part size: [`crate::engine::request::DEFAULT_LAMBDA`],
+/// [`crate::engine::request::DEFAULT_MIN_PART_POINTS`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RequestParams {
     /// Seed of every random choice.
@@ -29,18 +30,6 @@ pub struct RequestParams {
     pub lambda: f32,
     /// Parts with fewer points are skipped.
     pub min_part_points: usize,
-}
-
-impl Default for RequestParams {
-    /// Seed 0, one sample per part, the default λ and minimum part size.
-    fn default() -> Self {
-        Self {
-            seed: 0,
-            samples_per_part: 1,
-            lambda: DEFAULT_LAMBDA,
-            min_part_points: DEFAULT_MIN_PART_POINTS,
-        }
-    }
 }
 
 /// A point cloud ready for requests: its category, part labels (borrowed as `&str`, the way
@@ -86,5 +75,39 @@ impl Object<'_> {
             points: self.points,
             part_mask: self.part_mask,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cloud(category: Option<&str>, mask: Option<Vec<u16>>) -> PointCloud {
+        PointCloud {
+            points: vec![[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]],
+            part_mask: mask,
+            category: category.map(str::to_string),
+            part_labels: vec!["body".into(), "handle".into()],
+        }
+    }
+
+    #[test]
+    fn request_carries_the_cloud_and_the_settings() {
+        let pc = cloud(Some("mug"), Some(vec![1, 2]));
+        let obj = pc.object(None).unwrap();
+        let p = RequestParams { seed: 7, samples_per_part: 3, lambda: 0.01, min_part_points: 5 };
+        let r = obj.request("use", p);
+        assert_eq!((r.seed, r.samples_per_part, r.lambda, r.min_part_points), (7, 3, 0.01, 5));
+        assert_eq!((r.category, r.task), ("mug", "use"));
+        assert_eq!(r.part_labels, ["body", "handle"]);
+        assert_eq!((r.points, r.part_mask), (&pc.points[..], &[1u16, 2][..]));
+        assert_eq!(pc.object(Some("cup")).unwrap().category, "cup");
+    }
+
+    #[test]
+    fn category_is_checked_before_the_mask() {
+        assert_eq!(cloud(None, None).object(None), Err(ObjectError::NoCategory));
+        assert_eq!(cloud(Some("mug"), None).object(None), Err(ObjectError::NoPartMask));
+        assert_eq!(cloud(None, None).object(Some("mug")), Err(ObjectError::NoPartMask));
     }
 }
