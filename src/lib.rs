@@ -3,8 +3,9 @@
 //! On-robot inference runtime for PartDexTOG: task-oriented dexterous grasps from an object
 //! point cloud, its part segmentation, the category and the task. See `README.md` for the quick
 //! start and `docs/` for the project's specification: file formats and bounds
-//! (`docs/FORMATS.md`), random streams (`docs/DETERMINISM.md`), the engine and its plausibility
-//! warnings (`docs/ENGINE.md`), the daemon's IPC contract (`docs/IPC.md`).
+//! (`docs/FORMATS.md`), the model (`docs/MODEL.md`), random streams (`docs/DETERMINISM.md`), the
+//! engine and its plausibility warnings (`docs/ENGINE.md`), input checks (`docs/INPUTS.md`), the
+//! daemon's IPC contract (`docs/IPC.md`).
 //!
 //! Modules, one per concept:
 //! - [`config`]: network sizes, their bounds, and the tensor list they imply;
@@ -20,7 +21,9 @@
 //! - [`files`]: the shipped default files and loading an engine from files;
 //! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
 //!   consistency measure and the request path;
-//! - [`par`]: the fixed worker pool;
+//! - [`par`]: the fixed worker pool and its one primitive for splitting work
+//!   ([`par::for_each_share`]);
+//! - [`limits`]: every bound of a request, the capacities and the IPC layouts;
 //! - [`ipc`]: the daemon and the client over iceoryx2;
 //! - [`error`]: typed load errors.
 //!

@@ -16,7 +16,7 @@ pub const MAX_LAMBDA: f32 = 1.0;
 
 /// Largest worker thread count an engine may be built with (each thread gets its own scratch).
 pub const MAX_THREADS: usize = 64;
-/// Largest `max_points` capacity: the PLY reader's vertex bound.
+/// Largest `max_points` capacity, and the PLY reader's vertex bound ([`crate::ply::MAX_VERTICES`]).
 pub const MAX_POINTS_CAP: usize = 1 << 20;
 /// Largest `max_samples` capacity.
 pub const MAX_SAMPLES_CAP: usize = 1024;

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 /// Largest `vertex` count accepted (a sanity bound against corrupt headers; the CLI's largest
 /// `--max-points` is the same, docs/FORMATS.md).
-pub const MAX_VERTICES: usize = 1 << 20;
+pub const MAX_VERTICES: usize = crate::limits::MAX_POINTS_CAP;
 /// Largest record count of any other element (faces, …), skipped but still read; also the
 /// largest number of records of all elements together.
 pub const MAX_RECORDS: usize = 1 << 22;
