@@ -113,5 +113,6 @@ fn write_outputs(
     crate::render::write_obj(&dir.join("hand.obj"), &resp.best_vertices, faces)?;
     crate::render::write_mesh_ply(&dir.join("hand.ply"), &resp.best_vertices, faces)?;
     let pic = crate::render::grasp_picture(pts, colour, &resp.best_vertices, faces);
-    std::fs::write(dir.join("grasp.png"), pic.png())
+    let png = pic.png().map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("grasp.png"), png)
 }

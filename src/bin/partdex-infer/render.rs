@@ -1,5 +1,5 @@
 //! Pictures and mesh files of a grasp: a small z-buffered rasteriser (flat-shaded triangles and
-//! point splats, orthographic), a PNG writer (stored deflate, no dependencies), PLY/OBJ writers.
+//! point splats, orthographic), PNG output (the `png` crate), PLY/OBJ writers.
 
 use std::io::Write;
 use std::path::Path;
@@ -129,66 +129,18 @@ impl Canvas {
         }
     }
 
-    /// Encode as PNG (8-bit RGB).
-    pub fn png(&self) -> Vec<u8> {
-        let mut raw = Vec::with_capacity(self.h * (1 + 3 * self.w));
-        for y in 0..self.h {
-            raw.push(0);
-            for p in &self.rgb[y * self.w..(y + 1) * self.w] {
-                raw.extend_from_slice(p);
-            }
-        }
-        let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
-        let mut ihdr = Vec::new();
-        ihdr.extend_from_slice(&(self.w as u32).to_be_bytes());
-        ihdr.extend_from_slice(&(self.h as u32).to_be_bytes());
-        ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
-        chunk(&mut out, b"IHDR", &ihdr);
-        chunk(&mut out, b"IDAT", &zlib_stored(&raw));
-        chunk(&mut out, b"IEND", &[]);
-        out
+    /// Encode as PNG (8-bit RGB, deflate-compressed by the `png` crate).
+    pub fn png(&self) -> Result<Vec<u8>, png::EncodingError> {
+        let mut out = Vec::new();
+        let mut enc = png::Encoder::new(&mut out, self.w as u32, self.h as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Balanced);
+        let mut writer = enc.write_header()?;
+        writer.write_image_data(self.rgb.as_flattened())?;
+        writer.finish()?;
+        Ok(out)
     }
-}
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in data {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-        }
-    }
-    !c
-}
-
-fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-    let start = out.len();
-    out.extend_from_slice(kind);
-    out.extend_from_slice(data);
-    let crc = crc32(&out[start..]);
-    out.extend_from_slice(&crc.to_be_bytes());
-}
-
-fn zlib_stored(data: &[u8]) -> Vec<u8> {
-    let mut out = vec![0x78, 0x01];
-    let mut chunks = data.chunks(65535).peekable();
-    if chunks.peek().is_none() {
-        out.extend_from_slice(&[1, 0, 0, 0xFF, 0xFF]);
-    }
-    while let Some(c) = chunks.next() {
-        out.push(if chunks.peek().is_none() { 1 } else { 0 });
-        out.extend_from_slice(&(c.len() as u16).to_le_bytes());
-        out.extend_from_slice(&(!(c.len() as u16)).to_le_bytes());
-        out.extend_from_slice(c);
-    }
-    let (mut a, mut b) = (1u32, 0u32);
-    for &x in data {
-        a = (a + x as u32) % 65521;
-        b = (b + a) % 65521;
-    }
-    out.extend_from_slice(&((b << 16) | a).to_be_bytes());
-    out
 }
 
 /// Distinct colours for part indices.
@@ -304,20 +256,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn png_is_well_formed() {
-        let mut c = Canvas::new(4, 3, [1, 2, 3]);
+    fn png_decodes_to_the_canvas_pixels() {
+        let mut c = Canvas::new(40, 30, [1, 2, 3]);
         let v = View {
             right: [1.0, 0.0, 0.0],
             up: [0.0, 1.0, 0.0],
             toward: [0.0, 0.0, 1.0],
             centre: [0.0; 3],
-            scale: 1.0,
-            panel: (0, 0, 4, 3),
+            scale: 10.0,
+            panel: (0, 0, 40, 30),
         };
-        c.points(&v, &[[0.0, 0.0, 0.0]], |_| [9, 9, 9], 0);
-        let png = c.png();
-        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
-        assert!(png.windows(4).any(|w| w == b"IEND"));
+        c.points(&v, &[[0.0, 0.0, 0.0], [0.5, 0.3, 0.0]], |i| [9, 9 * i as u8, 200], 2);
+        let bytes = c.png().unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        let mut reader = png::Decoder::new(std::io::Cursor::new(&bytes)).read_info().unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut pixels).unwrap();
+        assert_eq!((info.width, info.height), (40, 30));
+        assert_eq!((info.color_type, info.bit_depth), (png::ColorType::Rgb, png::BitDepth::Eight));
+        assert_eq!(&pixels[..info.buffer_size()], c.rgb.as_flattened(), "same pixels");
+        assert!(c.rgb.contains(&[9, 9, 200]), "the splat was drawn");
+        // compressed: far below the 3 bytes per pixel of stored deflate
+        assert!(bytes.len() < 40 * 30, "{} bytes", bytes.len());
     }
 }
