@@ -21,7 +21,7 @@
 //! - [`files`]: the shipped default files and loading an engine from files;
 //! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
 //!   consistency measure and the request path;
-//! - [`par`]: the fixed worker pool and its one primitive for splitting work
+//! - [`par`]: the fixed worker pool and the primitive the engine splits its work with
 //!   ([`par::for_each_share`]);
 //! - [`limits`]: every bound of a request, the capacities and the IPC layouts;
 //! - [`ipc`]: the daemon and the client over iceoryx2;

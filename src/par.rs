@@ -12,7 +12,14 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Something that can run a phase on `threads()` threads.
-pub trait Parallel: Sync {
+///
+/// # Safety
+/// [`for_each_share`] and the denoiser's panel writers hand each thread index its own mutable
+/// data, so an implementation must guarantee: `threads() ≥ 1` and never changes; `run(f)` calls
+/// `f(t)` exactly once for every `t < threads()` (never an index twice, never concurrently with
+/// itself), and every call has returned (or its panic has been caught) before `run` returns or
+/// unwinds.
+pub unsafe trait Parallel: Sync {
     /// Number of thread indices `run` passes.
     fn threads(&self) -> usize;
     /// Run `f(t)` for every `t < threads()` and wait for all.
@@ -23,7 +30,8 @@ pub trait Parallel: Sync {
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Serial;
 
-impl Parallel for Serial {
+// SAFETY: one index, called once on the caller's thread.
+unsafe impl Parallel for Serial {
     fn threads(&self) -> usize {
         1
     }
@@ -45,6 +53,7 @@ struct Shared {
     done: AtomicUsize,
     stop: AtomicBool,
     panicked: AtomicBool, // a worker's share of the current job panicked
+    busy: AtomicBool,     // a phase is in flight
     spin: Duration,
 }
 
@@ -78,6 +87,7 @@ impl Pool {
             done: AtomicUsize::new(0),
             stop: AtomicBool::new(false),
             panicked: AtomicBool::new(false),
+            busy: AtomicBool::new(false),
             spin,
         });
         let mut workers = Vec::new();
@@ -134,7 +144,10 @@ fn worker(s: Arc<Shared>, t: usize) {
     }
 }
 
-impl Parallel for Pool {
+// SAFETY: `run` calls f(0) on the caller and f(t) once on worker t for every t < threads, and
+// waits for every worker (panics caught) before returning; a call while a phase is in flight
+// (from another thread, or nested inside a job) runs every index on its own caller instead.
+unsafe impl Parallel for Pool {
     fn threads(&self) -> usize {
         self.threads
     }
@@ -143,6 +156,26 @@ impl Parallel for Pool {
         if self.threads == 1 {
             return f(0);
         }
+        // one phase at a time: a second caller (another thread sharing the pool, or a job that
+        // calls the pool again) runs its indices in order on its own thread
+        if self
+            .shared
+            .busy
+            .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
+            .is_err()
+        {
+            for t in 0..self.threads {
+                f(t);
+            }
+            return;
+        }
+        struct Release<'a>(&'a AtomicBool);
+        impl Drop for Release<'_> {
+            fn drop(&mut self) {
+                self.0.store(false, Ordering::Release);
+            }
+        }
+        let _release = Release(&self.shared.busy);
         // SAFETY: the 'static lifetime is a lie confined to this call: the pointer is cleared
         // and every worker has finished with it before `run` returns.
         let ptr: Job = unsafe {
@@ -202,8 +235,12 @@ impl Drop for Pool {
 /// processed by exactly one call, so a result that is a function of its unit alone does not
 /// depend on the thread count. A panic in any call reaches the caller ([`Parallel::run`]).
 ///
-/// This is the one way the engine hands disjoint mutable data to the workers: the split is
-/// done here, once, and checked (`items.len()` must be a multiple of `unit`).
+/// This is how the engine hands disjoint mutable data to the workers: the split is done here,
+/// once, and checked. (The denoiser's matrix products are the one exception: their thread
+/// shares are column panels, not contiguous slices, written through the GEMM's raw panel API.)
+///
+/// # Panics
+/// If `items.len()` is not a multiple of `unit`, or `scratch` is empty while there is work.
 pub fn for_each_share<S: Send, T: Send>(
     par: &dyn Parallel,
     scratch: &mut [S],
@@ -213,6 +250,7 @@ pub fn for_each_share<S: Send, T: Send>(
 ) {
     let units = items.len().checked_div(unit).unwrap_or(0);
     assert_eq!(units * unit, items.len(), "for_each_share: items are not whole units");
+    assert!(units == 0 || !scratch.is_empty(), "for_each_share: no scratch for the work");
     let threads = par.threads().min(scratch.len()).min(units);
     if threads <= 1 {
         if let (Some(s), true) = (scratch.first_mut(), units > 0) {
@@ -226,10 +264,8 @@ pub fn for_each_share<S: Send, T: Send>(
         if t >= threads {
             return;
         }
+        // non-empty: threads ≤ units
         let (u0, u1) = share(units, t, threads);
-        if u0 == u1 {
-            return;
-        }
         // SAFETY: t < threads <= scratch.len(), and each index t is passed to exactly one call
         // of this phase, so scratch[t] has one user; the shares [u0, u1) of different t are
         // disjoint and lie within the `units * unit` elements of `items`. Both slices are
@@ -244,9 +280,9 @@ pub fn for_each_share<S: Send, T: Send>(
     });
 }
 
-/// [`for_each_share`] without per-thread scratch, on at most `max_threads` threads:
-/// `f(first, share)`.
-pub fn for_each_share_mut<T: Send>(
+/// [`for_each_share`] without per-thread scratch, on at most `max_threads` (≥ 1) threads:
+/// `f(first, chunk)`.
+pub fn for_each_chunk<T: Send>(
     par: &dyn Parallel,
     max_threads: usize,
     items: &mut [T],
@@ -254,7 +290,7 @@ pub fn for_each_share_mut<T: Send>(
     f: &(dyn Fn(usize, &mut [T]) + Sync),
 ) {
     let mut tokens = [(); crate::limits::MAX_THREADS];
-    let n = max_threads.min(tokens.len());
+    let n = max_threads.clamp(1, tokens.len());
     for_each_share(par, &mut tokens[..n], items, unit, &|_, first, chunk| f(first, chunk));
 }
 
@@ -271,10 +307,11 @@ impl<T> SyncPtr<T> {
         self.0
     }
 }
-// SAFETY: users only write disjoint elements from different threads (documented at each use).
-unsafe impl<T> Sync for SyncPtr<T> {}
+// SAFETY: users only write disjoint elements from different threads (documented at each use),
+// which is sound for element types that may be sent between threads.
+unsafe impl<T: Send> Sync for SyncPtr<T> {}
 // SAFETY: as above.
-unsafe impl<T> Send for SyncPtr<T> {}
+unsafe impl<T: Send> Send for SyncPtr<T> {}
 
 #[cfg(test)]
 mod tests {
@@ -331,7 +368,7 @@ mod tests {
         let pool = Pool::new(2, Duration::from_micros(100)).unwrap();
         let mut items = vec![0u8; 4];
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            for_each_share_mut(&pool, 2, &mut items, 1, &|first, _| {
+            for_each_chunk(&pool, 2, &mut items, 1, &|first, _| {
                 if first > 0 {
                     panic!("share {first} fails");
                 }
@@ -339,8 +376,46 @@ mod tests {
         }));
         assert!(r.is_err());
         let mut after = vec![0u8; 4];
-        for_each_share_mut(&pool, 2, &mut after, 1, &|_, c| c.fill(7));
+        for_each_chunk(&pool, 2, &mut after, 1, &|_, c| c.fill(7));
         assert_eq!(after, [7; 4], "the pool serves on");
+    }
+
+    #[test]
+    fn a_nested_or_concurrent_phase_runs_on_its_caller() {
+        let pool = Pool::new(2, Duration::from_micros(100)).unwrap();
+        // nested: a share calls the pool again
+        let mut outer = vec![0u32; 4];
+        for_each_chunk(&pool, 2, &mut outer, 1, &|first, chunk| {
+            let mut inner = vec![0u32; 6];
+            for_each_chunk(&pool, 2, &mut inner, 1, &|f, c| {
+                for (i, x) in c.iter_mut().enumerate() {
+                    *x = (f + i) as u32;
+                }
+            });
+            assert_eq!(inner, [0, 1, 2, 3, 4, 5]);
+            for (i, x) in chunk.iter_mut().enumerate() {
+                *x = (first + i) as u32 + 10;
+            }
+        });
+        assert_eq!(outer, [10, 11, 12, 13]);
+        // concurrent: two threads share the pool
+        std::thread::scope(|s| {
+            for k in 0..2u32 {
+                let pool = &pool;
+                s.spawn(move || {
+                    for _ in 0..200 {
+                        let mut v = vec![0u32; 8];
+                        for_each_chunk(pool, 2, &mut v, 1, &|f, c| {
+                            for (i, x) in c.iter_mut().enumerate() {
+                                *x = (f + i) as u32 * 2 + k;
+                            }
+                        });
+                        let want: Vec<u32> = (0..8).map(|i| i * 2 + k).collect();
+                        assert_eq!(v, want);
+                    }
+                });
+            }
+        });
     }
 
     #[test]

@@ -236,32 +236,23 @@ fn text_encoder_mismatch_is_refused_unless_allowed() {
 }
 
 #[test]
-fn serve_refuses_capacities_the_ipc_layouts_cannot_carry() {
+fn serve_refuses_capacities_the_response_layout_cannot_carry() {
     // a daemon with room for 65 candidates used to start and cut every answer to the 64 the
     // response layout holds, silently
-    for (flag, value, field, layout) in [
-        ("--max-candidates", "65", "max_candidates", "64"),
-        ("--max-samples", "9", "max_samples", "8"),
-        ("--max-points", "8193", "max_points", "8192"),
-    ] {
-        let o = run(&[
-            "serve",
-            "--prefix",
-            &format!("partdex-layout-test-{}", std::process::id()),
-            "--weights",
-            "tests/fixtures/tiny-f32.safetensors",
-            "--bank",
-            fixture("tiny-bank.safetensors").to_str().unwrap(),
-            "--hand",
-            "tests/fixtures/hand-test.safetensors",
-            flag,
-            value,
-        ]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{flag} {value}: {err}");
-        assert!(
-            err.contains(field) && err.contains(value) && err.contains(layout),
-            "{flag}: {err}"
-        );
-    }
+    let o = run(&[
+        "serve",
+        "--prefix",
+        &format!("partdex-layout-test-{}", std::process::id()),
+        "--weights",
+        "tests/fixtures/tiny-f32.safetensors",
+        "--bank",
+        fixture("tiny-bank.safetensors").to_str().unwrap(),
+        "--hand",
+        "tests/fixtures/hand-test.safetensors",
+        "--max-candidates",
+        "65",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("max_candidates") && err.contains("65") && err.contains("64"), "{err}");
 }

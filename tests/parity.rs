@@ -156,9 +156,8 @@ fn whole_request(config: &str) {
     let m = eng.model();
     for (c, cand) in resp.candidates.iter().enumerate() {
         assert_eq!((cand.part as i64, cand.sample as i64), (cands[2 * c], cands[2 * c + 1]));
-        let got: Vec<f32> = (0..61)
-            .map(|i| (cand.grasp[i] - m.normalizer.offset[i]) / m.normalizer.scale[i])
-            .collect();
+        let mut got = [0f32; 61];
+        m.normalizer.normalise(&cand.grasp, &mut got);
         let (e, _) = max_err(&got, &want_norm[c * 61..(c + 1) * 61]);
         assert!(e <= 1e-3, "{config}: candidate {c} normalised grasp differs by {e:e}");
     }
@@ -251,9 +250,10 @@ fn reduced_precision_storage_within_its_tolerance() {
         req.with(|r| eng.infer(r, &mut resp)).unwrap();
         let mut worst = 0f32;
         for (c, cand) in resp.candidates.iter().enumerate() {
+            let mut g = [0f32; 61];
+            m.normalizer.normalise(&cand.grasp, &mut g);
             for i in 0..61 {
-                let g = (cand.grasp[i] - m.normalizer.offset[i]) / m.normalizer.scale[i];
-                worst = worst.max((g - want[c * 61 + i]).abs());
+                worst = worst.max((g[i] - want[c * 61 + i]).abs());
             }
         }
         eprintln!("{storage:?}: final normalised grasps max abs error {worst:e}");

@@ -110,6 +110,7 @@ pub struct Engine {
     job_fault: Option<JobFault>,
 }
 
+#[doc(hidden)]
 /// A fault-injection hook for tests: called with the request's seed and the job index inside
 /// every encoder job, on whichever pool thread runs it ([`Engine::inject_job_fault`]).
 pub type JobFault = fn(seed: u64, job: usize);
@@ -183,8 +184,8 @@ impl Engine {
         Response::with_capacity(self.caps.max_candidates, self.hand.hand.n_verts)
     }
 
-    /// Run one request (docs/ENGINE.md) into `resp`. On error `resp` is left unspecified (its
-    /// candidate list is cleared). The stages and their timings:
+    /// Run one request (docs/ENGINE.md, "Where the code is": the stages and their timing
+    /// fields) into `resp`. On error `resp` is left unspecified (its candidate list is cleared).
     pub fn infer(&mut self, req: &Request<'_>, resp: &mut Response) -> Result<(), InferError> {
         resp.clear();
         let t0 = Instant::now();

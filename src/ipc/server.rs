@@ -85,7 +85,7 @@ pub enum ServeError {
         /// The library's error.
         detail: String,
     },
-    /// An engine capacity exceeds what the shared-memory layouts carry (answers would be cut).
+    /// An engine capacity exceeds what the response layout carries (answers would be cut).
     #[error("capacity {capacity} = {value} does not fit the IPC layouts (at most {layout}; docs/IPC.md, \"Layouts\")")]
     Layout {
         /// The capacity (`max_candidates`, …).
@@ -186,20 +186,16 @@ fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
     Ok(())
 }
 
-/// Refuse an engine whose answers the layouts could not carry whole: more points, samples or
-/// candidates than [`crate::limits`]' layout sizes, or a hand whose vertex count is not the
-/// response's.
+/// Refuse an engine whose answers the response layout could not carry whole: more candidates
+/// than [`crate::limits::LAYOUT_CANDIDATES`], or a hand whose vertex count is not the layout's.
+/// (More points or samples than a request layout holds only leave capacity unused: requests are
+/// bounded by their layout before the engine sees them.)
 fn check_engine(engine: &Engine) -> Result<(), ServeError> {
-    use crate::limits::{LAYOUT_CANDIDATES, LAYOUT_POINTS, LAYOUT_SAMPLES, LAYOUT_VERTS};
+    use crate::limits::{LAYOUT_CANDIDATES, LAYOUT_VERTS};
     let c = engine.capacities();
-    for (capacity, value, layout) in [
-        ("max_points", c.max_points, LAYOUT_POINTS),
-        ("max_samples", c.max_samples, LAYOUT_SAMPLES),
-        ("max_candidates", c.max_candidates, LAYOUT_CANDIDATES),
-    ] {
-        if value > layout {
-            return Err(ServeError::Layout { capacity, value, layout });
-        }
+    if c.max_candidates > LAYOUT_CANDIDATES {
+        let (capacity, value, layout) = ("max_candidates", c.max_candidates, LAYOUT_CANDIDATES);
+        return Err(ServeError::Layout { capacity, value, layout });
     }
     let verts = engine.hand().hand.n_verts;
     if verts != LAYOUT_VERTS {
@@ -399,8 +395,8 @@ impl Daemon<'_> {
 
 /// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
 ///
-/// Refuses to start if an option is out of range or the engine's capacities do not fit the
-/// layouts ([`ServeError::Layout`], [`ServeError::HandVerts`]).
+/// Refuses to start if an option is out of range or the engine's answers would not fit the
+/// response layout ([`ServeError::Layout`], [`ServeError::HandVerts`]).
 pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, ServeError> {
     check_options(opts)?;
     check_engine(engine)?;

@@ -15,7 +15,7 @@ use partdex_kernels::norm::{group_norm, layer_norm};
 
 use super::{Loader, ModelError};
 use crate::config::{ModelConfig, GN_GROUPS};
-use crate::par::{for_each_share, for_each_share_mut, share, Parallel, SyncPtr};
+use crate::par::{for_each_chunk, for_each_share, share, Parallel, SyncPtr};
 
 #[derive(Debug)]
 struct Norm {
@@ -244,7 +244,7 @@ fn par_rows(
     f: &(dyn Fn(usize, usize, &mut [f32]) + Sync),
 ) {
     let max_threads = if b < 4 { 1 } else { b };
-    for_each_share_mut(par, max_threads, &mut out[..b * w], w, &|r0, rows| {
+    for_each_chunk(par, max_threads, &mut out[..b * w], w, &|r0, rows| {
         f(r0, r0 + rows.len() / w, rows)
     });
 }
