@@ -217,4 +217,10 @@ pub enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
+    /// Print the IPC layouts for controllers in other languages (docs/IPC.md).
+    IpcLayout {
+        /// As a Python module of `ctypes.Structure` classes (examples/partdex_ipc.py).
+        #[arg(long, required = true)]
+        python: bool,
+    },
 }

@@ -9,6 +9,7 @@
 mod bench;
 mod cli;
 mod eval;
+mod ipc_layout;
 mod once;
 mod render;
 
@@ -72,6 +73,7 @@ fn eval(eng: &mut Engine, o: &eval::EvalOptions, json: Option<PathBuf>) -> Resul
 fn run(command: Command) -> ExitCode {
     let result = match command {
         Command::Inspect { file, json } => return inspect(&file, json),
+        Command::IpcLayout { python: _ } => ipc_layout::python().map(|m| print!("{m}")),
         Command::Once {
             ply,
             category,
