@@ -1,0 +1,169 @@
+"""The Python controller (examples/controller.py, iceoryx2's Python binding) against the real
+daemon binary with the tiny fixture model: its answers are bit-equal to the Rust client's
+(examples/controller.rs --json) for the same objects and seeds, bad requests get their status and
+error text, and a daemon that is not there (or dies) is reported quickly.
+
+Needs target/release/partdex-infer and target/release/examples/controller (`cargo test --release
+--workspace` builds both; .ci/run runs it first). Without them the tests are skipped, except
+under CI, where they fail."""
+
+import importlib.util
+import json
+import os
+import signal
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DAEMON = ROOT / "target" / "release" / "partdex-infer"
+RUST_CONTROLLER = ROOT / "target" / "release" / "examples" / "controller"
+FIXTURES = ROOT / "tests" / "fixtures"
+OBJECTS = ["weights/objects/mug.ply", "weights/objects/mug-v1.ply"]  # ASCII, binary LE
+
+_missing = [str(p.relative_to(ROOT)) for p in (DAEMON, RUST_CONTROLLER) if not p.exists()]
+if _missing and not os.environ.get("CI"):
+    pytest.skip(f"{', '.join(_missing)} not built: run `cargo test --release --workspace` first",
+                allow_module_level=True)
+assert not _missing, f"{_missing} not built (CI runs `cargo test --release --workspace` first)"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+ctl = _load("controller")
+ipc = ctl.ipc
+
+
+def spawn(prefix):
+    """`partdex-infer serve` with the tiny fixture model under `prefix` (as tests/common/daemon.rs)."""
+    return subprocess.Popen(
+        [str(DAEMON), "serve", "--prefix", prefix, "--threads", "2",
+         "--weights", str(FIXTURES / "tiny-f32.safetensors"),
+         "--bank", str(FIXTURES / "tiny-bank.safetensors"),
+         "--hand", str(FIXTURES / "hand-test.safetensors")],
+        cwd=ROOT, stdout=subprocess.DEVNULL, env={**os.environ, "PARTDEX_LOG": "warn"},
+    )
+
+
+def stop(proc):
+    proc.kill()
+    proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def daemon():
+    prefix = f"partdex-pytest-{os.getpid()}"
+    proc = spawn(prefix)
+    try:
+        yield prefix, ctl.Controller(prefix, timeout=60.0)
+    finally:
+        stop(proc)
+
+
+def _bits(arr, n=None):
+    raw = bytes(arr)
+    count = len(raw) // 4 if n is None else n
+    return list(struct.unpack(f"<{count}I", raw[:4 * count]))
+
+
+def f32_bits(x):
+    return struct.unpack("<I", struct.pack("<f", x))[0]
+
+
+def as_json(seed, r):
+    """A reply as examples/controller.rs --json prints it (floats as f32 bit patterns)."""
+    n, parts = r.n_candidates, r.n_parts
+    return {
+        "seed": seed, "status": r.status, "error": ctl.read_str(r.error),
+        "model_id": ctl.read_str(r.model_id), "best_part": r.best_part,
+        "best_sample": r.best_sample, "best_e": f32_bits(r.best_e),
+        "best_grasp": _bits(r.best_grasp), "best_joints": _bits(r.best_joints),
+        "best_vertices": _bits(r.best_vertices), "variant": r.variant, "warnings": r.warnings,
+        "candidates": [[c.part, c.sample, f32_bits(c.e), _bits(c.grasp)]
+                       for c in r.candidates[:n]],
+        "part_status": list(r.part_status[:parts]), "part_points": list(r.part_points[:parts]),
+    }
+
+
+@pytest.mark.parametrize("obj", OBJECTS)
+def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj):
+    prefix, c = daemon
+    seeds, samples = 3, 2
+    rust = subprocess.run(
+        [str(RUST_CONTROLLER), obj, "use", "--prefix", prefix, "--seed", "0",
+         "--seeds", str(seeds), "--samples", str(samples), "--json"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, check=True,
+    )
+    expected = [json.loads(line) for line in rust.stdout.splitlines()]
+    assert len(expected) == seeds
+    category, labels, points, mask = ctl.read_ply(ROOT / obj)
+    assert (category, labels) == ("mug", ["body", "handle", "rim", "base"])
+    for want in expected:
+        got = as_json(want["seed"], c.call(category, "use", labels, points, mask,
+                                           seed=want["seed"], samples=samples))
+        assert got["status"] == ipc.Status.Ok and got["model_id"] == "tiny-synth-s1"
+        assert len(got["candidates"]) == 3 * samples  # body, handle, rim (base: no description)
+        assert got == want, f"{obj} seed {want['seed']}"
+    assert c.discarded == 0
+
+
+def _reply(c, edit):
+    category, labels, points, mask = ctl.read_ply(ROOT / OBJECTS[0])
+
+    def fill(req):
+        ctl.fill_cloud(req, category, "use", labels, points, mask)
+        req.samples_per_part = 1
+        edit(req)
+
+    return c.call_raw(fill)
+
+
+@pytest.mark.parametrize("edit, status, text", [
+    (lambda r: ctl._put_str(r.category, "teapot"), ipc.Status.UnknownLabel,
+     "unknown category `teapot`"),
+    (lambda r: setattr(r, "n_parts", ipc.MAX_PARTS + 1), ipc.Status.BadCounts,
+     "n_parts exceeds 16"),
+    (lambda r: setattr(r, "schema_version", 1), ipc.Status.SchemaMismatch,
+     "schema_version differs"),
+])
+def test_a_bad_request_gets_its_status_and_error_text(daemon, edit, status, text):
+    _, c = daemon
+    r = _reply(c, edit)
+    assert (ipc.Status(r.status), r.n_candidates) == (status, 0)
+    assert text in ctl.read_str(r.error)
+    with pytest.raises(ctl.StatusError) as e:
+        c.call("teapot", "use", ["body"], [(0.0, 0.0, 0.0)], [1])
+    assert e.value.status == ipc.Status.UnknownLabel
+
+
+def test_no_daemon_is_a_clear_error_quickly():
+    t0 = time.monotonic()
+    with pytest.raises(ctl.NoDaemon, match="no partdex daemon under prefix"):
+        ctl.Controller(f"partdex-pytest-nobody-{os.getpid()}", timeout=0.5)
+    assert time.monotonic() - t0 < 5
+
+
+def test_a_daemon_that_dies_is_reported_not_waited_for():
+    prefix = f"partdex-pytest-{os.getpid()}-dies"
+    proc = spawn(prefix)
+    try:
+        c = ctl.Controller(prefix, timeout=60.0)
+        category, labels, points, mask = ctl.read_ply(ROOT / OBJECTS[0])
+        assert c.call(category, "use", labels, points, mask, samples=1).status == ipc.Status.Ok
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        t0 = time.monotonic()
+        with pytest.raises(ctl.DaemonGone):
+            c.call(category, "use", labels, points, mask, samples=1, timeout=60.0)
+        assert time.monotonic() - t0 < 5
+    finally:
+        if proc.poll() is None:
+            stop(proc)
