@@ -101,7 +101,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for seed in a.seed..a.seed + a.seeds {
         let t0 = Instant::now();
         let reply = client.call(Duration::from_secs(30), |r| {
-            Client::fill_cloud(r, obj.category, &a.task, &obj.part_labels, obj.points, obj.part_mask);
+            Client::fill_cloud(
+                r,
+                obj.category,
+                &a.task,
+                &obj.part_labels,
+                obj.points,
+                obj.part_mask,
+            );
             r.seed = seed;
             r.samples_per_part = a.samples;
         })?;
