@@ -19,6 +19,7 @@
 //! - [`ply`]: PLY point clouds with part masks (streamed, bounded);
 //! - [`object`]: a PLY cloud as the object of grasp requests (the request-from-PLY helper);
 //! - [`files`]: the shipped default files and loading an engine from files;
+//! - [`paths`]: the data directory, where model, bank and hand come from, the daemon's config file;
 //! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
 //!   consistency measure and the request path;
 //! - [`par`]: the fixed worker pool and its one primitive for splitting work
@@ -48,6 +49,7 @@ pub mod limits;
 pub mod model;
 pub mod object;
 pub mod par;
+pub mod paths;
 pub mod ply;
 pub mod rng;
 pub mod select;

@@ -36,6 +36,8 @@ pub struct Beat {
     /// Unix µs when the current request's work started; 0 when idle.
     working_since_us: AtomicU64,
     last_error: Mutex<[u8; ERROR_BYTES]>,
+    /// The serving model's id (changes on a reload).
+    model_id: Mutex<[u8; MODEL_ID_BYTES]>,
     stop: AtomicBool,
 }
 
@@ -82,6 +84,15 @@ impl Beat {
         }
     }
 
+    /// Record the model id the heartbeats carry from now on (after a reload).
+    pub fn set_model_id(&self, id: &str) {
+        let mut text = [0u8; MODEL_ID_BYTES];
+        let _ = write_str(&mut text, id);
+        if let Ok(mut m) = self.model_id.lock() {
+            *m = text;
+        }
+    }
+
     /// Mark the start (`true`) or the end (`false`) of a request's work.
     pub fn working(&self, on: bool) {
         self.working_since_us.store(if on { unix_us().max(1) } else { 0 }, Ordering::Relaxed);
@@ -106,7 +117,7 @@ pub struct Fixed {
     pub max_clients: usize,
     /// Capacity of the request queue.
     pub queue_capacity: usize,
-    /// Model identifier.
+    /// Model identifier at the start ([`Beat::set_model_id`] changes it).
     pub model_id: String,
 }
 
@@ -121,8 +132,10 @@ impl Heartbeat {
             queued: AtomicU32::new(0),
             working_since_us: AtomicU64::new(0),
             last_error: Mutex::new([0; ERROR_BYTES]),
+            model_id: Mutex::new([0; MODEL_ID_BYTES]),
             stop: AtomicBool::new(false),
         });
+        beat.set_model_id(&fixed.model_id);
         let (ready_tx, ready_rx) = mpsc::channel();
         let shared = beat.clone();
         let thread = std::thread::Builder::new()
@@ -192,13 +205,12 @@ fn run(beat: Arc<Beat>, fixed: Fixed, ready: mpsc::Sender<Result<(), ServeError>
             return;
         }
     };
-    let mut model_id = [0u8; MODEL_ID_BYTES];
-    write_str(&mut model_id, &fixed.model_id);
     let started = Instant::now();
     while !beat.stop.load(Ordering::Acquire) {
         let now = unix_us();
         let since = beat.working_since_us.load(Ordering::Relaxed);
         let last_error = beat.last_error.lock().map(|e| *e).unwrap_or([0; ERROR_BYTES]);
+        let model_id = beat.model_id.lock().map(|m| *m).unwrap_or([0; MODEL_ID_BYTES]);
         if let Ok(h) = publisher.loan_uninit() {
             let h = h.write_payload(Health {
                 schema_version: SCHEMA_VERSION,

@@ -2,9 +2,12 @@
 //! first-come-first-served queue (bounded; beyond it the answer is [`Status::Busy`]), drops the
 //! requests whose client has gone, answers the rest with a status, publishes every response (and
 //! a heartbeat from its own thread, [`super::heartbeat`]), never dies on bad input (a panic while answering becomes [`Status::Internal`]),
-//! and shuts down on SIGINT/SIGTERM. The contract is docs/IPC.md.
+//! shuts down on SIGINT/SIGTERM (after the answer in progress), and swaps in a reloaded engine
+//! between answers when asked ([`Reload`]). The contract is docs/IPC.md.
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
@@ -35,6 +38,27 @@ pub const REQUESTS_PER_CLIENT: usize = 4;
 /// Monitor subscribers of the results and health services besides the clients.
 pub const MONITORS: usize = 8;
 
+/// Builds a fresh engine for a reload, or says why it cannot.
+pub type ReloadFn = dyn Fn() -> Result<Engine, String> + Send + Sync;
+
+/// A reload on request: when `requested` is set (the binary sets it from SIGHUP), the daemon
+/// clears it and, between two answers, calls `load`. A new engine with the same capacities
+/// whose answers fit the layouts replaces the serving one; otherwise the old engine serves on
+/// and the failure is logged and counted on the health service (`errors`, `last_error`).
+#[derive(Clone)]
+pub struct Reload {
+    /// Set to ask for a reload.
+    pub requested: Arc<AtomicBool>,
+    /// Loads and validates the new engine.
+    pub load: Arc<ReloadFn>,
+}
+
+impl std::fmt::Debug for Reload {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Reload").field("requested", &self.requested).finish_non_exhaustive()
+    }
+}
+
 /// Daemon options.
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
@@ -57,6 +81,8 @@ pub struct ServeOptions {
     /// panic boundary (a panic here is answered like a bug in the engine). `None` in the binary.
     #[doc(hidden)]
     pub before_work: Option<fn(&GraspRequest)>,
+    /// Hot reload (`None`: the engine never changes).
+    pub reload: Option<Reload>,
 }
 
 impl Default for ServeOptions {
@@ -70,6 +96,7 @@ impl Default for ServeOptions {
             queue_capacity: 32,
             max_requests: None,
             before_work: None,
+            reload: None,
         }
     }
 }
@@ -397,6 +424,39 @@ impl Daemon<'_> {
     }
 }
 
+impl Daemon<'_> {
+    /// Build a new engine with `r` and swap it in, or keep the old one and report why not.
+    fn reload(&mut self, r: &Reload) {
+        tracing::info!("reload requested");
+        let caps = self.engine.capacities();
+        let fresh = (r.load)().and_then(|e| {
+            check_engine(&e).map_err(|x| x.to_string())?;
+            if e.capacities() != caps {
+                return Err(format!(
+                    "capacities {:?} differ from the serving {caps:?}",
+                    e.capacities()
+                ));
+            }
+            Ok(e)
+        });
+        match fresh {
+            Ok(engine) => {
+                *self.engine = engine;
+                self.answer = self.engine.response();
+                self.model_id.clone_from(&self.engine.model().model_id);
+                self.ports.heartbeat.beat().set_model_id(&self.model_id);
+                tracing::info!(model = %self.model_id, "reloaded; serving the new engine");
+            }
+            Err(e) => {
+                tracing::error!(error = %e, "reload failed; the old engine serves on");
+                let mut text = [0; ERROR_BYTES];
+                let _ = write_str(&mut text, &format!("reload failed: {e}"));
+                self.ports.heartbeat.beat().failed(&text);
+            }
+        }
+    }
+}
+
 /// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
 ///
 /// Refuses to start if an option is out of range or the engine's capacities do not fit the
@@ -431,11 +491,11 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         let mut got = d.take_in();
         while d.answer_next() {
             got |= d.take_in();
-            if !upkeep.go_on(&d) {
+            if !upkeep.go_on(&mut d) {
                 break 'serving;
             }
         }
-        if !upkeep.go_on(&d) || !idle(&d, &mut upkeep, got) {
+        if !upkeep.go_on(&mut d) || !idle(&mut d, &mut upkeep, got) {
             break;
         }
     }
@@ -452,7 +512,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
 
 /// What runs between answers too, so that neither a signal nor the cleanup waits for the
 /// queue to run dry: dead-node cleanup (a killed client's ports stay registered until someone
-/// removes them) once per heartbeat period, and the stop conditions.
+/// removes them) once per heartbeat period, a requested reload ([`Reload`]), and the stop
+/// conditions.
 struct Upkeep<'n> {
     node: &'n Node<ipc::Service>,
     opts: &'n ServeOptions,
@@ -461,7 +522,12 @@ struct Upkeep<'n> {
 
 impl Upkeep<'_> {
     /// Do the periodic work; false when the daemon must stop (signal or `max_requests`).
-    fn go_on(&mut self, d: &Daemon<'_>) -> bool {
+    fn go_on(&mut self, d: &mut Daemon<'_>) -> bool {
+        if let Some(r) = &self.opts.reload {
+            if r.requested.swap(false, Ordering::AcqRel) {
+                d.reload(r);
+            }
+        }
         if Instant::now() >= self.next_cleanup {
             let _ = self.node.try_cleanup_dead_nodes();
             self.next_cleanup = Instant::now() + self.opts.heartbeat;
@@ -480,7 +546,7 @@ impl Upkeep<'_> {
 /// Wait for the next request as `--wait` says (spin a while after work if `got`, then block on
 /// the listener with a timeout of at most 100 ms and the heartbeat period). False when the
 /// daemon must stop.
-fn idle(d: &Daemon<'_>, upkeep: &mut Upkeep<'_>, got: bool) -> bool {
+fn idle(d: &mut Daemon<'_>, upkeep: &mut Upkeep<'_>, got: bool) -> bool {
     let (opts, server) = (upkeep.opts, &d.ports.server);
     if got && opts.wait == WaitMode::SpinThenBlock {
         let until = Instant::now() + opts.spin;

@@ -185,8 +185,8 @@ pub fn command(
     for t in threads.split(',') {
         let t: usize = t.trim().parse().map_err(|_| format!("bad thread count `{t}`"))?;
         let mut a = engine.clone();
-        a.threads = t;
-        let mut eng = partdex::files::load_engine(&a.files()).map_err(|e| e.to_string())?;
+        a.threads = Some(t);
+        let mut eng = partdex::files::load_engine(&a.files()?).map_err(|e| e.to_string())?;
         variant = eng.isa().name().to_string();
         model_id = eng.model().model_id.clone();
         let mut mask = Vec::with_capacity(req.part_mask.len());
@@ -196,7 +196,7 @@ pub fn command(
     }
     let machine = serde_json::json!({
         "cpu": cpu_model(), "kernels": variant, "model": model_id, "object": object.display().to_string(),
-        "storage": format!("{:?}", engine.files().storage), "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        "storage": format!("{:?}", engine.files()?.storage), "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
     });
     if json {
         println!("{}", serde_json::to_string_pretty(&to_json(&rows, machine)).unwrap_or_default());

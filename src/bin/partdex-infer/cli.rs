@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use partdex::engine::Capacities;
-use partdex::files::{EngineFiles, DEFAULT_BANK, DEFAULT_HAND, DEFAULT_WEIGHTS};
+use partdex::files::EngineFiles;
 use partdex::ipc::server::WaitMode;
 use partdex::model::WeightStorage;
+use partdex::paths::{DaemonConfig, Lookup, Paths};
 
 /// partdex: task-oriented dexterous grasps (PartDexTOG) on the robot.
 #[derive(Parser)]
@@ -26,60 +27,84 @@ pub enum Storage {
 
 #[derive(Args, Clone)]
 pub struct EngineArgs {
-    /// Model file, or `synth:CONFIG:SEED` for the seeded init of a preset (paper, tiny, compact).
-    #[arg(long, default_value = DEFAULT_WEIGHTS)]
-    pub weights: String,
-    /// Description bank.
-    #[arg(long, default_value = DEFAULT_BANK)]
-    pub bank: PathBuf,
-    /// Hand model file (MANO format).
-    #[arg(long, default_value = DEFAULT_HAND)]
-    pub hand: PathBuf,
-    /// How weights are kept in memory.
-    #[arg(long, value_enum, default_value = "as-stored")]
-    pub storage: Storage,
-    /// Worker threads (≤ 64).
-    #[arg(long, default_value_t = 2)]
-    pub threads: usize,
-    /// Capacity: points per request (≤ 1048576).
-    #[arg(long, default_value_t = 8192)]
-    pub max_points: usize,
-    /// Capacity: parts per request (≤ 16).
-    #[arg(long, default_value_t = 16)]
-    pub max_parts: usize,
-    /// Capacity: samples per part (≤ 1024).
-    #[arg(long, default_value_t = 8)]
-    pub max_samples: usize,
-    /// Capacity: candidates per request (≤ 1024).
-    #[arg(long, default_value_t = 64)]
-    pub max_candidates: usize,
+    /// Data directory holding the default model, bank, hand and objects/ (default: $PARTDEX_DATA,
+    /// the config's data_dir, ./weights if it exists, else the source tree's weights/).
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    /// Model file, or `synth:CONFIG:SEED` for the seeded init of a preset (paper, tiny, compact)
+    /// [default: DATA_DIR/partdex-compact-synth.safetensors].
+    #[arg(long)]
+    pub weights: Option<String>,
+    /// Description bank [default: DATA_DIR/descriptions-minilm.safetensors].
+    #[arg(long)]
+    pub bank: Option<PathBuf>,
+    /// Hand model file (MANO format) [default: DATA_DIR/hand-standin-right.safetensors].
+    #[arg(long)]
+    pub hand: Option<PathBuf>,
+    /// How weights are kept in memory [default: as-stored].
+    #[arg(long, value_enum)]
+    pub storage: Option<Storage>,
+    /// Worker threads (≤ 64) [default: 2].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Capacity: points per request (≤ 1048576) [default: 8192].
+    #[arg(long)]
+    pub max_points: Option<usize>,
+    /// Capacity: parts per request (≤ 16) [default: 16].
+    #[arg(long)]
+    pub max_parts: Option<usize>,
+    /// Capacity: samples per part (≤ 1024) [default: 8].
+    #[arg(long)]
+    pub max_samples: Option<usize>,
+    /// Capacity: candidates per request (≤ 1024) [default: 64].
+    #[arg(long)]
+    pub max_candidates: Option<usize>,
     /// Run even if the model's `text_encoder` differs from the bank's (logs a warning).
     #[arg(long)]
     pub allow_encoder_mismatch: bool,
 }
 
 impl EngineArgs {
-    /// The engine files and settings these options name.
-    pub fn files(&self) -> EngineFiles {
-        EngineFiles {
+    /// Where the flags (and the environment, and `config` if given) put the files.
+    pub fn lookup(&self, config: Option<PathBuf>) -> Lookup {
+        Lookup {
+            config_flag: config,
+            data_dir_flag: self.data_dir.clone(),
             weights: self.weights.clone(),
             bank: self.bank.clone(),
             hand: self.hand.clone(),
-            storage: match self.storage {
-                Storage::AsStored => WeightStorage::AsStored,
-                Storage::F32 => WeightStorage::F32,
-                Storage::F16 => WeightStorage::F16,
-                Storage::Bf16 => WeightStorage::BF16,
-            },
-            caps: Capacities {
-                max_points: self.max_points,
-                max_parts: self.max_parts,
-                max_samples: self.max_samples,
-                max_candidates: self.max_candidates,
-                threads: self.threads,
-            },
-            allow_encoder_mismatch: self.allow_encoder_mismatch,
+            ..Lookup::default()
         }
+        .with_env()
+    }
+
+    /// The engine files and settings these options name, over the config's (flags win).
+    pub fn files_with(&self, paths: &Paths, cfg: &DaemonConfig) -> EngineFiles {
+        let d = Capacities::default();
+        let storage = match self.storage {
+            Some(Storage::AsStored) => WeightStorage::AsStored,
+            Some(Storage::F32) => WeightStorage::F32,
+            Some(Storage::F16) => WeightStorage::F16,
+            Some(Storage::Bf16) => WeightStorage::BF16,
+            None => cfg.storage.map(Into::into).unwrap_or(WeightStorage::AsStored),
+        };
+        let caps = Capacities {
+            max_points: self.max_points.or(cfg.max_points).unwrap_or(d.max_points),
+            max_parts: self.max_parts.or(cfg.max_parts).unwrap_or(d.max_parts),
+            max_samples: self.max_samples.or(cfg.max_samples).unwrap_or(d.max_samples),
+            max_candidates: self.max_candidates.or(cfg.max_candidates).unwrap_or(d.max_candidates),
+            threads: self.threads.or(cfg.threads).unwrap_or(d.threads),
+        };
+        let allow = self.allow_encoder_mismatch || cfg.allow_encoder_mismatch.unwrap_or(false);
+        paths.engine_files(storage, caps, allow)
+    }
+
+    /// The engine files and settings these options name (no config file): the defaults in the
+    /// data directory, which must be there.
+    pub fn files(&self) -> Result<EngineFiles, String> {
+        let paths = self.lookup(None).resolve(None);
+        paths.check().map_err(|e| e.to_string())?;
+        Ok(self.files_with(&paths, &DaemonConfig::default()))
     }
 }
 
@@ -190,23 +215,27 @@ pub enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
-    /// Run the daemon: serve grasp requests over iceoryx2 until SIGINT/SIGTERM.
+    /// Run the daemon: serve grasp requests over iceoryx2 until SIGINT/SIGTERM; SIGHUP reloads
+    /// model, bank and hand. Settings: flags, then the config file, then the defaults.
     Serve {
-        /// Service prefix.
-        #[arg(long, default_value = partdex::ipc::DEFAULT_PREFIX)]
-        prefix: String,
-        /// How to wait between requests.
-        #[arg(long, value_enum, default_value = "spin-then-block")]
-        wait: Wait,
-        /// Poll window after each request in spin-then-block mode (µs).
-        #[arg(long, default_value_t = 200)]
-        spin_us: u64,
-        /// Heartbeat period (ms, 10..=60000).
-        #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=60_000))]
-        heartbeat_ms: u64,
-        /// Most clients connected at once (1..=256).
-        #[arg(long, default_value_t = 16)]
-        max_clients: usize,
+        /// Config file (TOML, docs/partdex.toml; default: $PARTDEX_CONFIG).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Service prefix [default: partdex].
+        #[arg(long)]
+        prefix: Option<String>,
+        /// How to wait between requests [default: spin-then-block].
+        #[arg(long, value_enum)]
+        wait: Option<Wait>,
+        /// Poll window after each request in spin-then-block mode (µs) [default: 200].
+        #[arg(long)]
+        spin_us: Option<u64>,
+        /// Heartbeat period (ms, 10..=60000) [default: 500].
+        #[arg(long, value_parser = clap::value_parser!(u64).range(10..=60_000))]
+        heartbeat_ms: Option<u64>,
+        /// Most clients connected at once (1..=256) [default: 16].
+        #[arg(long)]
+        max_clients: Option<usize>,
         /// Most requests waiting in the daemon's queue; beyond it a request is answered `Busy`
         /// (1..=4 × max-clients; default 2 × max-clients).
         #[arg(long)]
@@ -214,6 +243,15 @@ pub enum Command {
         /// Stop after this many requests.
         #[arg(long)]
         max_requests: Option<u64>,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
+    /// Print where the data directory, model, bank, hand, objects and config file come from
+    /// (flag, env, config or default).
+    Paths {
+        /// Config file (default: $PARTDEX_CONFIG).
+        #[arg(long)]
+        config: Option<PathBuf>,
         #[command(flatten)]
         engine: EngineArgs,
     },

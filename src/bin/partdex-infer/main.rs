@@ -1,6 +1,6 @@
 //! `partdex-infer`: the partdex command-line tool (see `--help`).
 //!
-//! Modules: [`cli`] the command line, [`once`] one request and its files, [`bench`] the latency
+//! Modules: [`cli`] the command line, [`daemon`] `serve` and `paths`, [`once`] one request and its files, [`bench`] the latency
 //! report, [`eval`] the held-out evaluation, [`render`] the mesh files and the picture.
 
 // Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
@@ -8,18 +8,17 @@
 
 mod bench;
 mod cli;
+mod daemon;
 mod eval;
 mod once;
 mod render;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 use clap::Parser;
 use cli::{Cli, Command, EngineArgs};
 use partdex::engine::Engine;
-use partdex::ipc::server::ServeOptions;
 
 /// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only).
 fn init_logging() {
@@ -38,7 +37,7 @@ fn with_engine(
     engine: &EngineArgs,
     f: impl FnOnce(&mut Engine) -> Result<(), String>,
 ) -> Result<(), String> {
-    let mut eng = partdex::files::load_engine(&engine.files()).map_err(|e| e.to_string())?;
+    let mut eng = partdex::files::load_engine(&engine.files()?).map_err(|e| e.to_string())?;
     f(&mut eng)
 }
 
@@ -106,6 +105,7 @@ fn run(command: Command) -> ExitCode {
             })
         }
         Command::Serve {
+            config,
             prefix,
             wait,
             spin_us,
@@ -114,19 +114,20 @@ fn run(command: Command) -> ExitCode {
             queue,
             max_requests,
             engine,
-        } => with_engine(&engine, |eng| {
-            let opts = ServeOptions {
+        } => {
+            let f = daemon::ServeFlags {
+                config,
                 prefix,
-                wait: wait.mode(),
-                spin: Duration::from_micros(spin_us),
-                heartbeat: Duration::from_millis(heartbeat_ms),
+                wait,
+                spin_us,
+                heartbeat_ms,
                 max_clients,
-                queue_capacity: queue.unwrap_or(2 * max_clients),
+                queue,
                 max_requests,
-                before_work: None,
             };
-            partdex::ipc::server::serve(eng, &opts).map(|_| ()).map_err(|e| e.to_string())
-        }),
+            daemon::serve(f, engine)
+        }
+        Command::Paths { config, engine } => daemon::paths(config, &engine),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,94 @@
+//! `serve` and `paths`: the daemon's settings from flags, its config file and the defaults
+//! (`partdex::paths`), and its reload on SIGHUP.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+use partdex::engine::Engine;
+use partdex::files::load_engine;
+use partdex::ipc::server::{Reload, ServeOptions, WaitMode};
+use partdex::paths::{DaemonConfig, Paths};
+
+use crate::cli::{EngineArgs, Wait};
+
+/// `serve`'s own flags (the engine's are [`EngineArgs`]).
+pub struct ServeFlags {
+    pub config: Option<PathBuf>,
+    pub prefix: Option<String>,
+    pub wait: Option<Wait>,
+    pub spin_us: Option<u64>,
+    pub heartbeat_ms: Option<u64>,
+    pub max_clients: Option<usize>,
+    pub queue: Option<usize>,
+    pub max_requests: Option<u64>,
+}
+
+/// Read the config file (flag, then `PARTDEX_CONFIG`, if any) and resolve the paths.
+fn settings(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(Paths, DaemonConfig), String> {
+    let lookup = engine.lookup(config);
+    let cfg = match lookup.config_file().value {
+        Some(p) => DaemonConfig::load(&p).map_err(|e| e.to_string())?,
+        None => DaemonConfig::default(),
+    };
+    let paths = lookup.resolve(Some(&cfg));
+    Ok((paths, cfg))
+}
+
+/// `paths`: print what was resolved and from where; exit status 1 if a file is missing.
+pub fn paths(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(), String> {
+    let (paths, _) = settings(config, engine)?;
+    print!("{}", paths.report());
+    paths.check().map_err(|e| e.to_string())
+}
+
+/// The daemon's options: flags, then the config, then the defaults.
+fn options(f: &ServeFlags, cfg: &DaemonConfig, reload: Reload) -> ServeOptions {
+    let max_clients = f.max_clients.or(cfg.max_clients).unwrap_or(16);
+    ServeOptions {
+        prefix: f
+            .prefix
+            .clone()
+            .or_else(|| cfg.prefix.clone())
+            .unwrap_or_else(|| partdex::ipc::DEFAULT_PREFIX.into()),
+        wait: f
+            .wait
+            .map(Wait::mode)
+            .or(cfg.wait.map(WaitMode::from))
+            .unwrap_or(WaitMode::SpinThenBlock),
+        spin: Duration::from_micros(f.spin_us.or(cfg.spin_us).unwrap_or(200)),
+        heartbeat: Duration::from_millis(f.heartbeat_ms.or(cfg.heartbeat_ms).unwrap_or(500)),
+        max_clients,
+        queue_capacity: f.queue.or(cfg.queue).unwrap_or(2 * max_clients),
+        max_requests: f.max_requests,
+        before_work: None,
+        reload: Some(reload),
+    }
+}
+
+/// `serve`: SIGHUP handler first (so that a reload request never kills the daemon once it is
+/// registered), then the settings, the engine, and the serving loop.
+pub fn serve(f: ServeFlags, engine: EngineArgs) -> Result<(), String> {
+    let requested = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGHUP, requested.clone())
+        .map_err(|e| format!("cannot handle SIGHUP: {e}"))?;
+    let (paths, cfg) = settings(f.config.clone(), &engine)?;
+    paths.check().map_err(|e| e.to_string())?;
+    let files = engine.files_with(&paths, &cfg);
+    let caps = files.caps;
+    let mut eng = load_engine(&files).map_err(|e| e.to_string())?;
+    let config = f.config.clone();
+    // a reload reads the config file again for the files (capacities stay as started)
+    let load = move || -> Result<Engine, String> {
+        let (paths, cfg) = settings(config.clone(), &engine)?;
+        paths.check().map_err(|e| e.to_string())?;
+        let mut files = engine.files_with(&paths, &cfg);
+        files.caps = caps;
+        tracing::info!(model = %files.weights, bank = %files.bank.display(),
+            hand = %files.hand.display(), "reloading");
+        load_engine(&files).map_err(|e| e.to_string())
+    };
+    let opts = options(&f, &cfg, Reload { requested, load: Arc::new(load) });
+    partdex::ipc::server::serve(&mut eng, &opts).map(|_| ()).map_err(|e| e.to_string())
+}
