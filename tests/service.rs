@@ -1,0 +1,226 @@
+//! The daemon as a user installs it: the real binary run from a temporary directory outside the
+//! checkout, with a data directory holding only the tiny fixture model, bank and hand, and a
+//! config file. `serve --config` answers and stops on SIGTERM; `paths` shows where everything
+//! came from; a bad config is refused naming the key; SIGHUP reloads the model (a corrupt file
+//! leaves the old model serving and shows on the health service; a valid one is swapped in).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::daemon::{prefix, serial, Daemon};
+use common::model::OwnedRequest;
+use partdex::ipc::types::read_str;
+use partdex::ipc::Client;
+
+const T: Duration = Duration::from_secs(60);
+const BIN: &str = env!("CARGO_BIN_EXE_partdex-infer");
+
+/// A fresh directory under the system's temporary directory (not the checkout).
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("partdex-service-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(d.join("data")).unwrap();
+    d
+}
+
+/// Copy the tiny fixtures into `dir/data` under the given names (model, bank, hand).
+fn fill_data(dir: &Path, names: [&str; 3]) {
+    let sources = ["tiny-f32.safetensors", "tiny-bank.safetensors", "hand-test.safetensors"];
+    for (src, name) in sources.iter().zip(names) {
+        std::fs::copy(common::fixture(src), dir.join("data").join(name)).unwrap();
+    }
+}
+
+/// `partdex-infer ARGS` in `dir`, without PARTDEX_* variables from the caller.
+fn command(dir: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(BIN);
+    c.current_dir(dir)
+        .args(args)
+        .env_remove("PARTDEX_DATA")
+        .env_remove("PARTDEX_CONFIG")
+        .env("PARTDEX_LOG", std::env::var("PARTDEX_TEST_DAEMON_LOG").unwrap_or("warn".into()));
+    c
+}
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    command(dir, args).output().unwrap()
+}
+
+fn spawn(dir: &Path, args: &[&str]) -> Daemon {
+    let child: Child =
+        command(dir, args).stdout(Stdio::null()).stderr(Stdio::inherit()).spawn().unwrap();
+    Daemon(child)
+}
+
+fn signal(d: &Daemon, sig: &str) {
+    let pid = d.0.id().to_string();
+    assert!(Command::new("kill").args([sig, &pid]).status().unwrap().success());
+}
+
+/// One tiny request; returns the reply's model id.
+fn ask(client: &Client, seed: u64) -> String {
+    let req = OwnedRequest::from_fixture("tiny");
+    let reply = client
+        .call(T, |r| {
+            assert!(Client::fill_cloud(r, "mug", "use", &req.labels, &req.points, &req.mask));
+            r.seed = seed;
+            r.samples_per_part = 1;
+        })
+        .unwrap();
+    read_str(&reply.model_id).unwrap().to_string()
+}
+
+fn stop(mut d: Daemon) {
+    signal(&d, "-TERM");
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = d.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "SIGTERM ignored");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "{status:?}");
+}
+
+#[test]
+fn serve_with_a_config_from_outside_the_checkout_answers_and_stops_on_sigterm() {
+    let _serial = serial();
+    let dir = temp_dir("serve");
+    // the default file names, found in the config's data dir
+    fill_data(
+        &dir,
+        [
+            "partdex-compact-synth.safetensors",
+            "descriptions-minilm.safetensors",
+            "hand-standin-right.safetensors",
+        ],
+    );
+    let p = prefix("service");
+    let config =
+        format!("data_dir = \"data\"\nprefix = \"{p}\"\nthreads = 2\nheartbeat_ms = 100\n");
+    std::fs::write(dir.join("partdex.toml"), config).unwrap();
+
+    let out = run(&dir, &["paths", "--config", "partdex.toml"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    let line = |k: &str| text.lines().find(|l| l.starts_with(k)).unwrap_or("").to_string();
+    assert!(line("config").contains("partdex.toml") && line("config").contains("(flag)"), "{text}");
+    assert!(line("data dir").starts_with("data dir  data  (config)"), "{text}");
+    assert!(line("model").contains("data/partdex-compact-synth.safetensors"), "{text}");
+    assert!(line("model").contains("default name in the data dir"), "{text}");
+    // the environment names the config too, and a flag beats the config's data dir
+    let out = command(&dir, &["paths", "--data-dir", "/nowhere"])
+        .env("PARTDEX_CONFIG", "partdex.toml")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("partdex.toml  (env)") && text.contains("/nowhere  (flag)"), "{text}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("/nowhere/partdex-compact-synth"), "{err}");
+
+    let d = spawn(&dir, &["serve", "--config", "partdex.toml"]);
+    let client = Client::connect(&p, T).unwrap();
+    assert_eq!(ask(&client, 1), "tiny-synth-s1");
+    drop(client);
+    stop(d);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_config_is_refused_naming_the_key() {
+    let dir = temp_dir("bad");
+    for (text, key) in [
+        ("max_pointz = 4096\n", "max_pointz"),
+        ("max_points = \"many\"\n", "max_points"),
+        ("wait = \"sometimes\"\n", "wait"),
+    ] {
+        std::fs::write(dir.join("bad.toml"), text).unwrap();
+        for cmd in ["serve", "paths"] {
+            let out = run(&dir, &[cmd, "--config", "bad.toml"]);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{cmd} {text}: {err}");
+            assert!(err.contains("bad.toml") && err.contains(key), "{cmd} {text}: {err}");
+        }
+    }
+    let out = run(&dir, &["serve", "--config", "missing.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.toml"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The tiny fixture model with another `model_id` in its metadata.
+fn renamed_model(id: &str) -> Vec<u8> {
+    let bytes = std::fs::read(common::fixture("tiny-f32.safetensors")).unwrap();
+    let (mut header, data) = common::split_safetensors(&bytes);
+    header["__metadata__"]["model_id"] = serde_json::Value::String(id.into());
+    common::join_safetensors(&header, &data)
+}
+
+/// Replace `path` as an operator should: write a new file, then rename it over the old one.
+fn replace(path: &Path, bytes: &[u8]) {
+    let tmp = path.with_extension("new");
+    std::fs::write(&tmp, bytes).unwrap();
+    std::fs::rename(&tmp, path).unwrap();
+}
+
+/// Wait (≤ 10 s) for a heartbeat that satisfies `ok`.
+fn health_until(client: &Client, ok: impl Fn(&partdex::ipc::types::Health) -> bool) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        if let Ok(Some(r)) = client.health(Duration::from_secs(1)) {
+            if ok(&r.health) {
+                return true;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    false
+}
+
+#[test]
+fn sighup_reloads_the_model_and_a_bad_file_leaves_the_old_one_serving() {
+    let _serial = serial();
+    let dir = temp_dir("reload");
+    fill_data(&dir, ["model.safetensors", "bank.safetensors", "hand.safetensors"]);
+    let p = prefix("reload");
+    let config = format!(
+        "data_dir = \"data\"\nweights = \"model.safetensors\"\nbank = \"bank.safetensors\"\n\
+         hand = \"hand.safetensors\"\nprefix = \"{p}\"\nheartbeat_ms = 50\n"
+    );
+    std::fs::write(dir.join("partdex.toml"), config).unwrap();
+    let model = dir.join("data/model.safetensors");
+    let d = spawn(&dir, &["serve", "--config", "partdex.toml"]);
+    let client = Client::connect(&p, T).unwrap();
+    assert_eq!(ask(&client, 1), "tiny-synth-s1");
+
+    // a corrupt model: the reload fails, the old engine answers, the health service says why
+    let mut bytes = std::fs::read(&model).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    replace(&model, &bytes);
+    signal(&d, "-HUP");
+    assert!(
+        health_until(&client, |h| read_str(&h.last_error).unwrap_or("").contains("reload failed")),
+        "no reload error on the health service"
+    );
+    let h = client.health(T).unwrap().unwrap().health;
+    assert!(h.errors >= 1 && read_str(&h.model_id).unwrap() == "tiny-synth-s1");
+    for seed in 2..5 {
+        assert_eq!(ask(&client, seed), "tiny-synth-s1");
+    }
+
+    // a valid model with another id: swapped in
+    replace(&model, &renamed_model("tiny-reloaded"));
+    signal(&d, "-HUP");
+    assert!(
+        health_until(&client, |h| read_str(&h.model_id).unwrap_or("") == "tiny-reloaded"),
+        "the heartbeat never carried the new model id"
+    );
+    assert_eq!(ask(&client, 5), "tiny-reloaded");
+    drop(client);
+    stop(d);
+    let _ = std::fs::remove_dir_all(&dir);
+}
