@@ -15,13 +15,21 @@ use crate::cli::{EngineArgs, Wait};
 
 /// `serve`'s own flags (the engine's are [`EngineArgs`]).
 pub struct ServeFlags {
+    /// `--config`.
     pub config: Option<PathBuf>,
+    /// `--prefix`.
     pub prefix: Option<String>,
+    /// `--wait`.
     pub wait: Option<Wait>,
+    /// `--spin-us`.
     pub spin_us: Option<u64>,
+    /// `--heartbeat-ms`.
     pub heartbeat_ms: Option<u64>,
+    /// `--max-clients`.
     pub max_clients: Option<usize>,
+    /// `--queue`.
     pub queue: Option<usize>,
+    /// `--max-requests`.
     pub max_requests: Option<u64>,
 }
 
