@@ -30,6 +30,7 @@ def service_names(prefix=DEFAULT_PREFIX):
         "health": f"{prefix}/health",
         "request_event": f"{prefix}/grasp/request-event",
         "response_event": f"{prefix}/grasp/response-event",
+        "admin": f"{prefix}/admin",
     }
 
 

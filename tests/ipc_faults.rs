@@ -602,3 +602,17 @@ fn a_panic_inside_a_pool_job_is_answered_internal_and_the_daemon_serves_on() {
     let stats = server.join().expect("serve thread").expect("serve");
     assert_eq!((stats.served, stats.errors), (4, 2));
 }
+
+#[test]
+fn an_admin_reload_without_a_reload_source_is_refused_with_the_reason() {
+    let _serial = serial();
+    let p = prefix("noreload");
+    let server = serve_with_faults(&p, 1, None, None);
+    let client = Client::connect(&p, T).expect("connect");
+    let e = partdex::ipc::admin::request_reload(&p, T).unwrap_err();
+    assert!(e.to_string().contains("no reload source"), "{e}");
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let reply = client.call_raw(T, |r| tiny(r, &req, 1, 1)).expect("an answer");
+    assert_eq!(Status::from_code(reply.status), Status::Ok, "the daemon serves on");
+    server.join().expect("serve thread").expect("serve");
+}

@@ -224,3 +224,54 @@ fn sighup_reloads_the_model_and_a_bad_file_leaves_the_old_one_serving() {
     stop(d);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_admin_service_reloads_and_reports_a_failed_reload() {
+    let _serial = serial();
+    let dir = temp_dir("admin");
+    fill_data(&dir, ["model.safetensors", "bank.safetensors", "hand.safetensors"]);
+    let p = prefix("admin");
+    let config = format!(
+        "data_dir = \"data\"\nweights = \"model.safetensors\"\nbank = \"bank.safetensors\"\n\
+         hand = \"hand.safetensors\"\nprefix = \"{p}\"\n"
+    );
+    std::fs::write(dir.join("partdex.toml"), config).unwrap();
+    let model = dir.join("data/model.safetensors");
+    let d = spawn(&dir, &["serve", "--config", "partdex.toml"]);
+    let client = Client::connect(&p, T).unwrap();
+    assert_eq!(ask(&client, 1), "tiny-synth-s1");
+
+    // a corrupt model: `partdex-infer reload` says why and exits 1; the old model answers
+    let mut bytes = std::fs::read(&model).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    replace(&model, &bytes);
+    let out = run(&dir, &["reload", "--prefix", &p]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("reload failed") && err.contains("model.safetensors"), "{err}");
+    assert_eq!(ask(&client, 2), "tiny-synth-s1");
+
+    // a valid model with another id: the answer names it, and the next reply comes from it
+    replace(&model, &renamed_model("tiny-admin"));
+    let out = run(&dir, &["reload", "--prefix", &p]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("serving tiny-admin"));
+    assert_eq!(ask(&client, 3), "tiny-admin");
+    // the library call is the same request
+    assert_eq!(partdex::ipc::admin::request_reload(&p, T).unwrap(), "tiny-admin");
+    drop(client);
+    stop(d);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn reload_without_a_daemon_is_a_clear_error_at_once() {
+    let dir = temp_dir("admin-none");
+    let start = Instant::now();
+    let out = run(&dir, &["reload", "--prefix", &prefix("admin-none"), "--timeout-ms", "60000"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no partdex daemon"), "{err}");
+    assert!(start.elapsed() < Duration::from_secs(30), "it waited for the timeout");
+    let _ = std::fs::remove_dir_all(&dir);
+}

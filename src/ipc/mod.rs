@@ -6,6 +6,7 @@
 //! and two event services that carry wake-ups: `{prefix}/grasp/request-event` (client → daemon)
 //! and `{prefix}/grasp/response-event` (daemon → clients).
 
+pub mod admin;
 pub mod client;
 pub mod convert;
 pub mod heartbeat;
@@ -31,6 +32,8 @@ pub struct ServiceNames {
     pub request_event: String,
     /// Daemon → client wake-up.
     pub response_event: String,
+    /// Operator commands (reload), request–response ([`admin`]).
+    pub admin: String,
 }
 
 impl ServiceNames {
@@ -42,6 +45,7 @@ impl ServiceNames {
             health: format!("{prefix}/health"),
             request_event: format!("{prefix}/grasp/request-event"),
             response_event: format!("{prefix}/grasp/response-event"),
+            admin: format!("{prefix}/admin"),
         }
     }
 }

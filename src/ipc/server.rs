@@ -13,6 +13,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::prelude::*;
 
+use super::admin::{AdminRequest, AdminResponse};
 use super::convert;
 use super::heartbeat::{Fixed, Heartbeat};
 use super::types::*;
@@ -186,6 +187,14 @@ struct Ports {
     heartbeat: Heartbeat,
     listener: iceoryx2::port::listener::Listener<ipc::Service>,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    _admin_service: iceoryx2::service::port_factory::request_response::PortFactory<
+        ipc::Service,
+        AdminRequest,
+        (),
+        AdminResponse,
+        (),
+    >,
+    admin: iceoryx2::port::server::Server<ipc::Service, AdminRequest, (), AdminResponse, ()>,
 }
 
 fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
@@ -297,7 +306,26 @@ fn open_ports(
         .open_or_create()
         .map_err(ipc("open grasp service"))?;
     let server = grasp.server_builder().create().map_err(ipc("create server"))?;
-    Ok(Ports { grasp, server, results, _health: health, heartbeat, listener, notifier })
+    let admin_service = node
+        .service_builder(&svc(&names.admin)?)
+        .request_response::<AdminRequest, AdminResponse>()
+        .max_clients(MONITORS)
+        .max_servers(1)
+        .max_nodes(MONITORS + 2)
+        .open_or_create()
+        .map_err(ipc("open admin service"))?;
+    let admin = admin_service.server_builder().create().map_err(ipc("create admin server"))?;
+    Ok(Ports {
+        grasp,
+        server,
+        results,
+        _health: health,
+        heartbeat,
+        listener,
+        notifier,
+        _admin_service: admin_service,
+        admin,
+    })
 }
 
 /// The serving state: engine, ports, queue and counters.
@@ -421,8 +449,9 @@ impl Daemon<'_> {
 }
 
 impl Daemon<'_> {
-    /// Build a new engine with `r` and swap it in, or keep the old one and report why not.
-    fn reload(&mut self, r: &Reload) {
+    /// Build a new engine with `r` and swap it in, or keep the old one and report why not
+    /// (logged, on the health service, and returned).
+    fn reload(&mut self, r: &Reload) -> Result<(), String> {
         tracing::info!("reload requested");
         let caps = self.engine.capacities();
         let fresh = (r.load)().and_then(|e| {
@@ -442,12 +471,45 @@ impl Daemon<'_> {
                 self.model_id.clone_from(&self.engine.model().model_id);
                 self.ports.heartbeat.beat().set_model_id(&self.model_id);
                 tracing::info!(model = %self.model_id, "reloaded; serving the new engine");
+                Ok(())
             }
             Err(e) => {
                 tracing::error!(error = %e, "reload failed; the old engine serves on");
                 let mut text = [0; ERROR_BYTES];
                 let _ = write_str(&mut text, &format!("reload failed: {e}"));
                 self.ports.heartbeat.beat().failed(&text);
+                Err(format!("reload failed: {e}"))
+            }
+        }
+    }
+
+    /// Answer every waiting admin request (docs/IPC.md, "Running as a service").
+    fn answer_admin(&mut self, reload: Option<&Reload>) {
+        use super::admin::{command, outcome};
+        while let Ok(Some(active)) = self.ports.admin.receive() {
+            let req = *active.payload();
+            let (code, error) = if req.schema_version != SCHEMA_VERSION {
+                (outcome::SCHEMA_MISMATCH, "schema_version differs from the daemon's".to_string())
+            } else if req.command != command::RELOAD {
+                (outcome::UNKNOWN_COMMAND, format!("unknown admin command {}", req.command))
+            } else if let Some(r) = reload {
+                tracing::info!("reload requested over the admin service");
+                match self.reload(r) {
+                    Ok(()) => (outcome::OK, String::new()),
+                    Err(e) => (outcome::FAILED, e),
+                }
+            } else {
+                let why = "this daemon has no reload source (started without one)";
+                (outcome::NOT_CONFIGURED, why.to_string())
+            };
+            let reply = AdminResponse::new(code, &self.model_id, &error);
+            match active.loan_uninit() {
+                Ok(l) => {
+                    if let Err(e) = l.write_payload(reply).send() {
+                        tracing::warn!(error = ?e, "admin answer not sent");
+                    }
+                }
+                Err(e) => tracing::warn!(error = ?e, "cannot loan an admin answer"),
             }
         }
     }
@@ -521,9 +583,10 @@ impl Upkeep<'_> {
     fn go_on(&mut self, d: &mut Daemon<'_>) -> bool {
         if let Some(r) = &self.opts.reload {
             if r.requested.swap(false, Ordering::AcqRel) {
-                d.reload(r);
+                let _ = d.reload(r);
             }
         }
+        d.answer_admin(self.opts.reload.as_ref());
         if Instant::now() >= self.next_cleanup {
             let _ = self.node.try_cleanup_dead_nodes();
             self.next_cleanup = Instant::now() + self.opts.heartbeat;

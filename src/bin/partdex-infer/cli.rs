@@ -252,6 +252,16 @@ pub enum Command {
         #[arg(long, required = true)]
         python: bool,
     },
+    /// Ask the running daemon to reload its model, bank and hand (as SIGHUP does) and print the
+    /// model it serves then; exit status 1 if the reload failed (the old model serves on).
+    Reload {
+        /// Service prefix of the daemon.
+        #[arg(long, default_value = partdex::ipc::DEFAULT_PREFIX)]
+        prefix: String,
+        /// How long to wait for the answer, in milliseconds (a reload reads whole files).
+        #[arg(long, default_value_t = 30_000)]
+        timeout_ms: u64,
+    },
     /// Print where the data directory, model, bank, hand, objects and config file come from
     /// (flag, env, config or default).
     Paths {

@@ -210,6 +210,7 @@ fn constants(out: &mut String) {
         ("health", &n.health),
         ("request_event", &n.request_event),
         ("response_event", &n.response_event),
+        ("admin", &n.admin),
     ] {
         let _ = writeln!(out, "        {k:?}: f{v:?},");
     }
