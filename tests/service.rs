@@ -36,7 +36,9 @@ fn fill_data(dir: &Path, names: [&str; 3]) {
 
 /// `partdex-infer ARGS` in `dir`, without PARTDEX_* variables from the caller.
 fn command(dir: &Path, args: &[&str]) -> Command {
-    let mut c = Command::new(BIN);
+    // PARTDEX_TEST_BIN: the same tests against another build, e.g. the one `cargo install` put
+    // outside the checkout (.ci/run does that)
+    let mut c = Command::new(std::env::var("PARTDEX_TEST_BIN").unwrap_or(BIN.into()));
     c.current_dir(dir)
         .args(args)
         .env_remove("PARTDEX_DATA")
