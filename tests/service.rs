@@ -277,3 +277,15 @@ fn reload_without_a_daemon_is_a_clear_error_at_once() {
     assert!(start.elapsed() < Duration::from_secs(30), "it waited for the timeout");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_example_config_in_docs_is_a_valid_config() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/partdex.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    partdex::paths::DaemonConfig::parse(&text, &path).unwrap();
+    // with its commented-out data_dir line switched on too
+    let on = text.replace("# data_dir =", "data_dir =");
+    assert_ne!(on, text);
+    let c = partdex::paths::DaemonConfig::parse(&on, &path).unwrap();
+    assert!(c.data_dir.is_some());
+}

@@ -187,14 +187,8 @@ struct Ports {
     heartbeat: Heartbeat,
     listener: iceoryx2::port::listener::Listener<ipc::Service>,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
-    _admin_service: iceoryx2::service::port_factory::request_response::PortFactory<
-        ipc::Service,
-        AdminRequest,
-        (),
-        AdminResponse,
-        (),
-    >,
-    admin: iceoryx2::port::server::Server<ipc::Service, AdminRequest, (), AdminResponse, ()>,
+    _admin_service: AdminService,
+    admin: AdminServer,
 }
 
 fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
@@ -306,15 +300,7 @@ fn open_ports(
         .open_or_create()
         .map_err(ipc("open grasp service"))?;
     let server = grasp.server_builder().create().map_err(ipc("create server"))?;
-    let admin_service = node
-        .service_builder(&svc(&names.admin)?)
-        .request_response::<AdminRequest, AdminResponse>()
-        .max_clients(MONITORS)
-        .max_servers(1)
-        .max_nodes(MONITORS + 2)
-        .open_or_create()
-        .map_err(ipc("open admin service"))?;
-    let admin = admin_service.server_builder().create().map_err(ipc("create admin server"))?;
+    let (admin_service, admin) = open_admin(node, &svc(&names.admin)?)?;
     Ok(Ports {
         grasp,
         server,
@@ -326,6 +312,33 @@ fn open_ports(
         _admin_service: admin_service,
         admin,
     })
+}
+
+type AdminService = iceoryx2::service::port_factory::request_response::PortFactory<
+    ipc::Service,
+    AdminRequest,
+    (),
+    AdminResponse,
+    (),
+>;
+type AdminServer =
+    iceoryx2::port::server::Server<ipc::Service, AdminRequest, (), AdminResponse, ()>;
+
+/// The admin service `{prefix}/admin` and its server port (up to [`MONITORS`] admin clients).
+fn open_admin(
+    node: &Node<ipc::Service>,
+    name: &ServiceName,
+) -> Result<(AdminService, AdminServer), ServeError> {
+    let service = node
+        .service_builder(name)
+        .request_response::<AdminRequest, AdminResponse>()
+        .max_clients(MONITORS)
+        .max_servers(1)
+        .max_nodes(MONITORS + 2)
+        .open_or_create()
+        .map_err(ipc("open admin service"))?;
+    let server = service.server_builder().create().map_err(ipc("create admin server"))?;
+    Ok((service, server))
 }
 
 /// The serving state: engine, ports, queue and counters.
