@@ -183,26 +183,46 @@ fn health_until(client: &Client, ok: impl Fn(&partdex::ipc::types::Health) -> bo
     false
 }
 
-#[test]
-fn sighup_reloads_the_model_and_a_bad_file_leaves_the_old_one_serving() {
-    let _serial = serial();
-    let dir = temp_dir("reload");
+/// A daemon serving from a temp dir's config whose model file a test may replace.
+struct Reloadable {
+    dir: PathBuf,
+    prefix: String,
+    model: PathBuf,
+    daemon: Daemon,
+    client: Client,
+}
+
+/// Start `serve --config` in a fresh temp dir (heartbeat 50 ms) and check its first answer.
+fn reloadable(tag: &str) -> Reloadable {
+    let dir = temp_dir(tag);
     fill_data(&dir, ["model.safetensors", "bank.safetensors", "hand.safetensors"]);
-    let p = prefix("reload");
+    let p = prefix(tag);
     let config = format!(
         "data_dir = \"data\"\nweights = \"model.safetensors\"\nbank = \"bank.safetensors\"\n\
          hand = \"hand.safetensors\"\nprefix = \"{p}\"\nheartbeat_ms = 50\n"
     );
     std::fs::write(dir.join("partdex.toml"), config).unwrap();
     let model = dir.join("data/model.safetensors");
-    let d = spawn(&dir, &["serve", "--config", "partdex.toml"]);
+    let daemon = spawn(&dir, &["serve", "--config", "partdex.toml"]);
     let client = Client::connect(&p, T).unwrap();
     assert_eq!(ask(&client, 1), "tiny-synth-s1");
+    Reloadable { dir, prefix: p, model, daemon, client }
+}
+
+/// Replace the model with its first half (not a valid file).
+fn corrupt(model: &Path) {
+    let mut bytes = std::fs::read(model).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    replace(model, &bytes);
+}
+
+#[test]
+fn sighup_reloads_the_model_and_a_bad_file_leaves_the_old_one_serving() {
+    let _serial = serial();
+    let Reloadable { dir, prefix: _, model, daemon: d, client } = reloadable("reload");
 
     // a corrupt model: the reload fails, the old engine answers, the health service says why
-    let mut bytes = std::fs::read(&model).unwrap();
-    bytes.truncate(bytes.len() / 2);
-    replace(&model, &bytes);
+    corrupt(&model);
     signal(&d, "-HUP");
     assert!(
         health_until(&client, |h| read_str(&h.last_error).unwrap_or("").contains("reload failed")),
@@ -230,23 +250,10 @@ fn sighup_reloads_the_model_and_a_bad_file_leaves_the_old_one_serving() {
 #[test]
 fn the_admin_service_reloads_and_reports_a_failed_reload() {
     let _serial = serial();
-    let dir = temp_dir("admin");
-    fill_data(&dir, ["model.safetensors", "bank.safetensors", "hand.safetensors"]);
-    let p = prefix("admin");
-    let config = format!(
-        "data_dir = \"data\"\nweights = \"model.safetensors\"\nbank = \"bank.safetensors\"\n\
-         hand = \"hand.safetensors\"\nprefix = \"{p}\"\n"
-    );
-    std::fs::write(dir.join("partdex.toml"), config).unwrap();
-    let model = dir.join("data/model.safetensors");
-    let d = spawn(&dir, &["serve", "--config", "partdex.toml"]);
-    let client = Client::connect(&p, T).unwrap();
-    assert_eq!(ask(&client, 1), "tiny-synth-s1");
+    let Reloadable { dir, prefix: p, model, daemon: d, client } = reloadable("admin");
 
     // a corrupt model: `partdex-infer reload` says why and exits 1; the old model answers
-    let mut bytes = std::fs::read(&model).unwrap();
-    bytes.truncate(bytes.len() / 2);
-    replace(&model, &bytes);
+    corrupt(&model);
     let out = run(&dir, &["reload", "--prefix", &p]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
