@@ -296,3 +296,35 @@ fn the_example_config_in_docs_is_a_valid_config() {
     let c = partdex::paths::DaemonConfig::parse(&on, &path).unwrap();
     assert!(c.data_dir.is_some());
 }
+
+#[test]
+fn requests_are_answered_while_a_reload_loads() {
+    let _serial = serial();
+    let Reloadable { dir, prefix: p, model: _, daemon: d, client } = reloadable("during");
+    // a model that takes a while to build (the paper preset's seeded init), and then does not
+    // fit the fixture bank: the whole load runs, and fails at its end
+    let config = std::fs::read_to_string(dir.join("partdex.toml")).unwrap();
+    let slow = config.replace("weights = \"model.safetensors\"", "weights = \"synth:paper:0\"");
+    std::fs::write(dir.join("partdex.toml"), slow).unwrap();
+    let reload = {
+        let p = p.clone();
+        std::thread::spawn(move || partdex::ipc::admin::request_reload(&p, T))
+    };
+    let mut answered_meanwhile = 0;
+    let mut seed = 10;
+    while !reload.is_finished() {
+        assert_eq!(ask(&client, seed), "tiny-synth-s1", "the old engine answers");
+        answered_meanwhile += 1;
+        seed += 1;
+    }
+    let outcome = reload.join().unwrap();
+    let e = outcome.expect_err("the paper model cannot use the tiny bank");
+    assert!(e.to_string().contains("reload failed") && e.to_string().contains("text_dim"), "{e}");
+    // the serving thread did not stop for the load: many answers came while it ran
+    eprintln!("{answered_meanwhile} answers while the reload loaded");
+    assert!(answered_meanwhile >= 3, "only {answered_meanwhile} answers during the reload");
+    assert_eq!(ask(&client, seed), "tiny-synth-s1");
+    drop(client);
+    stop(d);
+    let _ = std::fs::remove_dir_all(&dir);
+}

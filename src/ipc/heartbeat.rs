@@ -84,6 +84,15 @@ impl Beat {
         }
     }
 
+    /// Clear `last_error` if it reports a failed reload (after a reload that succeeded).
+    pub fn reload_succeeded(&self) {
+        if let Ok(mut e) = self.last_error.lock() {
+            if e.starts_with(b"reload failed") {
+                *e = [0; ERROR_BYTES];
+            }
+        }
+    }
+
     /// Record the model id the heartbeats carry from now on (after a reload).
     pub fn set_model_id(&self, id: &str) {
         let mut text = [0u8; MODEL_ID_BYTES];

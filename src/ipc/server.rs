@@ -350,7 +350,14 @@ struct Daemon<'e> {
     answer: Response,
     model_id: String,
     before_work: Option<fn(&GraspRequest)>,
+    /// A reload loading on its own thread (requests are answered meanwhile).
+    loading: Option<std::thread::JoinHandle<Result<Engine, String>>>,
+    /// Admin requests waiting for the outcome of that reload.
+    admin_waiting: Vec<AdminActive>,
 }
+
+type AdminActive =
+    iceoryx2::active_request::ActiveRequest<ipc::Service, AdminRequest, (), AdminResponse, ()>;
 
 impl Daemon<'_> {
     /// Stage 1: take every request waiting in shared memory into the queue, in the order
@@ -462,12 +469,44 @@ impl Daemon<'_> {
 }
 
 impl Daemon<'_> {
-    /// Build a new engine with `r` and swap it in, or keep the old one and report why not
-    /// (logged, on the health service, and returned).
-    fn reload(&mut self, r: &Reload) -> Result<(), String> {
-        tracing::info!("reload requested");
+    /// Start loading a new engine with `r` on its own thread, unless a load is in flight.
+    fn start_reload(&mut self, r: &Reload) {
+        if self.loading.is_some() {
+            return;
+        }
+        tracing::info!("reload requested; loading beside the serving thread");
+        let load = Arc::clone(&r.load);
+        match std::thread::Builder::new().name("partdex-reload".into()).spawn(move || load()) {
+            Ok(h) => self.loading = Some(h),
+            Err(e) => {
+                let _ = self.finish_reload(Err(format!("cannot start the loading thread: {e}")));
+            }
+        }
+    }
+
+    /// If the load in flight is done, swap its engine in (or keep the old one) and answer the
+    /// admin requests that wait for it.
+    fn poll_reload(&mut self) {
+        if !self.loading.as_ref().is_some_and(|h| h.is_finished()) {
+            return;
+        }
+        let Some(h) = self.loading.take() else { return };
+        let loaded = h.join().unwrap_or_else(|_| Err("the loading thread panicked".into()));
+        let outcome = self.finish_reload(loaded);
+        for active in std::mem::take(&mut self.admin_waiting) {
+            let (code, error) = match &outcome {
+                Ok(()) => (super::admin::outcome::OK, ""),
+                Err(e) => (super::admin::outcome::FAILED, e.as_str()),
+            };
+            answer_admin_request(active, AdminResponse::new(code, &self.model_id, error));
+        }
+    }
+
+    /// Check a loaded engine like the first (layouts, the same capacities) and swap it in, or
+    /// keep the old one and report why not (logged, on the health service, and returned).
+    fn finish_reload(&mut self, loaded: Result<Engine, String>) -> Result<(), String> {
         let caps = self.engine.capacities();
-        let fresh = (r.load)().and_then(|e| {
+        let fresh = loaded.and_then(|e| {
             check_engine(&e).map_err(|x| x.to_string())?;
             if e.capacities() != caps {
                 return Err(format!(
@@ -477,12 +516,14 @@ impl Daemon<'_> {
             }
             Ok(e)
         });
+        let beat = self.ports.heartbeat.beat();
         match fresh {
             Ok(engine) => {
                 *self.engine = engine;
                 self.answer = self.engine.response();
                 self.model_id.clone_from(&self.engine.model().model_id);
-                self.ports.heartbeat.beat().set_model_id(&self.model_id);
+                beat.set_model_id(&self.model_id);
+                beat.reload_succeeded();
                 tracing::info!(model = %self.model_id, "reloaded; serving the new engine");
                 Ok(())
             }
@@ -490,41 +531,44 @@ impl Daemon<'_> {
                 tracing::error!(error = %e, "reload failed; the old engine serves on");
                 let mut text = [0; ERROR_BYTES];
                 let _ = write_str(&mut text, &format!("reload failed: {e}"));
-                self.ports.heartbeat.beat().failed(&text);
+                beat.failed(&text);
                 Err(format!("reload failed: {e}"))
             }
         }
     }
 
-    /// Answer every waiting admin request (docs/IPC.md, "Running as a service").
-    fn answer_admin(&mut self, reload: Option<&Reload>) {
+    /// Take every waiting admin request (docs/IPC.md, "Running as a service"): a reload starts
+    /// one (or joins the one in flight) and is answered when it is done; anything else at once.
+    fn take_admin(&mut self, reload: Option<&Reload>) {
         use super::admin::{command, outcome};
         while let Ok(Some(active)) = self.ports.admin.receive() {
             let req = *active.payload();
-            let (code, error) = if req.schema_version != SCHEMA_VERSION {
+            let refusal = if req.schema_version != SCHEMA_VERSION {
                 (outcome::SCHEMA_MISMATCH, "schema_version differs from the daemon's".to_string())
             } else if req.command != command::RELOAD {
                 (outcome::UNKNOWN_COMMAND, format!("unknown admin command {}", req.command))
             } else if let Some(r) = reload {
-                tracing::info!("reload requested over the admin service");
-                match self.reload(r) {
-                    Ok(()) => (outcome::OK, String::new()),
-                    Err(e) => (outcome::FAILED, e),
-                }
+                self.start_reload(r);
+                self.admin_waiting.push(active);
+                continue;
             } else {
                 let why = "this daemon has no reload source (started without one)";
                 (outcome::NOT_CONFIGURED, why.to_string())
             };
-            let reply = AdminResponse::new(code, &self.model_id, &error);
-            match active.loan_uninit() {
-                Ok(l) => {
-                    if let Err(e) = l.write_payload(reply).send() {
-                        tracing::warn!(error = ?e, "admin answer not sent");
-                    }
-                }
-                Err(e) => tracing::warn!(error = ?e, "cannot loan an admin answer"),
+            answer_admin_request(active, AdminResponse::new(refusal.0, &self.model_id, &refusal.1));
+        }
+    }
+}
+
+/// Send `reply` to an admin request (logged if it cannot be sent).
+fn answer_admin_request(active: AdminActive, reply: AdminResponse) {
+    match active.loan_uninit() {
+        Ok(l) => {
+            if let Err(e) = l.write_payload(reply).send() {
+                tracing::warn!(error = ?e, "admin answer not sent");
             }
         }
+        Err(e) => tracing::warn!(error = ?e, "cannot loan an admin answer"),
     }
 }
 
@@ -554,6 +598,8 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         answer,
         model_id,
         before_work: opts.before_work,
+        loading: None,
+        admin_waiting: Vec::new(),
     };
     let mut upkeep = Upkeep { node: &node, opts, next_cleanup: Instant::now() };
     'serving: loop {
@@ -596,10 +642,11 @@ impl Upkeep<'_> {
     fn go_on(&mut self, d: &mut Daemon<'_>) -> bool {
         if let Some(r) = &self.opts.reload {
             if r.requested.swap(false, Ordering::AcqRel) {
-                let _ = d.reload(r);
+                d.start_reload(r);
             }
         }
-        d.answer_admin(self.opts.reload.as_ref());
+        d.take_admin(self.opts.reload.as_ref());
+        d.poll_reload();
         if Instant::now() >= self.next_cleanup {
             let _ = self.node.try_cleanup_dead_nodes();
             self.next_cleanup = Instant::now() + self.opts.heartbeat;

@@ -236,7 +236,7 @@ pub struct Health {
     pub uptime_ms: u64,
     /// Requests answered.
     pub served: u64,
-    /// Requests answered with an error status.
+    /// Requests answered with an error status, plus failed reloads.
     pub errors: u64,
     /// Last error text, UTF-8, NUL-terminated.
     pub last_error: [u8; ERROR_BYTES],
