@@ -194,12 +194,17 @@ struct Reloadable {
 
 /// Start `serve --config` in a fresh temp dir (heartbeat 50 ms) and check its first answer.
 fn reloadable(tag: &str) -> Reloadable {
+    reloadable_with(tag, "")
+}
+
+/// [`reloadable`] with more config lines.
+fn reloadable_with(tag: &str, extra: &str) -> Reloadable {
     let dir = temp_dir(tag);
     fill_data(&dir, ["model.safetensors", "bank.safetensors", "hand.safetensors"]);
     let p = prefix(tag);
     let config = format!(
         "data_dir = \"data\"\nweights = \"model.safetensors\"\nbank = \"bank.safetensors\"\n\
-         hand = \"hand.safetensors\"\nprefix = \"{p}\"\nheartbeat_ms = 50\n"
+         hand = \"hand.safetensors\"\nprefix = \"{p}\"\nheartbeat_ms = 50\n{extra}"
     );
     std::fs::write(dir.join("partdex.toml"), config).unwrap();
     let model = dir.join("data/model.safetensors");
@@ -300,11 +305,13 @@ fn the_example_config_in_docs_is_a_valid_config() {
 #[test]
 fn requests_are_answered_while_a_reload_loads() {
     let _serial = serial();
-    let Reloadable { dir, prefix: p, model: _, daemon: d, client } = reloadable("during");
+    let Reloadable { dir, prefix: p, model: _, daemon: d, client } =
+        reloadable_with("during", "threads = 1\n");
     // a model that takes a while to build (the paper preset's seeded init), and then does not
     // fit the fixture bank: the whole load runs, and fails at its end
     let config = std::fs::read_to_string(dir.join("partdex.toml")).unwrap();
     let slow = config.replace("weights = \"model.safetensors\"", "weights = \"synth:paper:0\"");
+    // (the daemon keeps its one engine thread; the load gets the other core)
     std::fs::write(dir.join("partdex.toml"), slow).unwrap();
     let reload = {
         let p = p.clone();
@@ -322,7 +329,7 @@ fn requests_are_answered_while_a_reload_loads() {
     assert!(e.to_string().contains("reload failed") && e.to_string().contains("text_dim"), "{e}");
     // the serving thread did not stop for the load: many answers came while it ran
     eprintln!("{answered_meanwhile} answers while the reload loaded");
-    assert!(answered_meanwhile >= 3, "only {answered_meanwhile} answers during the reload");
+    assert!(answered_meanwhile >= 5, "only {answered_meanwhile} answers during the reload");
     assert_eq!(ask(&client, seed), "tiny-synth-s1");
     drop(client);
     stop(d);
