@@ -273,6 +273,9 @@ fn the_admin_service_reloads_and_reports_a_failed_reload() {
     assert_eq!(ask(&client, 3), "tiny-admin");
     // the library call is the same request
     assert_eq!(partdex::ipc::admin::request_reload(&p, T).unwrap(), "tiny-admin");
+    // without --prefix, `reload --config` finds the daemon by the config's prefix
+    let out = run(&dir, &["reload", "--config", "partdex.toml"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     drop(client);
     stop(d);
     let _ = std::fs::remove_dir_all(&dir);

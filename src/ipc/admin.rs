@@ -108,6 +108,8 @@ pub fn request_reload(prefix: &str, timeout: Duration) -> Result<String, AdminEr
         .name(&"partdex-admin".try_into().map_err(ipc("node name"))?)
         .create::<ipc::Service>()
         .map_err(ipc("create node"))?;
+    // a killed daemon's service stays registered until someone removes its dead node
+    let _ = node.try_cleanup_dead_nodes();
     let names = ServiceNames::new(prefix);
     let service_name: ServiceName = names.admin.as_str().try_into().map_err(ipc("service name"))?;
     let service = node

@@ -206,6 +206,13 @@ fn check_options(opts: &ServeOptions) -> Result<(), ServeError> {
             reason: "must be in 10..=60000",
         });
     }
+    if opts.spin > Duration::from_secs(1) {
+        return Err(ServeError::Option {
+            option: "spin_us",
+            value: opts.spin.as_micros().min(usize::MAX as u128) as usize,
+            reason: "must be at most 1000000 (a longer spin delays signals and reloads)",
+        });
+    }
     if opts.queue_capacity == 0 || opts.queue_capacity > opts.max_clients * REQUESTS_PER_CLIENT {
         return Err(ServeError::Option {
             option: "queue_capacity",

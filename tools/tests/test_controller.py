@@ -49,7 +49,7 @@ def spawn(prefix):
          "--weights", str(FIXTURES / "tiny-f32.safetensors"),
          "--bank", str(FIXTURES / "tiny-bank.safetensors"),
          "--hand", str(FIXTURES / "hand-test.safetensors")],
-        cwd=ROOT, stdout=subprocess.DEVNULL, env={**os.environ, "PARTDEX_LOG": "warn"},
+        cwd=ROOT, stdout=subprocess.DEVNULL, env={**{k: v for k, v in os.environ.items() if k not in ("PARTDEX_CONFIG", "PARTDEX_DATA")}, "PARTDEX_LOG": "warn"},
     )
 
 

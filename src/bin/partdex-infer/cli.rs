@@ -255,9 +255,12 @@ pub enum Command {
     /// Ask the running daemon to reload its model, bank and hand (as SIGHUP does) and print the
     /// model it serves then; exit status 1 if the reload failed (the old model serves on).
     Reload {
-        /// Service prefix of the daemon.
-        #[arg(long, default_value = partdex::ipc::DEFAULT_PREFIX)]
-        prefix: String,
+        /// Service prefix of the daemon [default: the config's `prefix`, else partdex].
+        #[arg(long)]
+        prefix: Option<String>,
+        /// The daemon's config file, for its prefix (default: $PARTDEX_CONFIG).
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// How long to wait for the answer, in milliseconds (a reload reads whole files).
         #[arg(long, default_value_t = 30_000)]
         timeout_ms: u64,

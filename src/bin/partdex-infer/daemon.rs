@@ -51,6 +51,30 @@ pub fn paths(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(), String>
     paths.check().map_err(|e| e.to_string())
 }
 
+/// `reload`: ask the daemon under `prefix` (else the config's `prefix`, else the default) to
+/// reload, and print the model it then serves.
+pub fn reload(
+    prefix: Option<String>,
+    config: Option<PathBuf>,
+    timeout_ms: u64,
+) -> Result<(), String> {
+    let prefix = match prefix {
+        Some(p) => p,
+        None => {
+            let file = config.or_else(|| std::env::var_os("PARTDEX_CONFIG").map(PathBuf::from));
+            let cfg = match file {
+                Some(f) => DaemonConfig::load(&f).map_err(|e| e.to_string())?,
+                None => DaemonConfig::default(),
+            };
+            cfg.prefix.unwrap_or_else(|| partdex::ipc::DEFAULT_PREFIX.to_string())
+        }
+    };
+    let timeout = std::time::Duration::from_millis(timeout_ms);
+    let model = partdex::ipc::admin::request_reload(&prefix, timeout).map_err(|e| e.to_string())?;
+    println!("reloaded: serving {model}");
+    Ok(())
+}
+
 /// The daemon's options: flags, then the config, then the defaults.
 fn options(f: &ServeFlags, cfg: &DaemonConfig, reload: Reload) -> ServeOptions {
     let max_clients = f.max_clients.or(cfg.max_clients).unwrap_or(16);

@@ -130,12 +130,9 @@ fn run(command: Command) -> ExitCode {
             daemon::serve(f, engine)
         }
         Command::Paths { config, engine } => daemon::paths(config, &engine),
-        Command::Reload { prefix, timeout_ms } => partdex::ipc::admin::request_reload(
-            &prefix,
-            std::time::Duration::from_millis(timeout_ms),
-        )
-        .map(|model| println!("reloaded: serving {model}"))
-        .map_err(|e| e.to_string()),
+        Command::Reload { prefix, config, timeout_ms } => {
+            daemon::reload(prefix, config, timeout_ms)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
