@@ -265,6 +265,38 @@ class Controller:
         return reply
 
 
+def reload(prefix=ipc.DEFAULT_PREFIX, timeout=30.0):
+    """Ask the daemon under `prefix` to reload its model, bank and hand over `{prefix}/admin`
+    (as `partdex-infer reload`); returns the model id it then serves, raises StatusError with
+    the daemon's reason if the reload failed (the old model serves on), NoDaemon if none runs."""
+    node = iox2.NodeBuilder.new().name(iox2.NodeName.new("partdex-py-admin")).create(
+        iox2.ServiceType.Ipc
+    )
+    node.try_cleanup_dead_nodes()
+    name = ipc.service_names(prefix)["admin"]
+    try:
+        svc = node.service_builder(iox2.ServiceName.new(name))
+        client = svc.request_response(ipc.AdminRequest, ipc.AdminResponse).open().client_builder().create()
+    except Exception as e:
+        raise NoDaemon(f"no partdex daemon (admin service `{name}`) is running ({e!r})") from None
+    loaned = client.loan_uninit()
+    req = loaned.payload().contents
+    req.schema_version, req.command = ipc.SCHEMA_VERSION, ipc.ADMIN_RELOAD
+    pending = loaned.assume_init().send()
+    start = time.monotonic()
+    while time.monotonic() - start < timeout:
+        r = pending.receive()
+        if r is not None:
+            answer = ipc.AdminResponse()
+            ctypes.memmove(ctypes.addressof(answer), r.payload_ptr, ctypes.sizeof(answer))
+            r.delete()
+            if answer.outcome != ipc.ADMIN_OK:
+                raise StatusError(answer.outcome, read_str(answer.error))
+            return read_str(answer.model_id)
+        time.sleep(0.002)
+    raise Timeout(f"no answer from `{name}` within {timeout:.1f} s")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("ply", nargs="?", default="weights/objects/mug.ply")

@@ -19,6 +19,12 @@ N_VERTS = 778
 LABEL_BYTES = 32
 ERROR_BYTES = 128
 MODEL_ID_BYTES = 64
+ADMIN_RELOAD = 1
+ADMIN_OK = 0
+ADMIN_UNKNOWN_COMMAND = 1
+ADMIN_NOT_CONFIGURED = 2
+ADMIN_FAILED = 3
+ADMIN_SCHEMA_MISMATCH = 4
 DEFAULT_PREFIX = "partdex"
 
 
@@ -250,4 +256,48 @@ _check(Health, 272, 8, [
     ("errors", 72),
     ("last_error", 80),
     ("model_id", 208),
+])
+
+
+class AdminRequest(ctypes.Structure):
+    """`partdex::AdminRequest.v2`: 8 bytes, alignment 4."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),  # offset 0
+        ("command", ctypes.c_uint32),  # offset 4
+    ]
+
+    @classmethod
+    def type_name(cls):
+        """The iceoryx2 type name."""
+        return "partdex::AdminRequest.v2"
+
+
+_check(AdminRequest, 8, 4, [
+    ("schema_version", 0),
+    ("command", 4),
+])
+
+
+class AdminResponse(ctypes.Structure):
+    """`partdex::AdminResponse.v2`: 200 bytes, alignment 4."""
+
+    _fields_ = [
+        ("schema_version", ctypes.c_uint32),  # offset 0
+        ("outcome", ctypes.c_uint32),  # offset 4
+        ("model_id", ctypes.c_uint8 * 64),  # offset 8
+        ("error", ctypes.c_uint8 * 128),  # offset 72
+    ]
+
+    @classmethod
+    def type_name(cls):
+        """The iceoryx2 type name."""
+        return "partdex::AdminResponse.v2"
+
+
+_check(AdminResponse, 200, 4, [
+    ("schema_version", 0),
+    ("outcome", 4),
+    ("model_id", 8),
+    ("error", 72),
 ])

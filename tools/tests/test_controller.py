@@ -167,3 +167,12 @@ def test_a_daemon_that_dies_is_reported_not_waited_for():
     finally:
         if proc.poll() is None:
             stop(proc)
+
+
+def test_an_admin_reload_from_python_answers_with_the_served_model(daemon):
+    prefix, c = daemon
+    # the daemon reloads the same files: it answers OK with the same model, and serves on
+    assert ctl.reload(prefix, timeout=60.0) == "tiny-synth-s1"
+    assert c.call_raw(lambda r: None).status != ipc.Status.Ok  # an empty request: refused
+    with pytest.raises(ctl.NoDaemon):
+        ctl.reload(f"partdex-pytest-nobody-{os.getpid()}", timeout=1.0)

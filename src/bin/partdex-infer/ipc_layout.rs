@@ -12,6 +12,7 @@ use std::mem::{align_of, offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
 use partdex::engine::request::warning;
+use partdex::ipc::admin::{self, AdminRequest, AdminResponse};
 use partdex::ipc::types::{self, part_status, CandidateEntry, GraspRequest, GraspResponse, Health};
 use partdex::ipc::{ServiceNames, Status, DEFAULT_PREFIX};
 
@@ -139,6 +140,8 @@ fn layouts() -> Vec<Layout> {
             last_error,
             model_id,
         }),
+        layout!(AdminRequest { schema_version, command }),
+        layout!(AdminResponse { schema_version, outcome, model_id, error }),
     ]
 }
 
@@ -192,6 +195,12 @@ fn constants(out: &mut String) {
         ("LABEL_BYTES", types::LABEL_BYTES),
         ("ERROR_BYTES", types::ERROR_BYTES),
         ("MODEL_ID_BYTES", types::MODEL_ID_BYTES),
+        ("ADMIN_RELOAD", admin::command::RELOAD as usize),
+        ("ADMIN_OK", admin::outcome::OK as usize),
+        ("ADMIN_UNKNOWN_COMMAND", admin::outcome::UNKNOWN_COMMAND as usize),
+        ("ADMIN_NOT_CONFIGURED", admin::outcome::NOT_CONFIGURED as usize),
+        ("ADMIN_FAILED", admin::outcome::FAILED as usize),
+        ("ADMIN_SCHEMA_MISMATCH", admin::outcome::SCHEMA_MISMATCH as usize),
     ];
     for (name, v) in consts {
         let _ = writeln!(out, "{name} = {v}");
