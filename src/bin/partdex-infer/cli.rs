@@ -139,29 +139,8 @@ pub enum Command {
     },
     /// Answer one request from a PLY file in-process and print the result as JSON.
     Once {
-        /// Object point cloud with `part_mask` (PLY, ASCII or binary little-endian).
-        ply: PathBuf,
-        /// Object category (default: the PLY's `comment category`).
-        #[arg(long)]
-        category: Option<String>,
-        /// Task (hold, liftup, use, open, …).
-        #[arg(long)]
-        task: String,
-        /// Seed of every random choice.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Samples per part (more samples: more chances that a candidate holds the task's part).
-        #[arg(long, default_value_t = 8)]
-        samples: usize,
-        /// λ of the consistency measure (m).
-        #[arg(long, default_value_t = 0.005)]
-        lambda: f32,
-        /// Parts with fewer points are skipped.
-        #[arg(long, default_value_t = 64)]
-        min_part_points: usize,
-        /// Write object.ply, hand.obj, hand.ply and grasp.png here.
-        #[arg(long)]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        once: crate::once::OnceOptions,
         #[command(flatten)]
         engine: EngineArgs,
     },

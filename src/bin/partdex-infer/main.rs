@@ -73,27 +73,7 @@ fn run(command: Command) -> ExitCode {
     let result = match command {
         Command::Inspect { file, json } => return inspect(&file, json),
         Command::IpcLayout { python: _ } => ipc_layout::python().map(|m| print!("{m}")),
-        Command::Once {
-            ply,
-            category,
-            task,
-            seed,
-            samples,
-            lambda,
-            min_part_points,
-            out,
-            engine,
-        } => with_engine(&engine, |eng| {
-            let o = once::OnceOptions {
-                ply,
-                category,
-                task,
-                seed,
-                samples,
-                lambda,
-                min_part_points,
-                out,
-            };
+        Command::Once { once: o, engine } => with_engine(&engine, |eng| {
             once::once(eng, &o)
                 .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
         }),

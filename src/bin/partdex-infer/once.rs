@@ -7,24 +7,31 @@ use partdex::engine::{Engine, PartStatus, Request, Response};
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
-/// Options of `once`.
-#[derive(Debug, Clone)]
+/// Options of `once` (its command-line arguments).
+#[derive(Debug, Clone, clap::Args)]
 pub struct OnceOptions {
-    /// The object.
+    /// Object point cloud with `part_mask` (PLY, ASCII or binary little-endian).
     pub ply: PathBuf,
-    /// Category (default: the PLY's `comment category`).
+    /// Object category (default: the PLY's `comment category`).
+    #[arg(long)]
     pub category: Option<String>,
-    /// Task.
+    /// Task (hold, liftup, use, open, …).
+    #[arg(long)]
     pub task: String,
-    /// Seed.
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Samples per part.
+    /// Samples per part (more samples: more chances that a candidate holds the task's part).
+    #[arg(long, default_value_t = 8)]
     pub samples: usize,
-    /// λ (m).
+    /// λ of the consistency measure (m).
+    #[arg(long, default_value_t = 0.005)]
     pub lambda: f32,
-    /// Minimum points per part.
+    /// Parts with fewer points are skipped.
+    #[arg(long, default_value_t = 64)]
     pub min_part_points: usize,
-    /// Directory for the object/hand files and the picture.
+    /// Write object.ply, hand.obj, hand.ply and grasp.png here.
+    #[arg(long)]
     pub out: Option<PathBuf>,
 }
 
