@@ -415,6 +415,19 @@ mod props {
 
     use crate::common::mutate::{apply, Mutation};
 
+    /// Apply `muts` (focused on the header) to `b`; whatever the reader accepts must satisfy
+    /// [`check_accepted`].
+    fn mutate_and_check(mut b: Vec<u8>, muts: &[Mutation]) -> Result<(), TestCaseError> {
+        let focus = header_len(&b);
+        for m in muts {
+            apply(&mut b, m, focus);
+        }
+        if let Ok(pc) = parse_ply(&b) {
+            check_accepted(&b, &pc)?;
+        }
+        Ok(())
+    }
+
     /// Bytes that matter to a PLY header and its ASCII data.
     const PLY_BYTES: &[u8] = b" \n\r\t0123456789-+.eE";
 
@@ -548,14 +561,7 @@ mod props {
             (bytes, _, _) in generated(),
             muts in prop::collection::vec(mutation(), 1..4),
         ) {
-            let mut b = bytes;
-            let focus = header_len(&b);
-            for m in &muts {
-                apply(&mut b, m, focus);
-            }
-            if let Ok(pc) = parse_ply(&b) {
-                check_accepted(&b, &pc)?;
-            }
+            mutate_and_check(bytes, &muts)?;
         }
 
         #[test]
@@ -564,15 +570,9 @@ mod props {
             keep in 0usize..40,
             muts in prop::collection::vec(mutation(), 1..4),
         ) {
-            let mut b = shipped_cut(index, keep);
+            let b = shipped_cut(index, keep);
             prop_assume!(parse_ply(&b).is_ok_and(|p| p.points.len() == keep));
-            let focus = header_len(&b);
-            for m in &muts {
-                apply(&mut b, m, focus);
-            }
-            if let Ok(pc) = parse_ply(&b) {
-                check_accepted(&b, &pc)?;
-            }
+            mutate_and_check(b, &muts)?;
         }
     }
 
@@ -585,14 +585,7 @@ mod props {
             index in 0usize..18,
             muts in prop::collection::vec(mutation(), 1..3),
         ) {
-            let mut b = shipped()[index % shipped().len()].clone();
-            let focus = header_len(&b);
-            for m in &muts {
-                apply(&mut b, m, focus);
-            }
-            if let Ok(pc) = parse_ply(&b) {
-                check_accepted(&b, &pc)?;
-            }
+            mutate_and_check(shipped()[index % shipped().len()].clone(), &muts)?;
         }
     }
 }
