@@ -128,8 +128,7 @@ pub(super) fn build_context(
         for (slot, kv_slot) in (first..).zip(share) {
             let Some(part) = text.parts[used[slot]] else { continue };
             let (obj, geo) = (&jobs[0].tokens, &jobs[1 + slot].tokens);
-            let (c, p) = ((cat.data, cat.tokens), (part.data, part.tokens));
-            model.part_condition(obj, geo, c.0, c.1, p.0, p.1, &mut scratch.cond, kv_slot);
+            model.part_condition(obj, geo, cat, &part, &mut scratch.cond, kv_slot);
         }
     });
 }

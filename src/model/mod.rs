@@ -20,6 +20,7 @@ pub mod text;
 
 use partdex_kernels::cpu::Isa;
 
+use crate::bank::Embedding;
 use crate::config::ModelConfig;
 use crate::diffusion::Schedule;
 use crate::par::Parallel;
@@ -195,21 +196,19 @@ impl Model {
 
     /// One part's condition, ready for the denoiser: its context tokens
     /// ([`Model::context`]) projected to every block's `attn2` keys and values in `slot`.
-    /// `f_cat` / `f_part`: the category and part description embeddings (real tokens only).
-    #[allow(clippy::too_many_arguments)]
+    /// `category` / `part`: the category–task and part description embeddings.
     pub fn part_condition(
         &self,
         obj_geo: &[f32],
         part_geo: &[f32],
-        f_cat: &[f32],
-        cat_tokens: usize,
-        f_part: &[f32],
-        part_tokens: usize,
+        category: &Embedding<'_>,
+        part: &Embedding<'_>,
         ws: &mut ConditionWorkspace,
         slot: &mut KvSlot,
     ) {
         let ConditionWorkspace { text, ctx, kv } = ws;
-        let m = self.context(obj_geo, part_geo, f_cat, cat_tokens, f_part, part_tokens, text, ctx);
+        let (c, p) = (category, part);
+        let m = self.context(obj_geo, part_geo, c.data, c.tokens, p.data, p.tokens, text, ctx);
         self.eps_model.fill_kv_slot(self.isa, ctx, m, slot, kv);
     }
 
