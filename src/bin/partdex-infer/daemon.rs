@@ -9,7 +9,7 @@ use std::time::Duration;
 use partdex::engine::Engine;
 use partdex::files::load_engine;
 use partdex::ipc::server::{Reload, ServeOptions, WaitMode};
-use partdex::paths::{DaemonConfig, Paths};
+use partdex::paths::{DaemonConfig, Lookup, Paths};
 
 use crate::cli::{EngineArgs, Wait};
 
@@ -61,8 +61,8 @@ pub fn reload(
     let prefix = match prefix {
         Some(p) => p,
         None => {
-            let file = config.or_else(|| std::env::var_os("PARTDEX_CONFIG").map(PathBuf::from));
-            let cfg = match file {
+            let lookup = Lookup { config_flag: config, ..Lookup::default() }.with_env();
+            let cfg = match lookup.config_file().value {
                 Some(f) => DaemonConfig::load(&f).map_err(|e| e.to_string())?,
                 None => DaemonConfig::default(),
             };
