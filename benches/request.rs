@@ -40,6 +40,7 @@ fn bench(c: &mut Criterion) {
                 part_labels: &labels[..parts],
                 points: &pc.points,
                 part_mask: &m,
+                refine: partdex::engine::RefineOptions::OFF,
             };
             g.bench_function(format!("{parts} parts x {samples} samples {storage:?}"), |b| {
                 b.iter(|| eng.infer(&req, &mut resp).unwrap())

@@ -3,7 +3,7 @@
 //! builds the [`Request`] for a task. Every caller that asks for grasps on a PLY (the CLI's
 //! `once`, `bench` and `eval`, the examples) goes through these two steps.
 
-use crate::engine::Request;
+use crate::engine::{RefineOptions, Request};
 use crate::ply::PointCloud;
 
 /// Why a point cloud cannot be the object of a request.
@@ -30,6 +30,8 @@ pub struct RequestParams {
     pub lambda: f32,
     /// Parts with fewer points are skipped.
     pub min_part_points: usize,
+    /// Refinement and selection score.
+    pub refine: RefineOptions,
 }
 
 /// A point cloud ready for requests: its category, part labels (borrowed as `&str`, the way
@@ -74,6 +76,7 @@ impl Object<'_> {
             part_labels: &self.part_labels,
             points: self.points,
             part_mask: self.part_mask,
+            refine: p.refine,
         }
     }
 }
@@ -95,7 +98,13 @@ mod tests {
     fn request_carries_the_cloud_and_the_settings() {
         let pc = cloud(Some("mug"), Some(vec![1, 2]));
         let obj = pc.object(None).unwrap();
-        let p = RequestParams { seed: 7, samples_per_part: 3, lambda: 0.01, min_part_points: 5 };
+        let p = RequestParams {
+            seed: 7,
+            samples_per_part: 3,
+            lambda: 0.01,
+            min_part_points: 5,
+            refine: RefineOptions::OFF,
+        };
         let r = obj.request("use", p);
         assert_eq!((r.seed, r.samples_per_part, r.lambda, r.min_part_points), (7, 3, 0.01, 5));
         assert_eq!((r.category, r.task), ("mug", "use"));

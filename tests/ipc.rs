@@ -50,6 +50,7 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
             part_labels: &labels,
             points: &pc.points,
             part_mask: &mask,
+            refine: partdex::engine::RefineOptions::OFF,
         };
         eng.infer(&req, &mut resp).unwrap();
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

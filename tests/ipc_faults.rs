@@ -154,6 +154,7 @@ fn abandoned_requests_never_reach_another_client() {
                 part_labels: &labels,
                 points: &pen.points,
                 part_mask: &mask,
+                refine: partdex::engine::RefineOptions::OFF,
             };
             eng.infer(&req, &mut resp).expect("in-process answer");
             let best = resp.best_candidate().expect("a best candidate");

@@ -78,6 +78,7 @@ fn infer_does_not_allocate_after_warm_up() {
         part_labels: &labels,
         points: &pen.points,
         part_mask: &mask,
+        refine: partdex::engine::RefineOptions::OFF,
     };
     eng.infer(&req, &mut resp).unwrap();
     assert_eq!(resp.candidates.len(), 10);

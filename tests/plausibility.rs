@@ -71,6 +71,7 @@ fn run(eng: &mut Engine, resp: &mut Response, i: usize, o: &Object) -> Result<()
         part_labels: &labels,
         points: &o.points,
         part_mask: &o.mask,
+        refine: partdex::engine::RefineOptions::OFF,
     };
     let r = eng.infer(&req, resp);
     match &r {

@@ -22,7 +22,8 @@ pub use crate::limits::{
     MAX_CANDIDATES_CAP, MAX_PARTS, MAX_POINTS_CAP, MAX_SAMPLES_CAP, MAX_THREADS,
 };
 pub use request::{
-    warning, Candidate, InferError, LabelField, PartStatus, Request, Response, Timings,
+    warning, Candidate, InferError, LabelField, PartStatus, RefineOptions, Request, Response,
+    Score, Timings,
 };
 
 use crate::bank::Bank;
@@ -210,7 +211,8 @@ impl Engine {
         let best = stages::select(ws);
         stages::fill_response(ws, best, model.d_x(), req, resp);
         let t6 = Instant::now();
-        resp.timings = Timings::between([t0, t1, t2, t3, t4, t5, t6]);
+        let t7 = Instant::now();
+        resp.timings = Timings::between([t0, t1, t2, t3, t4, t5, t6, t7]);
         Ok(())
     }
 }

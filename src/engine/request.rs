@@ -46,6 +46,58 @@ impl std::fmt::Display for LabelField {
     }
 }
 
+/// Default refinement iterations per refined candidate (docs/ENGINE.md, "Refinement": chosen
+/// from the measurements of docs/RESULTS.md).
+pub const DEFAULT_REFINE_ITERS: usize = 8;
+/// Default number of refined candidates: the top 4 by raw E.
+pub const DEFAULT_REFINE_TOP: usize = 4;
+/// Largest refinement iteration count a request may ask for.
+pub const MAX_REFINE_ITERS: usize = 64;
+
+/// How the answer is chosen among the (refined) candidates (docs/MODEL.md, "Consistency and
+/// selection"; docs/ENGINE.md, "Refinement").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Score {
+    /// The highest geometric consistency E (the paper's rule), ties to the lowest index.
+    #[default]
+    Consistency,
+    /// The highest `E − penetration / PENETRATION_SCALE` (see
+    /// [`crate::refine::PENETRATION_SCALE_M`]): a hand pushed into its part loses.
+    PenetrationAware,
+}
+
+/// The refinement stage's options of one request (docs/ENGINE.md, "Refinement").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RefineOptions {
+    /// Damped Gauss–Newton iterations per refined candidate, 0..=[`MAX_REFINE_ITERS`]; 0 turns
+    /// the stage off and gives the unrefined pipeline bit for bit.
+    pub iters: usize,
+    /// How many candidates are refined: the `top` best by raw E (ties to the lower index);
+    /// 0 = all. The answer is chosen among the refined candidates.
+    pub top: usize,
+    /// The selection score.
+    pub score: Score,
+}
+
+impl RefineOptions {
+    /// No refinement, consistency selection: the pipeline of docs/MODEL.md exactly.
+    pub const OFF: Self = Self { iters: 0, top: 0, score: Score::Consistency };
+    /// The defaults ([`DEFAULT_REFINE_ITERS`], [`DEFAULT_REFINE_TOP`], consistency).
+    pub const DEFAULT: Self =
+        Self { iters: DEFAULT_REFINE_ITERS, top: DEFAULT_REFINE_TOP, score: Score::Consistency };
+
+    /// Whether the stage runs (or the candidates are measured for a penetration-aware score).
+    pub fn active(&self) -> bool {
+        self.iters > 0 || self.score == Score::PenetrationAware
+    }
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
 /// One grasp request. Points in metres; bit n of `part_mask[i]` says point i belongs to part n
 /// (`part_labels[n]`).
 #[derive(Debug, Clone, Copy)]
@@ -68,6 +120,8 @@ pub struct Request<'a> {
     pub points: &'a [[f32; 3]],
     /// Part mask per point.
     pub part_mask: &'a [u16],
+    /// Refinement and selection score ([`RefineOptions::OFF`] for the paper's pipeline).
+    pub refine: RefineOptions,
 }
 
 /// What happened to one part.
@@ -96,8 +150,17 @@ pub struct Candidate {
     pub sample: u16,
     /// Geometric consistency E in [0, 1].
     pub e: f32,
-    /// Denormalised grasp (θ 48 | β 10 | τ 3).
+    /// Denormalised grasp (θ 48 | β 10 | τ 3); the refined grasp when `refined > 0`.
     pub grasp: [f32; 61],
+    /// Refinement iterations run on this candidate (0: not refined).
+    pub refined: u8,
+    /// Deepest object point behind this hand's surface (m; the engine's estimate, docs/ENGINE.md,
+    /// "Refinement"), or −1 when the candidate was not measured (refinement off, or not in the
+    /// refined top).
+    pub penetration: f32,
+    /// Distance from the hand surface to the nearest point of the candidate's part (m; 0 when
+    /// touching within 2 mm or holding a part point inside), or −1 when not measured.
+    pub contact: f32,
 }
 
 /// Wall time of each stage of the last request, in microseconds.
@@ -113,16 +176,18 @@ pub struct Timings {
     pub context_us: u32,
     /// Denoising loop.
     pub denoise_us: u32,
-    /// Hand model, consistency and selection.
+    /// Hand model and consistency of every candidate.
     pub select_us: u32,
+    /// Refinement of the top candidates, their measures and the selection.
+    pub refine_us: u32,
     /// Whole request.
     pub total_us: u32,
 }
 
 impl Timings {
     /// The timings of a request from the instants its stages ended at: start, validation,
-    /// resampling, encoders, context, denoising, selection.
-    pub fn between(t: [std::time::Instant; 7]) -> Self {
+    /// resampling, encoders, context, denoising, hand and consistency, refinement and selection.
+    pub fn between(t: [std::time::Instant; 8]) -> Self {
         let us =
             |a: usize, b: usize| t[b].duration_since(t[a]).as_micros().min(u32::MAX as u128) as u32;
         Self {
@@ -132,7 +197,8 @@ impl Timings {
             context_us: us(3, 4),
             denoise_us: us(4, 5),
             select_us: us(5, 6),
-            total_us: us(0, 6),
+            refine_us: us(6, 7),
+            total_us: us(0, 7),
         }
     }
 }
@@ -298,9 +364,15 @@ pub enum InferError {
         /// `min_part_points` in force.
         min: usize,
     },
-    /// The denoiser produced NaN/inf.
+    /// Refinement options out of range.
+    #[error("refine iterations {iters} exceed {MAX_REFINE_ITERS}")]
+    BadRefine {
+        /// Iterations asked for.
+        iters: usize,
+    },
+    /// The denoiser or the refinement produced NaN/inf (a grasp, a hand vertex or a score).
     #[error(
-        "the denoiser produced a non-finite grasp for candidate (part {part}, sample {sample})"
+        "the engine produced a non-finite grasp or hand for candidate (part {part}, sample {sample})"
     )]
     NonFiniteOutput {
         /// Part index.

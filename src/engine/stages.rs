@@ -231,7 +231,15 @@ pub(super) fn fill_response(
         let mut grasp = [0f32; 61];
         grasp.copy_from_slice(&ws.grasp[c * d_x..c * d_x + 61]);
         let (part, sample) = (id.part as u16, id.sample as u16);
-        resp.candidates.push(Candidate { part, sample, e: ws.e[c], grasp });
+        resp.candidates.push(Candidate {
+            part,
+            sample,
+            e: ws.e[c],
+            grasp,
+            refined: 0,
+            penetration: -1.0,
+            contact: -1.0,
+        });
     }
     let chosen = &ws.hands[best];
     resp.best = best;

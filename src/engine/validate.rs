@@ -1,6 +1,7 @@
 //! The checks every request passes before any work (docs/INPUTS.md), and the bank lookups
 //! they end with. Each check returns the first offending field or value as an [`InferError`].
 
+use super::request::MAX_REFINE_ITERS;
 use super::request::{InferError, LabelField, Request};
 use super::Capacities;
 use crate::bank::{variant_for_seed, Bank, Embedding, MissingText};
@@ -53,6 +54,9 @@ fn counts(caps: &Capacities, req: &Request<'_>) -> Result<(), InferError> {
     }
     if req.min_part_points == 0 {
         return Err(InferError::BadMinPartPoints);
+    }
+    if req.refine.iters > MAX_REFINE_ITERS {
+        return Err(InferError::BadRefine { iters: req.refine.iters });
     }
     Ok(())
 }

@@ -112,6 +112,7 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
         part_labels: &labels[..nparts],
         points: &r.points[..np],
         part_mask: &r.part_mask[..np],
+        refine: crate::engine::RefineOptions::OFF,
     };
     Ok(f(&req))
 }
@@ -129,7 +130,7 @@ pub fn status_of(e: &InferError) -> Status {
         NoParts | TooManyParts { .. } | BadSamples { .. } | TooManyCandidates { .. } => {
             Status::BadCounts
         }
-        BadLambda { .. } | BadMinPartPoints => Status::BadParameter,
+        BadLambda { .. } | BadMinPartPoints | BadRefine { .. } => Status::BadParameter,
         BadLabel { .. } => Status::BadField,
         UnknownCategory(_) | UnknownTask { .. } | NoUsablePart { .. } => Status::UnknownLabel,
         NonFiniteOutput { .. } => Status::NonFiniteOutput,

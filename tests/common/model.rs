@@ -104,6 +104,7 @@ impl OwnedRequest {
             part_labels: &self.labels,
             points: &self.points,
             part_mask: &self.mask,
+            refine: partdex::engine::RefineOptions::OFF,
         }
     }
 

@@ -176,7 +176,13 @@ pub fn command(
         ObjectError::NoPartMask => "object has no part_mask",
     })?;
     let opts = BenchOptions { reps, warmup, sweep: parse_sweep(sweep)? };
-    let params = RequestParams { seed: 0, samples_per_part: 1, lambda: 0.005, min_part_points: 32 };
+    let params = RequestParams {
+        seed: 0,
+        samples_per_part: 1,
+        lambda: 0.005,
+        min_part_points: 32,
+        refine: partdex::engine::RefineOptions::DEFAULT,
+    };
     let req = obj.request(task, params);
     let n_labels = obj.part_labels.len();
     let mut rows = Vec::new();

@@ -47,6 +47,7 @@ pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, S
         samples_per_part: o.samples,
         lambda: o.lambda,
         min_part_points: o.min_part_points,
+        refine: partdex::engine::RefineOptions::DEFAULT,
     };
     let req = obj.request(&o.task, params);
     let mut resp = engine.response();

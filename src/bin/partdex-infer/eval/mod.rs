@@ -289,6 +289,7 @@ impl Evaluation<'_> {
                 samples_per_part: self.o.samples,
                 lambda: self.o.lambda,
                 min_part_points: DEFAULT_MIN_PART_POINTS,
+                refine: partdex::engine::RefineOptions::OFF,
             };
             let choices = self
                 .answer(&object.request(task, params), pair_key)
