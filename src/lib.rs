@@ -22,6 +22,8 @@
 //! - [`paths`]: the data directory, where model, bank and hand come from, the daemon's config file;
 //! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
 //!   consistency measure and the request path;
+//! - [`refine`]: test-time refinement of the posed hands (penetration, contact, prior, joint
+//!   limits; analytic Jacobians, faer solves) and their physical measures;
 //! - [`par`]: the fixed worker pool and the primitive the engine splits its work with
 //!   ([`par::for_each_share`]);
 //! - [`limits`]: every bound of a request, the capacities and the IPC layouts;
@@ -51,6 +53,7 @@ pub mod object;
 pub mod par;
 pub mod paths;
 pub mod ply;
+pub mod refine;
 pub mod rng;
 pub mod select;
 pub mod synth;

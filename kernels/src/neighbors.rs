@@ -11,6 +11,8 @@ pub struct RadiusGrid {
     mask: usize,
     start: Vec<u32>,
     items: Vec<[f32; 3]>,
+    /// `ids[s]`: index in the built slice of the point in sorted slot `s`.
+    ids: Vec<u32>,
     keys: Vec<u32>,
 }
 
@@ -32,6 +34,7 @@ impl RadiusGrid {
             mask: buckets - 1,
             start: vec![0; buckets + 1],
             items: vec![[0.0; 3]; capacity],
+            ids: vec![0; capacity],
             keys: vec![0; capacity],
         }
     }
@@ -72,6 +75,7 @@ impl RadiusGrid {
             let k = self.keys[i] as usize;
             let slot = self.start[k] as usize;
             self.items[slot] = *p;
+            self.ids[slot] = i as u32;
             self.start[k] += 1;
         }
         for k in (1..=nb).rev() {
@@ -98,6 +102,34 @@ impl RadiusGrid {
             }
         }
         false
+    }
+
+    /// The built point nearest to `q` among those strictly within the radius: its index in the
+    /// slice given to [`RadiusGrid::build`] and its squared distance (same arithmetic as
+    /// [`RadiusGrid::any_within`]); ties go to the lower index. `None` when no point is within.
+    pub fn nearest_within(&self, q: &[f32; 3]) -> Option<(u32, f32)> {
+        let (a, b, c) = self.cell_of(q);
+        let mut best: Option<(u32, f32)> = None;
+        for da in -1..=1 {
+            for db in -1..=1 {
+                for dc in -1..=1 {
+                    let k = hash(a + da, b + db, c + dc) as usize & self.mask;
+                    let (s0, s1) = (self.start[k] as usize, self.start[k + 1] as usize);
+                    for (p, &id) in self.items[s0..s1].iter().zip(&self.ids[s0..s1]) {
+                        let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                        let d2 = (dx * dx + dy * dy) + dz * dz;
+                        let better = match best {
+                            None => true,
+                            Some((bi, bd)) => d2 < bd || (d2 == bd && id < bi),
+                        };
+                        if d2 < self.r2 && better {
+                            best = Some((id, d2));
+                        }
+                    }
+                }
+            }
+        }
+        best
     }
 
     /// Number of `queries` with a built point strictly within the radius.
@@ -127,6 +159,29 @@ mod tests {
                 (dx * dx + dy * dy) + dz * dz < r2
             })).count();
             prop_assert_eq!(g.count_within(&q), want);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn nearest_matches_brute_force(pts in proptest::collection::vec((-50i32..50, -50i32..50, -50i32..50), 1..200),
+                                       qs in proptest::collection::vec((-60i32..60, -60i32..60, -60i32..60), 1..50),
+                                       r in 0.001f32..0.03) {
+            let f = |(a, b, c): &(i32, i32, i32)| [*a as f32 * 1e-3, *b as f32 * 1e-3, *c as f32 * 1e-3];
+            let p: Vec<[f32; 3]> = pts.iter().map(f).collect();
+            let mut g = RadiusGrid::with_capacity(200);
+            prop_assert!(g.build(&p, r));
+            for q in qs.iter().map(f) {
+                let mut want: Option<(u32, f32)> = None;
+                for (i, x) in p.iter().enumerate() {
+                    let (dx, dy, dz) = (x[0] - q[0], x[1] - q[1], x[2] - q[2]);
+                    let d2 = (dx * dx + dy * dy) + dz * dz;
+                    if d2 < r * r && want.is_none_or(|(_, bd)| d2 < bd) {
+                        want = Some((i as u32, d2));
+                    }
+                }
+                prop_assert_eq!(g.nearest_within(&q), want);
+            }
         }
     }
 

@@ -208,9 +208,10 @@ impl Engine {
         stages::denoise(&model, pool, ws)?;
         let t5 = Instant::now();
         stages::pose_and_score(&hand, pool, ws, req, model.d_x())?;
-        let best = stages::select(ws);
-        stages::fill_response(ws, best, model.d_x(), req, resp);
         let t6 = Instant::now();
+        stages::refine(&hand, pool, ws, req, model.d_x())?;
+        let best = stages::select(ws, req);
+        stages::fill_response(ws, best, model.d_x(), req, resp);
         let t7 = Instant::now();
         resp.timings = Timings::between([t0, t1, t2, t3, t4, t5, t6, t7]);
         Ok(())

@@ -4,7 +4,7 @@
 //! [`for_each_share`] — whole encoder jobs, parts or candidates per thread — so no result
 //! depends on the thread count.
 
-use super::request::{warning, Candidate, InferError, PartStatus, Request, Response};
+use super::request::{warning, Candidate, InferError, PartStatus, Request, Response, Score};
 use super::validate::TextInputs;
 use super::workspace::{CandidateId, Workspace};
 use super::Capacities;
@@ -12,6 +12,7 @@ use crate::hand::lbs::HandLbs;
 use crate::limits::MAX_PARTS;
 use crate::model::Model;
 use crate::par::{for_each_share, Pool};
+use crate::refine::{Measures, Target, PENETRATION_SCALE_M};
 use crate::rng::{
     resample_indices, stream_seed, NormalStream, TAG_RESAMPLE_OBJECT, TAG_RESAMPLE_PART,
 };
@@ -212,10 +213,100 @@ pub(super) fn pose_and_score(
     Ok(())
 }
 
-/// The selected candidate: highest E, ties to the lowest index (docs/MODEL.md, "Consistency
-/// and selection").
-pub(super) fn select(ws: &Workspace) -> usize {
-    crate::select::select(&ws.e[..ws.cand.len()]).unwrap_or(0)
+/// Refine the best `req.refine.top` candidates by raw E (all when 0) for `req.refine.iters`
+/// iterations, re-pose them, re-score their E and measure them (docs/ENGINE.md, "Refinement");
+/// whole candidates per thread. Does nothing when the options are off. Fails if a refined hand
+/// or score is not finite.
+pub(super) fn refine(
+    hand: &HandLbs,
+    pool: &Pool,
+    ws: &mut Workspace,
+    req: &Request<'_>,
+    d_x: usize,
+) -> Result<(), InferError> {
+    let b = ws.cand.len();
+    ws.refined[..b].fill(0);
+    ws.measures[..b].fill(Measures::UNMEASURED);
+    if !req.refine.active() {
+        return Ok(());
+    }
+    let _span = tracing::debug_span!("refine").entered();
+    let k = refine_order(ws, req.refine.top);
+    let Workspace { per_thread, refine_jobs, order, grasp, cand, part_idx, .. } = ws;
+    for (job, &c) in refine_jobs.iter_mut().zip(&order[..k]) {
+        job.c = c;
+        job.grasp.copy_from_slice(&grasp[c * d_x..c * d_x + 61]);
+    }
+    let (cand, part_idx, iters) = (&*cand, &*part_idx, req.refine.iters);
+    for_each_share(pool, per_thread, &mut refine_jobs[..k], 1, &|scratch, _, share| {
+        for job in share {
+            let target = Target { points: req.points, part: &part_idx[cand[job.c].part] };
+            job.taken = scratch.refine.refine(hand, &mut job.grasp, &target, iters);
+            let posed = &mut job.hand;
+            hand.forward(&job.grasp, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
+            hand.surface(&posed.verts, &mut scratch.surface);
+            let points = target.part.iter().map(|&i| req.points[i as usize]);
+            posed.e =
+                crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
+            job.measures = scratch.refine.measure(hand, &posed.verts, &target);
+        }
+    });
+    for job in &ws.refine_jobs[..k] {
+        let (c, h) = (job.c, &job.hand);
+        let finite = job.grasp.iter().all(|v| v.is_finite())
+            && h.verts.iter().flatten().all(|v| v.is_finite())
+            && h.e.is_finite()
+            && job.measures.penetration.is_finite()
+            && job.measures.contact.is_finite();
+        if !finite {
+            return Err(non_finite(ws.cand[c]));
+        }
+        ws.grasp[c * d_x..c * d_x + 61].copy_from_slice(&job.grasp);
+        let posed = &mut ws.hands[c];
+        posed.verts.copy_from_slice(&h.verts);
+        (posed.joints, posed.e, ws.e[c]) = (h.joints, h.e, h.e);
+        ws.refined[c] = job.taken.min(u8::MAX as usize) as u8;
+        ws.measures[c] = job.measures;
+    }
+    Ok(())
+}
+
+/// Fill `ws.order` with the candidates by raw E, best first, ties to the lower index; returns
+/// how many of them the stage takes (`top`, all when 0).
+fn refine_order(ws: &mut Workspace, top: usize) -> usize {
+    let b = ws.cand.len();
+    ws.order.clear();
+    ws.order.extend(0..b);
+    let e = &ws.e;
+    // a total order (E descending, then index), so the unstable (allocation-free) sort is exact
+    ws.order.sort_unstable_by(|&x, &y| e[y].total_cmp(&e[x]).then(x.cmp(&y)));
+    if top == 0 {
+        b
+    } else {
+        top.min(b)
+    }
+}
+
+/// The selected candidate (docs/MODEL.md, "Consistency and selection"). Refinement off: the
+/// highest E, ties to the lowest index. On: among the refined (measured) candidates, the
+/// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M`), ties to the lowest
+/// index.
+pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
+    let b = ws.cand.len();
+    if !req.refine.active() {
+        return crate::select::select(&ws.e[..b]).unwrap_or(0);
+    }
+    let score = |c: usize| match req.refine.score {
+        Score::Consistency => ws.e[c],
+        Score::PenetrationAware => ws.e[c] - ws.measures[c].penetration / PENETRATION_SCALE_M,
+    };
+    let mut best: Option<usize> = None;
+    for c in (0..b).filter(|&c| ws.measures[c].penetration >= 0.0) {
+        if best.is_none_or(|bc| score(c) > score(bc)) {
+            best = Some(c);
+        }
+    }
+    best.unwrap_or(0)
 }
 
 /// Every candidate, the selected hand and the plausibility flags (docs/ENGINE.md,
@@ -236,9 +327,9 @@ pub(super) fn fill_response(
             sample,
             e: ws.e[c],
             grasp,
-            refined: 0,
-            penetration: -1.0,
-            contact: -1.0,
+            refined: ws.refined[c],
+            penetration: ws.measures[c].penetration,
+            contact: ws.measures[c].contact,
         });
     }
     let chosen = &ws.hands[best];

@@ -8,6 +8,7 @@ use crate::hand::lbs::{HandLbs, HandWorkspace};
 use crate::model::denoiser::{DenoiserWorkspace, KvCache};
 use crate::model::encoder::EncoderWorkspace;
 use crate::model::{ConditionWorkspace, Model};
+use crate::refine::{Measures, RefineWorkspace};
 use crate::rng::NormalStream;
 
 /// One worker thread's scratch, reused by every stage.
@@ -17,6 +18,17 @@ pub(super) struct ThreadScratch {
     pub hand: HandWorkspace,
     pub grid: RadiusGrid,
     pub surface: Vec<[f32; 3]>,
+    pub refine: RefineWorkspace,
+}
+
+/// One candidate of the refinement stage: its index, its grasp and hand as refined, their E
+/// and measures, and the iterations whose step was taken.
+pub(super) struct RefineJob {
+    pub c: usize,
+    pub grasp: [f32; 61],
+    pub hand: PosedHand,
+    pub measures: Measures,
+    pub taken: usize,
 }
 
 /// One encoder job: the resampled points (`n_points`, m) and the geometry tokens they give.
@@ -63,6 +75,13 @@ pub(super) struct Workspace {
     pub hands: Vec<PosedHand>,
     /// `hands[c].e`, contiguous for the selection.
     pub e: Vec<f32>,
+    /// Candidate indices by raw E (best first), for the refinement's choice.
+    pub order: Vec<usize>,
+    /// The refinement's candidates (the first `k` of `order`).
+    pub refine_jobs: Vec<RefineJob>,
+    /// Per candidate: refinement iterations taken, and measures (−1: not measured).
+    pub refined: Vec<u8>,
+    pub measures: Vec<Measures>,
 }
 
 impl Workspace {
@@ -78,6 +97,7 @@ impl Workspace {
                 hand: hand.workspace(),
                 grid: RadiusGrid::with_capacity(hand.surface_len()),
                 surface: vec![[0.0; 3]; hand.surface_len()],
+                refine: RefineWorkspace::new(hand, caps.max_points),
             })
             .collect();
         let job = || EncoderJob { points: vec![[0.0; 3]; n_points], tokens: vec![0.0; gt * gc] };
@@ -99,6 +119,18 @@ impl Workspace {
             grasp: vec![0.0; nb * d_x],
             hands: (0..nb).map(|_| posed()).collect(),
             e: vec![0.0; nb],
+            order: Vec::with_capacity(nb),
+            refine_jobs: (0..nb)
+                .map(|_| RefineJob {
+                    c: 0,
+                    grasp: [0.0; 61],
+                    hand: posed(),
+                    measures: Measures::UNMEASURED,
+                    taken: 0,
+                })
+                .collect(),
+            refined: vec![0; nb],
+            measures: vec![Measures::UNMEASURED; nb],
         }
     }
 }

@@ -142,7 +142,7 @@ impl HandLbs {
 
     /// Joints of the shaped template: `J = J_tmpl + JS·β`.
     #[inline(always)]
-    fn shaped_joints(&self, beta: &[f64; N_BETAS]) -> [Vector3<f64>; N_JOINTS] {
+    pub(crate) fn shaped_joints(&self, beta: &[f64; N_BETAS]) -> [Vector3<f64>; N_JOINTS] {
         let mut jn = [Vector3::zeros(); N_JOINTS];
         for (j, jv) in jn.iter_mut().enumerate() {
             for c in 0..3 {

@@ -17,6 +17,15 @@ pub const N_BETAS: usize = 10;
 pub const N_POSE_FEATURES: usize = 135;
 /// MANO's parent list (root −1); every file must have exactly this tree.
 pub const PARENTS: [i32; N_JOINTS] = [-1, 0, 1, 2, 0, 4, 5, 0, 7, 8, 0, 10, 11, 0, 13, 14];
+/// The limit (rad) of every axis-angle component of a finger joint when the hand file has no
+/// `pose_limits`: ±π, i.e. none (an axis-angle's magnitude never needs more).
+pub const DEFAULT_POSE_LIMIT: f32 = std::f32::consts::PI;
+/// Largest |value| (rad) of a joint limit in a hand file.
+pub const MAX_POSE_LIMIT: f32 = 2.0 * std::f32::consts::PI;
+
+/// Per finger joint 1..15 and axis-angle component (x, y, z): `[lo, hi]` (rad).
+pub type PoseLimits = [[[f32; 2]; 3]; N_JOINTS - 1];
+
 /// 21-joint output order: 16 posed joints (0..15) then the 5 tips (16..20).
 pub const REORDER_21: [usize; 21] =
     [0, 13, 14, 15, 16, 1, 2, 3, 17, 4, 5, 6, 18, 10, 11, 12, 19, 7, 8, 9, 20];
@@ -42,6 +51,12 @@ pub struct HandModel {
     pub tip_vertex_ids: [u32; 5],
     /// The wrist opening's 16 vertices in loop order.
     pub wrist_boundary: [u32; 16],
+    /// Joint limits of the finger joints (optional tensor `pose_limits` `[15, 3, 2]`; without
+    /// it every component is limited to ±[`DEFAULT_POSE_LIMIT`], i.e. not at all). The global
+    /// rotation (joint 0) has no limits. Used by the refinement (docs/ENGINE.md, "Refinement").
+    pub pose_limits: PoseLimits,
+    /// Whether `pose_limits` came from the file.
+    pub pose_limits_in_file: bool,
     /// Metadata `name`.
     pub name: String,
     /// Metadata `side` (`right` or `left`).
@@ -177,6 +192,30 @@ impl Checks<'_> {
         Ok(side)
     }
 
+    /// The optional `pose_limits` `[15, 3, 2]`: finite, `lo <= hi`, |value| at most
+    /// [`MAX_POSE_LIMIT`]; `None` when the file has no such tensor.
+    fn pose_limits(&self, f: &TensorFile) -> Result<Option<PoseLimits>, LoadError> {
+        if f.entry("pose_limits").is_err() {
+            return Ok(None);
+        }
+        let v = self.finite("pose_limits", f.f32("pose_limits", Some(&[N_JOINTS - 1, 3, 2]))?)?;
+        let mut out: PoseLimits = [[[0.0; 2]; 3]; N_JOINTS - 1];
+        for (i, pair) in v.chunks_exact(2).enumerate() {
+            let (lo, hi) = (pair[0], pair[1]);
+            if lo > hi || lo.abs() > MAX_POSE_LIMIT || hi.abs() > MAX_POSE_LIMIT {
+                let (j, c) = (i / 3 + 1, i % 3);
+                return Err(self.bad(
+                    "pose_limits",
+                    format!(
+                        "joint {j} component {c}: [{lo}, {hi}] (need lo <= hi, |value| <= {MAX_POSE_LIMIT} rad)"
+                    ),
+                ));
+            }
+            out[i / 3][i % 3] = [lo, hi];
+        }
+        Ok(Some(out))
+    }
+
     /// Every rest joint coordinate is finite and at most [`MAX_HAND_COORD_M`] in magnitude.
     fn rest_joints(&self, hand: &HandModel) -> Result<(), LoadError> {
         let joints = hand.rest_joints();
@@ -217,6 +256,7 @@ impl HandModel {
         let tips = ck.index("tip_vertex_ids", &f.int("tip_vertex_ids", Some(&[5]))?, nv)?;
         let wrist = ck.index("wrist_boundary", &f.int("wrist_boundary", Some(&[16]))?, nv)?;
         let side = ck.side(&f)?;
+        let limits = ck.pose_limits(&f)?;
         let mut hand = Self {
             n_verts: nv,
             v_template,
@@ -227,6 +267,9 @@ impl HandModel {
             faces,
             tip_vertex_ids: [0; 5],
             wrist_boundary: [0; 16],
+            pose_limits: limits
+                .unwrap_or([[[-DEFAULT_POSE_LIMIT, DEFAULT_POSE_LIMIT]; 3]; N_JOINTS - 1]),
+            pose_limits_in_file: limits.is_some(),
             name: f.meta("name")?.to_string(),
             side,
             license: f.meta("license")?.to_string(),

@@ -97,6 +97,8 @@ HAND_KEYS_I32 = ("parents", "faces", "tip_vertex_ids", "wrist_boundary")
 def write_hand(path, arrays: dict, *, name: str, side: str, license: str, extra: dict = None):
     out = {k: torch.from_numpy(np.ascontiguousarray(arrays[k], dtype=np.float32)) for k in HAND_KEYS_F32}
     out.update({k: torch.from_numpy(np.ascontiguousarray(arrays[k], dtype=np.int32)) for k in HAND_KEYS_I32})
+    if "pose_limits" in arrays:  # optional [15, 3, 2] (docs/FORMATS.md, "Hand")
+        out["pose_limits"] = torch.from_numpy(np.ascontiguousarray(arrays["pose_limits"], dtype=np.float32))
     meta = {"name": name, "side": side, "license": license}
     meta.update(extra or {})
     save_file(out, str(path), metadata=meta)

@@ -271,6 +271,27 @@ def _tube(bld, base_loop, joints, dirs, first, r, n, stations, name, J, first_no
     return apex
 
 
+# Joint limits (rad), docs/FORMATS.md, "Hand": per finger joint 1..15 and axis-angle component
+# (x, y, z), [lo, hi]. Fingers: flexion about +z from -0.25 to the full curl of the dataset's curl
+# paths (tools/make_dataset.py: 1.45, 1.75, 1.2 rad at MCP, PIP, DIP) + 0.25; spread about y at
+# the knuckles +-0.4 (the dataset draws +-0.12); the other components +-0.25. Thumb: +-1.2 per
+# component (its curl axes have magnitudes 0.7-0.9).
+FLEX_MAX = (1.45, 1.75, 1.2)
+
+
+def pose_limits():
+    lim = np.zeros((15, 3, 2))
+    for j in range(1, 16):
+        if j >= 13:
+            lim[j - 1] = [[-1.2, 1.2]] * 3
+        else:
+            level = (j - 1) % 3
+            lim[j - 1, 0] = [-0.25, 0.25]
+            lim[j - 1, 1] = [-0.4, 0.4] if level == 0 else [-0.25, 0.25]
+            lim[j - 1, 2] = [-0.25, FLEX_MAX[level] + 0.25]
+    return lim
+
+
 def arrays():
     """All arrays of the hand file (float64 / int64) and extra info for tests."""
     bld, wrist, tips, J = build()
@@ -292,6 +313,7 @@ def arrays():
         "v_template": v, "shapedirs": shapedirs, "posedirs": posedirs, "J_regressor": jreg,
         "weights": weights, "parents": np.array(PARENTS), "faces": faces,
         "tip_vertex_ids": np.array([tips[k] for k in TIP_ORDER]), "wrist_boundary": np.array(wrist),
+        "pose_limits": pose_limits(),
     }, J
 
 

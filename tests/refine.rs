@@ -1,0 +1,142 @@
+//! The refinement stage (docs/ENGINE.md, "Refinement"): the f64 forward pass equals the hand
+//! model's, the analytic vertex Jacobians equal central finite differences, and refinement
+//! pushes a penetrating hand out of an object while keeping it on its part.
+
+use std::path::Path;
+
+use partdex::hand::lbs::HandLbs;
+use partdex::hand::HandModel;
+use partdex::refine::kinematics::{Kinematics, VertexJacobian, N_Q};
+use partdex::refine::{RefineWorkspace, Target};
+use partdex::rng::Xoshiro256pp;
+
+fn standin() -> HandLbs {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/hand-standin-right.safetensors");
+    HandLbs::new(HandModel::load(&p).unwrap())
+}
+
+/// A grasp vector with θ uniform in ±`spread` rad, β in ±1, τ in ±5 cm.
+fn random_grasp(rng: &mut Xoshiro256pp, spread: f64) -> [f32; 61] {
+    let mut u = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+    std::array::from_fn(|i| match i {
+        0..48 => (u() * spread) as f32,
+        48..58 => u() as f32,
+        _ => (u() * 0.05) as f32,
+    })
+}
+
+fn q_of(g: &[f32; 61]) -> [f64; N_Q] {
+    std::array::from_fn(|i| g[if i < 48 { i } else { i + 10 }] as f64)
+}
+
+#[test]
+fn the_f64_forward_pass_equals_the_hand_model() {
+    let hand = standin();
+    let mut rng = Xoshiro256pp::new(1);
+    let (mut ws, mut kin) = (hand.workspace(), Kinematics::new(&hand));
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let mut joints = [[0f32; 3]; 21];
+    for _ in 0..5 {
+        let g = random_grasp(&mut rng, 0.8);
+        hand.forward(&g, &mut ws, &mut verts, &mut joints);
+        kin.set_shape(&hand, &g[48..58]);
+        kin.pose(&hand, &q_of(&g));
+        for (a, b) in kin.verts.iter().zip(&verts) {
+            for c in 0..3 {
+                assert!((a[c] - b[c] as f64).abs() < 1e-6, "{a:?} vs {b:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn vertex_jacobians_equal_finite_differences() {
+    let hand = standin();
+    let mut rng = Xoshiro256pp::new(2);
+    let mut kin = Kinematics::new(&hand);
+    let mut jac: VertexJacobian = [[0.0; N_Q]; 3];
+    let nv = hand.hand.n_verts;
+    let tips = hand.hand.tip_vertex_ids;
+    // the rest pose (small-angle branches), then random poses
+    let mut grasps = vec![[0f32; 61]];
+    grasps.extend((0..4).map(|_| random_grasp(&mut rng, 1.0)));
+    let mut worst = 0f64;
+    for g in &grasps {
+        kin.set_shape(&hand, &g[48..58]);
+        let q = q_of(g);
+        kin.pose(&hand, &q);
+        let vs: Vec<usize> =
+            tips.iter().map(|&t| t as usize).chain([0, 100, 250, 400, nv / 2, nv - 1]).collect();
+        for &v in &vs {
+            kin.pose(&hand, &q);
+            kin.jacobian(&hand, v, &mut jac);
+            for i in 0..N_Q {
+                let h = 1e-6;
+                let (mut qp, mut qm) = (q, q);
+                qp[i] += h;
+                qm[i] -= h;
+                kin.pose(&hand, &qp);
+                let p = kin.verts[v];
+                kin.pose(&hand, &qm);
+                let m = kin.verts[v];
+                for c in 0..3 {
+                    let fd = (p[c] - m[c]) / (2.0 * h);
+                    let err = (fd - jac[c][i]).abs();
+                    worst = worst.max(err);
+                    assert!(err < 1e-6, "vertex {v} param {i} coord {c}: fd {fd} vs {}", jac[c][i]);
+                }
+            }
+        }
+    }
+    assert!(worst > 0.0);
+}
+
+/// A slab of points (2 mm grid in x and z over 8 cm × 8 cm around `centre`, 5 layers from
+/// `y_top` down 2 cm): below the stand-in's palm, which faces −y.
+fn slab(centre: [f32; 3], y_top: f32) -> Vec<[f32; 3]> {
+    let mut pts = Vec::new();
+    for i in 0..40 {
+        for j in 0..40 {
+            for k in 0..5 {
+                pts.push([
+                    centre[0] - 0.04 + 0.002 * i as f32,
+                    y_top - 0.005 * k as f32,
+                    centre[2] - 0.04 + 0.002 * j as f32,
+                ]);
+            }
+        }
+    }
+    pts
+}
+
+#[test]
+fn refinement_pushes_a_penetrating_hand_out_and_keeps_it_on_the_part() {
+    let hand = standin();
+    let (mut ws, mut rw) = (hand.workspace(), RefineWorkspace::new(&hand, 8192));
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let mut joints = [[0f32; 3]; 21];
+    let mut g = [0f32; 61];
+    hand.forward(&g, &mut ws, &mut verts, &mut joints);
+    // a slab under the palm, its top 8 mm above the palm's lower surface: the hand sits in it
+    let c = partdex::engine::warning::centroid(&verts);
+    let y_low = verts
+        .iter()
+        .filter(|v| (v[0] - c[0]).abs() < 0.02 && (v[2] - c[2]).abs() < 0.02)
+        .map(|v| v[1])
+        .fold(f32::INFINITY, f32::min);
+    let pts = slab(c, y_low + 0.008);
+    let part: Vec<u32> = (0..pts.len() as u32).collect();
+    let target = Target { points: &pts, part: &part };
+    let before = rw.measure(&hand, &verts, &target);
+    assert!(before.penetration > 0.005, "{before:?}");
+    let taken = rw.refine(&hand, &mut g, &target, 16);
+    assert!(taken > 0);
+    hand.forward(&g, &mut ws, &mut verts, &mut joints);
+    let after = rw.measure(&hand, &verts, &target);
+    assert!(after.penetration < 0.3 * before.penetration, "{before:?} -> {after:?}");
+    assert!(after.contact < 0.005, "the hand left its part: {after:?}");
+    // deterministic: the same input refines to the same bits
+    let mut g2 = [0f32; 61];
+    rw.refine(&hand, &mut g2, &target, 16);
+    assert_eq!(g.map(f32::to_bits), g2.map(f32::to_bits));
+}
