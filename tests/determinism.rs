@@ -4,7 +4,7 @@
 mod common;
 
 use common::model::{engine, OwnedRequest};
-use partdex::engine::{Engine, Response};
+use partdex::engine::{Engine, RefineOptions, Response, Score};
 
 /// Every result byte of a response (timings excluded).
 fn bytes(r: &Response) -> Vec<u8> {
@@ -15,6 +15,9 @@ fn bytes(r: &Response) -> Vec<u8> {
         out.extend_from_slice(&c.part.to_le_bytes());
         out.extend_from_slice(&c.sample.to_le_bytes());
         out.extend_from_slice(&c.e.to_le_bytes());
+        out.push(c.refined);
+        out.extend_from_slice(&c.penetration.to_le_bytes());
+        out.extend_from_slice(&c.contact.to_le_bytes());
         c.grasp.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
     }
     r.best_joints.iter().flatten().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
@@ -29,8 +32,8 @@ fn run(eng: &mut Engine, req: &OwnedRequest) -> Response {
     resp
 }
 
-fn threads_and_repeats(config: &str) {
-    let req = OwnedRequest::from_fixture(config);
+fn threads_and_repeats(config: &str, refine: RefineOptions) {
+    let req = OwnedRequest { refine, ..OwnedRequest::from_fixture(config) };
     let mut one = engine(config, 1);
     let mut two = engine(config, 2);
     let mut three = engine(config, 3);
@@ -42,12 +45,24 @@ fn threads_and_repeats(config: &str) {
 
 #[test]
 fn tiny_threads_and_repeats() {
-    threads_and_repeats("tiny");
+    threads_and_repeats("tiny", RefineOptions::OFF);
 }
 
 #[test]
 fn paper_threads_and_repeats() {
-    threads_and_repeats("paper");
+    threads_and_repeats("paper", RefineOptions::OFF);
+}
+
+/// The refinement stage (docs/ENGINE.md, "Refinement") splits whole candidates over the
+/// threads: its results do not depend on the thread count either, with the default options and
+/// with every candidate refined under the penetration-aware score.
+#[test]
+fn refined_threads_and_repeats() {
+    for config in ["tiny", "paper"] {
+        threads_and_repeats(config, RefineOptions::DEFAULT);
+        let all = RefineOptions { iters: 4, top: 0, score: Score::PenetrationAware };
+        threads_and_repeats(config, all);
+    }
 }
 
 #[test]

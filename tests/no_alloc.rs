@@ -110,6 +110,24 @@ fn infer_does_not_allocate_after_warm_up() {
         (0, 0),
         "allocations/frees during infer"
     );
+    // nor does the refinement stage, with the default options, every candidate refined and
+    // the penetration-aware score (never run before on this engine: no warm-up)
+    for refine in [
+        partdex::engine::RefineOptions::DEFAULT,
+        partdex::engine::RefineOptions {
+            iters: 6,
+            top: 0,
+            score: partdex::engine::Score::PenetrationAware,
+        },
+    ] {
+        let refined = Request { refine, ..req };
+        ON.store(true, Ordering::SeqCst);
+        let r = eng.infer(&refined, &mut resp);
+        ON.store(false, Ordering::SeqCst);
+        r.unwrap();
+        assert!(resp.candidates.iter().any(|c| c.penetration >= 0.0), "{refine:?}: not measured");
+        assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "{refine:?}: allocations");
+    }
     // an invalid request does not allocate either
     let bad = Request { lambda: -1.0, ..req };
     ON.store(true, Ordering::SeqCst);

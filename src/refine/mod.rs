@@ -109,8 +109,10 @@ pub struct RefineWorkspace {
     orientation: f64,
     jac: VertexJacobian,
     q0: [f64; N_Q],
-    cur: Normal,
-    trial: Normal,
+    /// The equations at the current point and at the trial point; taken out (not reallocated)
+    /// while [`RefineWorkspace::refine`] runs, so that `self` stays borrowable.
+    cur: Option<Box<Normal>>,
+    trial: Option<Box<Normal>>,
 }
 
 impl std::fmt::Debug for RefineWorkspace {
@@ -138,8 +140,8 @@ impl RefineWorkspace {
             orientation: orientation(hand),
             jac: [[0.0; N_Q]; 3],
             q0: [0.0; N_Q],
-            cur: Normal::new(),
-            trial: Normal::new(),
+            cur: Some(Box::new(Normal::new())),
+            trial: Some(Box::new(Normal::new())),
         }
     }
 
@@ -160,10 +162,12 @@ impl RefineWorkspace {
         self.kin.pose(hand, &q);
         self.update_surface(hand);
         self.choose_held();
-        let mut cur = std::mem::replace(&mut self.cur, Normal::new());
+        // both are put back below; only a panic in between (caught by the pool) loses them,
+        // and then they are made anew
+        let mut cur = self.cur.take().unwrap_or_else(|| Box::new(Normal::new()));
+        let mut trial = self.trial.take().unwrap_or_else(|| Box::new(Normal::new()));
         self.linearise(hand, &q, target, &mut cur);
         let (mut mu, mut taken) = (MU0, 0);
-        let mut trial = std::mem::replace(&mut self.trial, Normal::new());
         for _ in 0..iters {
             let Some(step) = cur.step(mu) else {
                 mu *= 10.0;
@@ -187,7 +191,7 @@ impl RefineWorkspace {
                 mu *= MU_UP;
             }
         }
-        (self.cur, self.trial) = (cur, trial);
+        (self.cur, self.trial) = (Some(cur), Some(trial));
         for (i, v) in q.iter().enumerate() {
             grasp[if i < 48 { i } else { i + 10 }] = *v as f32;
         }

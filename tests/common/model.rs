@@ -71,6 +71,8 @@ pub struct OwnedRequest {
     pub samples: usize,
     pub lambda: f32,
     pub min_part_points: usize,
+    /// [`partdex::engine::RefineOptions::OFF`] (the reference pipeline) unless a test sets it.
+    pub refine: partdex::engine::RefineOptions,
 }
 
 impl OwnedRequest {
@@ -90,6 +92,7 @@ impl OwnedRequest {
             samples: req["samples"].as_u64().unwrap() as usize,
             lambda: req["lambda"].as_f64().unwrap() as f32,
             min_part_points: req["min_part_points"].as_u64().unwrap() as usize,
+            refine: partdex::engine::RefineOptions::OFF,
         }
     }
 
@@ -104,7 +107,7 @@ impl OwnedRequest {
             part_labels: &self.labels,
             points: &self.points,
             part_mask: &self.mask,
-            refine: partdex::engine::RefineOptions::OFF,
+            refine: self.refine,
         }
     }
 
