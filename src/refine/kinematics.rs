@@ -65,6 +65,8 @@ pub struct Kinematics {
     tau: Vector3<f64>,
     /// Posed vertices (m).
     pub verts: Vec<[f64; 3]>,
+    /// Per vertex, bit k set when its `posedirs` block of joint k (≥ 1) has a non-zero entry.
+    pose_blocks: Vec<u16>,
 }
 
 impl Kinematics {
@@ -81,6 +83,17 @@ impl Kinematics {
             pj: [Vector3::zeros(); N_JOINTS],
             tau: Vector3::zeros(),
             verts: vec![[0.0; 3]; nv],
+            pose_blocks: (0..nv)
+                .map(|v| {
+                    let rows =
+                        &hand.hand.posedirs[3 * v * N_POSE_FEATURES..][..3 * N_POSE_FEATURES];
+                    (1..N_JOINTS).fold(0u16, |bits, k| {
+                        let block = |c: usize| &rows[c * N_POSE_FEATURES + 9 * (k - 1)..][..9];
+                        let any = (0..3).any(|c| block(c).iter().any(|x| *x != 0.0));
+                        bits | (u16::from(any) << k)
+                    })
+                })
+                .collect(),
         }
     }
 
@@ -134,7 +147,15 @@ impl Kinematics {
         let pd = &hand.hand.posedirs;
         for (i, o) in self.v_posed_rest.iter_mut().enumerate() {
             let row = &pd[i * N_POSE_FEATURES..(i + 1) * N_POSE_FEATURES];
-            *o = self.v_shape[i] + row.iter().zip(&feat).map(|(p, f)| *p as f64 * f).sum::<f64>();
+            let (mut s, mut bits) = (self.v_shape[i], self.pose_blocks[i / 3]);
+            // only the joints whose blocks are not all zero (most of the stand-in's are)
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let r = 9 * (k - 1)..9 * k;
+                s += row[r.clone()].iter().zip(&feat[r]).map(|(p, f)| *p as f64 * f).sum::<f64>();
+            }
+            *o = s;
         }
     }
 
@@ -186,13 +207,22 @@ impl Kinematics {
             wsub[p] += ws;
         }
         let pd = &hand.hand.posedirs;
+        let blocks = self.pose_blocks[v];
         for k in 0..N_JOINTS {
+            let posed = k >= 1 && blocks & (1 << k) != 0;
+            if wsub[k] == 0.0 && !posed {
+                // joint k moves neither the vertex's bones nor its pose blend shapes
+                for o in out.iter_mut() {
+                    o[3 * k..3 * k + 3].fill(0.0);
+                }
+                continue;
+            }
             let c = sub[k] - self.pj[k] * wsub[k];
             let rp = if k == 0 { Matrix3::identity() } else { self.rg[PARENTS[k] as usize] };
             for a in 0..3 {
                 let u = self.jl[k].column(a).into_owned();
                 let mut col = (rp * u).cross(&c);
-                if k >= 1 {
+                if posed {
                     let d_r = skew(&u) * self.rot[k];
                     let mut dvs = Vector3::zeros();
                     for (ci, d) in dvs.iter_mut().enumerate() {
