@@ -20,10 +20,20 @@ fn the_committed_python_layouts_equal_the_generators_output() {
         "examples/partdex_ipc.py is stale: regenerate it with \
          `cargo run --release -- ipc-layout --python > examples/partdex_ipc.py`"
     );
-    // the module names every structure with its iceoryx2 type name and checks its layout
-    for name in ["GraspRequest", "GraspResponse", "CandidateEntry", "Health"] {
-        assert!(now.contains(&format!("return \"partdex::{name}.v2\"")), "{name}");
+    // the module names every structure with its iceoryx2 type name, which ends in the schema
+    // version, and checks its layout
+    let v = partdex::ipc::types::SCHEMA_VERSION;
+    assert!(now.contains(&format!("\nSCHEMA_VERSION = {v}\n")));
+    for name in
+        ["GraspRequest", "GraspResponse", "CandidateEntry", "Health", "AdminRequest", "AdminResponse"]
+    {
+        assert!(now.contains(&format!("return \"partdex::{name}.v{v}\"")), "{name}");
         assert!(now.contains(&format!("_check({name}, ")), "{name}");
+    }
+    // and the refinement codes and the timing indices a controller needs (docs/IPC.md)
+    for line in ["REFINE_OFF = 1", "REFINE_EXPLICIT = 2", "TIMING_REFINE = 6", "TIMING_ENGINE_TOTAL = 7"]
+    {
+        assert!(now.contains(&format!("\n{line}\n")), "{line}");
     }
 }
 

@@ -6,9 +6,13 @@
 //! let reply = client.call(Duration::from_secs(10), |r| {
 //!     r.seed = 1;
 //!     r.samples_per_part = 2;
+//!     // refinement: the daemon's defaults unless set (`set_refine_off`, or explicit options)
+//!     r.set_refine(partdex::engine::RefineOptions { iters: 16, ..Default::default() });
 //!     // … category, task, part labels, points, part_mask written in place …
 //! })?;
 //! println!("best part {} with E = {}", reply.best_part, reply.best_e);
+//! let c = &reply.candidates[0];
+//! println!("refined {} times, penetration {} m (−1: not measured)", c.refined, c.penetration);
 //! # Ok::<(), partdex::ipc::ClientError>(())
 //! ```
 //!
@@ -321,8 +325,9 @@ impl Client {
     }
 
     /// Send one request, filled in place by `fill` (which starts from an all-default request
-    /// with the schema version, `lambda = 0`/`min_part_points = 0`, i.e. the defaults), and
-    /// wait up to `timeout` for the answer. A non-OK status is an error.
+    /// with the schema version, `lambda = 0`/`min_part_points = 0`/`refine = 0`, i.e. the
+    /// defaults; [`GraspRequest::set_refine`] and [`GraspRequest::set_refine_off`] choose the
+    /// refinement), and wait up to `timeout` for the answer. A non-OK status is an error.
     pub fn call(
         &self,
         timeout: Duration,

@@ -4,8 +4,8 @@
 use std::fmt::Write as _;
 
 use super::types::*;
-use crate::engine::request::{DEFAULT_LAMBDA, DEFAULT_MIN_PART_POINTS};
-use crate::engine::{InferError, PartStatus, Request, Response};
+use crate::engine::request::{DEFAULT_LAMBDA, DEFAULT_MIN_PART_POINTS, MAX_REFINE_ITERS};
+use crate::engine::{InferError, PartStatus, RefineOptions, Request, Response};
 
 /// A `fmt::Write` into a fixed byte array (text cut at the end, always NUL-terminated).
 pub struct FixedText<'a> {
@@ -43,6 +43,19 @@ pub struct Refusal {
     pub field: RequestField,
     /// What is wrong with it.
     pub reason: &'static str,
+    /// The bound the value broke, when the reason names one (written after the reason:
+    /// "refine_iters exceeds 64").
+    pub limit: Option<usize>,
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}", self.field, self.reason)?;
+        match self.limit {
+            Some(l) => write!(f, " {l}"),
+            None => Ok(()),
+        }
+    }
 }
 
 /// A field of [`GraspRequest`], as named in refusals.
@@ -65,8 +78,9 @@ impl std::fmt::Display for RequestField {
 
 /// Check the layout-level fields of `r` and call `f` with an engine request borrowing it.
 pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> Result<R, Refusal> {
-    let refuse =
-        |status, field, reason| Err(Refusal { status, field: RequestField::Named(field), reason });
+    let refuse = |status, field, reason| {
+        Err(Refusal { status, field: RequestField::Named(field), reason, limit: None })
+    };
     if r.schema_version != SCHEMA_VERSION {
         return refuse(
             Status::SchemaMismatch,
@@ -90,6 +104,7 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
                 StrError::Unterminated => "is not NUL-terminated",
                 StrError::NotUtf8 => "is not UTF-8",
             },
+            limit: None,
         })
     }
     let category = text(&r.category, RequestField::Named("category"))?;
@@ -98,6 +113,7 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
     for (i, l) in labels.iter_mut().enumerate().take(nparts) {
         *l = text(&r.part_labels[i], RequestField::PartLabel(i))?;
     }
+    let refine = refine_options(r)?;
     let req = Request {
         seed: r.seed,
         samples_per_part: r.samples_per_part as usize,
@@ -112,9 +128,43 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
         part_labels: &labels[..nparts],
         points: &r.points[..np],
         part_mask: &r.part_mask[..np],
-        refine: crate::engine::RefineOptions::OFF,
+        refine,
     };
     Ok(f(&req))
+}
+
+/// The refinement options `r` asks for: its `refine` mode and the fields that mode governs
+/// (docs/IPC.md, "Refinement options"). Refused with [`Status::BadParameter`], naming the
+/// field: an unknown mode, an unknown score, more than [`MAX_REFINE_ITERS`] iterations, or an
+/// option field set (non-zero) while the mode is "default" or "off", where it would be ignored.
+pub fn refine_options(r: &GraspRequest) -> Result<RefineOptions, Refusal> {
+    let bad = |field, reason, limit| {
+        Err(Refusal { status: Status::BadParameter, field: RequestField::Named(field), reason, limit })
+    };
+    let fixed = match r.refine {
+        refine_mode::DEFAULT => RefineOptions::DEFAULT,
+        refine_mode::OFF => RefineOptions::OFF,
+        refine_mode::EXPLICIT => {
+            let Some(score) = score_of_code(r.score) else {
+                return bad("score", "is not 0 (consistency) or 1 (penetration-aware)", None);
+            };
+            let iters = r.refine_iters as usize;
+            if iters > MAX_REFINE_ITERS {
+                return bad("refine_iters", "exceeds", Some(MAX_REFINE_ITERS));
+            }
+            return Ok(RefineOptions { iters, top: r.refine_top as usize, score });
+        }
+        _ => return bad("refine", "is not 0 (default), 1 (off) or 2 (explicit options)", None),
+    };
+    let unused = "must be 0 unless refine is 2 (explicit options)";
+    for (field, value) in
+        [("refine_iters", r.refine_iters), ("refine_top", r.refine_top), ("score", r.score.into())]
+    {
+        if value != 0 {
+            return bad(field, unused, None);
+        }
+    }
+    Ok(fixed)
 }
 
 /// The status code of an engine error.
@@ -147,7 +197,10 @@ pub fn begin(out: &mut GraspResponse, client_id: u64, request_id: u64, model_id:
     out.queue_position = 0;
     out.queue_us = 0;
     out.warnings = 0;
-    out.reserved = 0;
+    out.refine_iters = 0;
+    out.refine_top = 0;
+    out.score = 0;
+    out.reserved = [0; 3];
     write_str(&mut out.model_id, model_id);
     out.error.fill(0);
     out.status = Status::Ok.code();
@@ -155,7 +208,7 @@ pub fn begin(out: &mut GraspResponse, client_id: u64, request_id: u64, model_id:
     out.n_parts = 0;
     out.part_status = [part_status::UNLISTED; MAX_PARTS];
     out.part_points = [0; MAX_PARTS];
-    out.timings_us = [0; 8];
+    out.timings_us = [0; timing::COUNT];
 }
 
 /// Record that the request was not taken in because the daemon's queue holds `capacity`
@@ -180,7 +233,7 @@ pub fn internal(out: &mut GraspResponse) {
 /// Record a refusal.
 pub fn refuse(out: &mut GraspResponse, r: &Refusal) {
     out.status = r.status.code();
-    let _ = write!(FixedText::new(&mut out.error), "{} {}", r.field, r.reason);
+    let _ = write!(FixedText::new(&mut out.error), "{r}");
 }
 
 /// Record an engine error; the parts already classified are reported too.
@@ -203,14 +256,26 @@ fn parts(out: &mut GraspResponse, resp: &Response) {
     }
 }
 
-/// Record a successful engine response.
-pub fn succeed(out: &mut GraspResponse, resp: &Response) {
+/// Record a successful engine response to a request that ran with the refinement options
+/// `refine` (echoed in the response: what the daemon's defaults resolved to).
+pub fn succeed(out: &mut GraspResponse, refine: &RefineOptions, resp: &Response) {
     out.status = Status::Ok.code();
     parts(out, resp);
+    out.refine_iters = u16::try_from(refine.iters).unwrap_or(u16::MAX);
+    out.refine_top = u16::try_from(refine.top).unwrap_or(u16::MAX);
+    out.score = score_code(refine.score);
     let n = resp.candidates.len().min(MAX_CANDIDATES);
     out.n_candidates = n as u32;
     for (o, c) in out.candidates.iter_mut().zip(&resp.candidates[..n]) {
-        *o = CandidateEntry { part: c.part, sample: c.sample, e: c.e, grasp: c.grasp };
+        *o = CandidateEntry {
+            part: c.part,
+            sample: c.sample,
+            e: c.e,
+            grasp: c.grasp,
+            refined: c.refined.into(),
+            penetration: c.penetration,
+            contact: c.contact,
+        };
     }
     if let Some(b) = resp.best_candidate() {
         out.best_part = b.part as u32;
@@ -224,13 +289,123 @@ pub fn succeed(out: &mut GraspResponse, resp: &Response) {
     let nv = resp.best_vertices.len().min(N_VERTS);
     out.best_vertices[..nv].copy_from_slice(&resp.best_vertices[..nv]);
     let t = &resp.timings;
-    out.timings_us[..7].copy_from_slice(&[
-        t.validate_us,
-        t.resample_us,
-        t.encode_us,
-        t.context_us,
-        t.denoise_us,
-        t.select_us,
-        t.total_us,
-    ]);
+    out.timings_us[timing::VALIDATE] = t.validate_us;
+    out.timings_us[timing::RESAMPLE] = t.resample_us;
+    out.timings_us[timing::ENCODE] = t.encode_us;
+    out.timings_us[timing::CONTEXT] = t.context_us;
+    out.timings_us[timing::DENOISE] = t.denoise_us;
+    out.timings_us[timing::SELECT] = t.select_us;
+    out.timings_us[timing::REFINE] = t.refine_us;
+    out.timings_us[timing::ENGINE_TOTAL] = t.total_us;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{Candidate, Score, Timings};
+
+    /// A layout on the heap, all zero bytes.
+    fn zeroed<T: iceoryx2::prelude::ZeroCopySend>() -> Box<T> {
+        // SAFETY: the IPC layouts are integers, floats and arrays of them: all-zero bytes are
+        // a valid value of each.
+        unsafe { Box::<T>::new_zeroed().assume_init() }
+    }
+
+    /// A request that passes the layout checks (no points, no parts: the engine refuses it,
+    /// the conversion does not).
+    fn request() -> Box<GraspRequest> {
+        let mut r = zeroed::<GraspRequest>();
+        r.schema_version = SCHEMA_VERSION;
+        r
+    }
+
+    /// The engine request's refinement options, or the refusal's status and text.
+    fn received(r: &GraspRequest) -> Result<RefineOptions, (Status, String)> {
+        with_request(r, |q| q.refine).map_err(|e| (e.status, e.to_string()))
+    }
+
+    #[test]
+    fn the_engine_receives_the_refinement_options_the_client_sent() {
+        let mut r = request();
+        assert_eq!(received(&r), Ok(RefineOptions::DEFAULT)); // all zeros: the defaults
+        r.set_refine_off();
+        assert_eq!(received(&r), Ok(RefineOptions::OFF));
+        r.set_refine_default();
+        assert_eq!(received(&r), Ok(RefineOptions::DEFAULT));
+        for o in [
+            RefineOptions::OFF,
+            RefineOptions::DEFAULT,
+            RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware },
+            RefineOptions { iters: MAX_REFINE_ITERS, top: 1, score: Score::Consistency },
+            RefineOptions { iters: 3, top: 64, score: Score::PenetrationAware },
+        ] {
+            r.set_refine(o);
+            assert_eq!(r.refine, refine_mode::EXPLICIT);
+            assert_eq!(received(&r), Ok(o));
+        }
+    }
+
+    #[test]
+    fn invalid_refinement_options_are_refused_naming_the_field() {
+        type Edit = fn(&mut GraspRequest);
+        let cases: [(Edit, &str); 7] = [
+            (|r| r.refine = 3, "refine is not 0 (default), 1 (off) or 2"),
+            (|r| (r.refine, r.score) = (2, 2), "score is not 0 (consistency) or 1"),
+            (|r| (r.refine, r.refine_iters) = (2, 65), "refine_iters exceeds 64"),
+            (|r| (r.refine, r.refine_iters) = (2, u16::MAX), "refine_iters exceeds 64"),
+            (|r| r.refine_iters = 8, "refine_iters must be 0 unless refine is 2"),
+            (|r| (r.refine, r.refine_top) = (1, 4), "refine_top must be 0 unless refine is 2"),
+            (|r| r.score = 1, "score must be 0 unless refine is 2"),
+        ];
+        assert_eq!(MAX_REFINE_ITERS, 64, "the expected texts above name the limit");
+        for (edit, text) in cases {
+            let mut r = request();
+            edit(&mut r);
+            let (status, got) = received(&r).unwrap_err();
+            assert_eq!(status, Status::BadParameter, "{got}");
+            assert!(got.starts_with(text), "{got:?} does not start with {text:?}");
+        }
+    }
+
+    #[test]
+    fn a_success_carries_the_options_in_force_the_measures_and_every_timing() {
+        let mut resp = Response::with_capacity(2, 0);
+        let c = |refined, penetration, contact| Candidate {
+            part: 1,
+            sample: 0,
+            e: 0.5,
+            grasp: [0.25; 61],
+            refined,
+            penetration,
+            contact,
+        };
+        resp.candidates.extend([c(8, 0.003, 0.0), c(0, -1.0, -1.0)]);
+        // each stage a distinct value, so that a swapped index shows
+        resp.timings = Timings {
+            validate_us: 1,
+            resample_us: 2,
+            encode_us: 3,
+            context_us: 4,
+            denoise_us: 5,
+            select_us: 6,
+            refine_us: 7,
+            total_us: 8,
+        };
+        let mut out = zeroed::<GraspResponse>();
+        begin(&mut out, 1, 2, "m");
+        let refine = RefineOptions { iters: 8, top: 1, score: Score::PenetrationAware };
+        succeed(&mut out, &refine, &resp);
+        assert_eq!((out.refine_iters, out.refine_top, out.score), (8, 1, 1));
+        assert_eq!(out.refine_in_force(), Some(refine));
+        let got: Vec<_> = out.candidates[..2]
+            .iter()
+            .map(|e| (e.refined, e.penetration, e.contact, e.e, e.grasp[60]))
+            .collect();
+        assert_eq!(got, [(8, 0.003, 0.0, 0.5, 0.25), (0, -1.0, -1.0, 0.5, 0.25)]);
+        assert_eq!(out.timings_us[..timing::DAEMON_TOTAL], [1, 2, 3, 4, 5, 6, 7, 8]);
+        assert_eq!(timing::NAMES[timing::REFINE], "refine");
+        // a refusal leaves the echo at zero
+        begin(&mut out, 1, 3, "m");
+        assert_eq!((out.refine_iters, out.refine_top, out.score), (0, 0, 0));
+    }
 }

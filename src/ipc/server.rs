@@ -438,11 +438,11 @@ impl Daemon<'_> {
                 if let Some(hook) = before_work {
                     hook(active);
                 }
-                convert::with_request(active, |r| engine.infer(r, answer))
+                convert::with_request(active, |r| (r.refine, engine.infer(r, answer)))
             }));
             beat.working(false);
             match outcome {
-                Ok(Ok(Ok(()))) => {
+                Ok(Ok((refine, Ok(())))) => {
                     if answer.warnings != 0 {
                         // one line per request, at info level: the reply carries the bits
                         tracing::info!(
@@ -450,18 +450,14 @@ impl Daemon<'_> {
                             "implausible request answered (docs/ENGINE.md, plausibility warnings)"
                         );
                     }
-                    convert::succeed(out, answer)
+                    convert::succeed(out, &refine, answer)
                 }
-                Ok(Ok(Err(e))) => {
+                Ok(Ok((_, Err(e)))) => {
                     tracing::info!(error = %e, "request refused by the engine");
                     convert::fail(out, &e, answer)
                 }
                 Ok(Err(refusal)) => {
-                    tracing::info!(
-                        field = %refusal.field,
-                        reason = refusal.reason,
-                        "request refused"
-                    );
+                    tracing::info!(refusal = %refusal, "request refused");
                     convert::refuse(out, &refusal)
                 }
                 Err(_) => {
@@ -734,8 +730,8 @@ fn respond(
     let failed = out.status != Status::Ok.code();
     out.daemon_seq = ports.heartbeat.beat().answered(failed.then_some(&out.error));
     out.queue_position = position;
-    out.timings_us[7] = t0.elapsed().as_micros().min(u32::MAX as u128) as u32;
-    tracing::debug!(status = out.status, engine_us = out.timings_us[6], "answered");
+    out.timings_us[timing::DAEMON_TOTAL] = t0.elapsed().as_micros().min(u32::MAX as u128) as u32;
+    tracing::debug!(status = out.status, engine_us = out.timings_us[timing::ENGINE_TOTAL], "answered");
     if let Ok(copy) = ports.results.loan_uninit() {
         // SAFETY: GraspResponse is plain old data; the copy writes every byte of the
         // loaned payload before assume_init.

@@ -4,11 +4,13 @@
 
 use iceoryx2::prelude::*;
 
+use crate::engine::{RefineOptions, Score};
 use crate::limits;
 
 /// Version of these layouts; a request with another version is answered with
-/// [`Status::SchemaMismatch`].
-pub const SCHEMA_VERSION: u32 = 2;
+/// [`Status::SchemaMismatch`]. Version 3 added the refinement options and measures
+/// (docs/IPC.md, "Refinement options").
+pub const SCHEMA_VERSION: u32 = 3;
 /// Points per request ([`limits::LAYOUT_POINTS`]).
 pub const MAX_POINTS: usize = limits::LAYOUT_POINTS;
 /// Parts per request ([`limits::MAX_PARTS`]).
@@ -26,9 +28,88 @@ pub const ERROR_BYTES: usize = 128;
 /// Bytes of the model id.
 pub const MODEL_ID_BYTES: usize = 64;
 
+/// Values of [`GraspRequest::refine`]: how the request chooses its refinement options
+/// (docs/IPC.md, "Refinement options"). 0 is the default, as for `lambda` and
+/// `min_part_points`; turning refinement off takes a value of its own because 0 iterations
+/// cannot both mean "default" and "off".
+pub mod refine_mode {
+    /// The daemon's defaults ([`crate::engine::RefineOptions::DEFAULT`]); `refine_iters`,
+    /// `refine_top` and `score` must be 0.
+    pub const DEFAULT: u8 = 0;
+    /// No refinement, consistency selection ([`crate::engine::RefineOptions::OFF`], the
+    /// unrefined pipeline); `refine_iters`, `refine_top` and `score` must be 0.
+    pub const OFF: u8 = 1;
+    /// The options in `refine_iters`, `refine_top` and `score`, as given.
+    pub const EXPLICIT: u8 = 2;
+}
+
+/// Values of [`GraspRequest::score`] and [`GraspResponse::score`] (the engine's
+/// [`crate::engine::Score`]).
+pub mod score {
+    /// [`crate::engine::Score::Consistency`]: the highest E.
+    pub const CONSISTENCY: u8 = 0;
+    /// [`crate::engine::Score::PenetrationAware`]: E less a penetration penalty.
+    pub const PENETRATION_AWARE: u8 = 1;
+}
+
+/// The code of an engine score.
+pub fn score_code(s: Score) -> u8 {
+    match s {
+        Score::Consistency => score::CONSISTENCY,
+        Score::PenetrationAware => score::PENETRATION_AWARE,
+    }
+}
+
+/// The engine score of a code, or `None` for a code that is not one of [`score`].
+pub fn score_of_code(c: u8) -> Option<Score> {
+    match c {
+        score::CONSISTENCY => Some(Score::Consistency),
+        score::PENETRATION_AWARE => Some(Score::PenetrationAware),
+        _ => None,
+    }
+}
+
+/// Indices of [`GraspResponse::timings_us`]; every entry is a wall time in µs, the first
+/// seven are the engine's [`crate::engine::Timings`] in its field order.
+pub mod timing {
+    /// `Timings::validate_us`: validation and bank lookups.
+    pub const VALIDATE: usize = 0;
+    /// `Timings::resample_us`: part split and resampling.
+    pub const RESAMPLE: usize = 1;
+    /// `Timings::encode_us`: point encoders.
+    pub const ENCODE: usize = 2;
+    /// `Timings::context_us`: text attention and context.
+    pub const CONTEXT: usize = 3;
+    /// `Timings::denoise_us`: the denoising loop.
+    pub const DENOISE: usize = 4;
+    /// `Timings::select_us`: hand model and consistency of every candidate.
+    pub const SELECT: usize = 5;
+    /// `Timings::refine_us`: refinement of the top candidates, their measures and the
+    /// selection (docs/ENGINE.md, "Refinement").
+    pub const REFINE: usize = 6;
+    /// `Timings::total_us`: the whole engine request.
+    pub const ENGINE_TOTAL: usize = 7;
+    /// The daemon's time from taking the request in to sending the answer (queue included).
+    pub const DAEMON_TOTAL: usize = 8;
+    /// Entries of the array.
+    pub const COUNT: usize = 9;
+    /// The entries' names, by index (the Python module's `TIMINGS` and `TIMING_…` constants).
+    pub const NAMES: [&str; COUNT] = [
+        "validate",
+        "resample",
+        "encode",
+        "context",
+        "denoise",
+        "select",
+        "refine",
+        "engine_total",
+        "daemon_total",
+    ];
+}
+
 /// A grasp request, written by the controller directly into shared memory.
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspRequest.v2")]
+#[type_name("partdex::GraspRequest.v3")]
 #[repr(C)]
 pub struct GraspRequest {
     /// Must equal [`SCHEMA_VERSION`].
@@ -53,6 +134,20 @@ pub struct GraspRequest {
     pub lambda: f32,
     /// Minimum points of a usable part; 0 means the default 64.
     pub min_part_points: u32,
+    /// Where the refinement options come from ([`refine_mode`]): 0 = the daemon's defaults,
+    /// 1 = off, 2 = `refine_iters`, `refine_top` and `score` as given. Other values are
+    /// refused ([`Status::BadParameter`]).
+    pub refine: u8,
+    /// Selection score ([`score`]) with `refine` = 2; must be 0 otherwise.
+    pub score: u8,
+    /// Refinement iterations per refined candidate, 0..=[`crate::engine::request::MAX_REFINE_ITERS`],
+    /// with `refine` = 2 (0: none); must be 0 otherwise.
+    pub refine_iters: u16,
+    /// How many candidates are refined (the best by raw E; 0 = all) with `refine` = 2; must
+    /// be 0 otherwise.
+    pub refine_top: u16,
+    /// Reserved: written 0, not read.
+    pub reserved: u16,
     /// Category, UTF-8, NUL-terminated.
     pub category: [u8; LABEL_BYTES],
     /// Task, UTF-8, NUL-terminated.
@@ -63,6 +158,36 @@ pub struct GraspRequest {
     pub points: [[f32; 3]; MAX_POINTS],
     /// Part mask per point (bit n = part n).
     pub part_mask: [u16; MAX_POINTS],
+}
+
+impl GraspRequest {
+    /// Ask for the refinement options `o` as given (`refine` = [`refine_mode::EXPLICIT`]).
+    /// Counts beyond the layout's u16 are stored as `u16::MAX`, which the daemon refuses for
+    /// the iterations and reads as "all" for the top.
+    pub fn set_refine(&mut self, o: RefineOptions) {
+        self.refine = refine_mode::EXPLICIT;
+        self.score = score_code(o.score);
+        self.refine_iters = u16::try_from(o.iters).unwrap_or(u16::MAX);
+        self.refine_top = u16::try_from(o.top).unwrap_or(u16::MAX);
+    }
+
+    /// Ask for no refinement (`refine` = [`refine_mode::OFF`], the option fields 0).
+    pub fn set_refine_off(&mut self) {
+        self.set_refine_mode(refine_mode::OFF);
+    }
+
+    /// Ask for the daemon's default refinement (`refine` = [`refine_mode::DEFAULT`], the
+    /// option fields 0): what a request filled from all zeros asks for.
+    pub fn set_refine_default(&mut self) {
+        self.set_refine_mode(refine_mode::DEFAULT);
+    }
+
+    fn set_refine_mode(&mut self, mode: u8) {
+        self.refine = mode;
+        self.score = 0;
+        self.refine_iters = 0;
+        self.refine_top = 0;
+    }
 }
 
 /// Result codes of a response.
@@ -79,7 +204,7 @@ pub enum Status {
     BadPoints = 3,
     /// Parts, samples or candidates out of range.
     BadCounts = 4,
-    /// λ or min_part_points invalid.
+    /// λ, min_part_points or a refinement option invalid.
     BadParameter = 5,
     /// Category, task or every part label unknown to the bank / no usable part.
     UnknownLabel = 6,
@@ -129,22 +254,31 @@ pub mod part_status {
 
 /// One candidate of a response.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::CandidateEntry.v2")]
+#[type_name("partdex::CandidateEntry.v3")]
 #[repr(C)]
 pub struct CandidateEntry {
     /// Part index n.
     pub part: u16,
     /// Sample index k.
     pub sample: u16,
-    /// Geometric consistency E.
+    /// Geometric consistency E (of the grasp below).
     pub e: f32,
-    /// Denormalised grasp (θ 48 | β 10 | τ 3).
+    /// Denormalised grasp (θ 48 | β 10 | τ 3); the refined grasp when `refined` > 0.
     pub grasp: [f32; 61],
+    /// Refinement iterations run on this candidate (0: not refined).
+    pub refined: u32,
+    /// Deepest object point behind the hand's surface (m), or −1 when not measured
+    /// (refinement off, or the candidate not among the refined top; docs/ENGINE.md,
+    /// "Refinement").
+    pub penetration: f32,
+    /// Distance from the hand's surface to the candidate's part (m; 0 when touching), or −1
+    /// when not measured.
+    pub contact: f32,
 }
 
 /// A grasp response (also published on the results service).
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspResponse.v2")]
+#[type_name("partdex::GraspResponse.v3")]
 #[repr(C)]
 pub struct GraspResponse {
     /// [`SCHEMA_VERSION`].
@@ -166,8 +300,15 @@ pub struct GraspResponse {
     /// Plausibility warnings of the request (bit set; meaning of each bit in docs/ENGINE.md,
     /// "Plausibility warnings"). They never change the status.
     pub warnings: u32,
+    /// With status `Ok`: the refinement iterations the engine ran with (the request's, or the
+    /// daemon's default for `refine` = 0); 0 otherwise.
+    pub refine_iters: u16,
+    /// With status `Ok`: the number of refined candidates in force (0 = all); 0 otherwise.
+    pub refine_top: u16,
+    /// With status `Ok`: the selection score in force ([`score`]); 0 otherwise.
+    pub score: u8,
     /// Reserved, zero.
-    pub reserved: u32,
+    pub reserved: [u8; 3],
     /// Error text (empty on success), UTF-8, NUL-terminated.
     pub error: [u8; ERROR_BYTES],
     /// Model identifier, UTF-8, NUL-terminated.
@@ -196,14 +337,27 @@ pub struct GraspResponse {
     pub part_status: [u8; MAX_PARTS],
     /// Points per part.
     pub part_points: [u32; MAX_PARTS],
-    /// Stage timings (µs): validate, resample, encode, context, denoise, select, engine total,
-    /// daemon total (receive to send).
-    pub timings_us: [u32; 8],
+    /// Stage timings (µs), indexed by [`timing`]: validate, resample, encode, context,
+    /// denoise, select, refine, engine total, daemon total (receive to send).
+    pub timings_us: [u32; timing::COUNT],
+}
+
+impl GraspResponse {
+    /// The refinement options the engine answered with (`refine_iters`, `refine_top`,
+    /// `score`); meaningful with status `Ok` only. `None` for a score code that is not one of
+    /// [`score`].
+    pub fn refine_in_force(&self) -> Option<RefineOptions> {
+        Some(RefineOptions {
+            iters: self.refine_iters as usize,
+            top: self.refine_top as usize,
+            score: score_of_code(self.score)?,
+        })
+    }
 }
 
 /// Heartbeat of the daemon.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::Health.v2")]
+#[type_name("partdex::Health.v3")]
 #[repr(C)]
 pub struct Health {
     /// [`SCHEMA_VERSION`].

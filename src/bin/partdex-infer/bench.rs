@@ -1,16 +1,50 @@
 //! `partdex-infer bench`: llama-bench-style latency report of whole requests — repetitions after
-//! warm-up, p50/p90/p99/max per stage and per request, over a threads × parts × samples sweep,
-//! with the machine (CPU model, kernel instruction set) — as a markdown table or JSON.
+//! warm-up, p50/p90/p99/max per stage and per request, over a threads × parts × samples ×
+//! refinement sweep, with the machine (CPU model, kernel instruction set) — as a markdown table
+//! or JSON. The refinement settings of one configuration are measured one after the other in
+//! the same run, so their rows compare side by side (docs/PERFORMANCE.md).
 
 use std::fmt::Write as _;
 
-use std::path::Path;
+use std::path::PathBuf;
 
-use partdex::engine::{Engine, Request, Response, Timings};
+use partdex::engine::{Engine, RefineOptions, Request, Response, Score, Timings};
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
 use crate::cli::EngineArgs;
+use crate::once::score_name;
+
+/// The options of `bench` (its command-line arguments).
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchArgs {
+    /// Object to request grasps for.
+    #[arg(long, default_value = "weights/objects/trigger_sprayer.ply")]
+    pub object: PathBuf,
+    /// Task.
+    #[arg(long, default_value = "use")]
+    pub task: String,
+    /// Thread counts to run (comma-separated).
+    #[arg(long, default_value = "2")]
+    pub threads_list: String,
+    /// parts x samples pairs (comma-separated, e.g. 5x1,3x4).
+    #[arg(long, default_value = "1x1,5x1,3x4,5x2")]
+    pub sweep: String,
+    /// Refinement settings to measure, each a row beside the others (comma-separated): `off`,
+    /// `default` (the engine's defaults), or `ITERS:TOP[:SCORE]` with SCORE `consistency` or
+    /// `penetration-aware`; e.g. `off,default` shows what refinement costs.
+    #[arg(long, default_value = "default")]
+    pub refine: String,
+    /// Repetitions per configuration.
+    #[arg(long, default_value_t = 10)]
+    pub reps: usize,
+    /// Warm-up requests per configuration.
+    #[arg(long, default_value_t = 2)]
+    pub warmup: usize,
+    /// Print JSON instead of markdown.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// What to measure.
 #[derive(Debug, Clone)]
@@ -21,6 +55,8 @@ pub struct BenchOptions {
     pub warmup: usize,
     /// (parts, samples) pairs.
     pub sweep: Vec<(usize, usize)>,
+    /// Refinement settings, each with its label as given on the command line.
+    pub refine: Vec<(String, RefineOptions)>,
 }
 
 /// One row of the report.
@@ -32,6 +68,10 @@ pub struct BenchRow {
     pub parts: usize,
     /// Samples per part.
     pub samples: usize,
+    /// The refinement setting's label (`off`, `default`, `8:4`, …).
+    pub refine_label: String,
+    /// The refinement options measured.
+    pub refine: RefineOptions,
     /// Per-repetition timings.
     pub timings: Vec<Timings>,
 }
@@ -59,13 +99,14 @@ pub fn quantile_ms(v: &mut [u32], q: f64) -> f64 {
     v[i] as f64 / 1000.0
 }
 
-/// Measure `req` restricted to its first `parts` parts with `samples` samples per part.
+/// Measure `req` restricted to its first `parts` parts with `samples` samples per part and the
+/// refinement setting `refine` (label, options).
 pub fn measure(
     engine: &mut Engine,
     req: &Request<'_>,
     mask: &mut Vec<u16>,
-    parts: usize,
-    samples: usize,
+    (parts, samples): (usize, usize),
+    refine: &(String, RefineOptions),
     o: &BenchOptions,
 ) -> Result<BenchRow, String> {
     let keep: u16 = if parts >= 16 { u16::MAX } else { ((1u32 << parts) - 1) as u16 };
@@ -75,6 +116,7 @@ pub fn measure(
         part_labels: &req.part_labels[..parts.min(req.part_labels.len())],
         part_mask: mask,
         samples_per_part: samples,
+        refine: refine.1,
         ..*req
     };
     let mut resp: Response = engine.response();
@@ -86,7 +128,14 @@ pub fn measure(
             timings.push(resp.timings);
         }
     }
-    Ok(BenchRow { threads: engine.capacities().threads, parts, samples, timings })
+    Ok(BenchRow {
+        threads: engine.capacities().threads,
+        parts,
+        samples,
+        refine_label: refine.0.clone(),
+        refine: refine.1,
+        timings,
+    })
 }
 
 fn stage(rows: &BenchRow, f: impl Fn(&Timings) -> u32) -> Vec<u32> {
@@ -97,8 +146,8 @@ fn stage(rows: &BenchRow, f: impl Fn(&Timings) -> u32) -> Vec<u32> {
 pub fn markdown(rows: &[BenchRow], header: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{header}\n");
-    let _ = writeln!(s, "| threads | parts | samples | cand. | reps | p50 ms | p90 ms | p99 ms | max ms | encode p50 | context p50 | denoise p50 | hand+E p50 |");
-    let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "| threads | parts | samples | cand. | refine | reps | p50 ms | p90 ms | p99 ms | max ms | encode p50 | context p50 | denoise p50 | hand+E p50 | refine p50 | refine % of p50 |");
+    let _ = writeln!(s, "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let mut tot = stage(r, |t| t.total_us);
         let (p50, p90, p99, max) = (
@@ -107,18 +156,21 @@ pub fn markdown(rows: &[BenchRow], header: &str) -> String {
             quantile_ms(&mut tot, 0.99),
             quantile_ms(&mut tot, 1.0),
         );
+        let refine = quantile_ms(&mut stage(r, |t| t.refine_us), 0.5);
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {p50:.1} | {p90:.1} | {p99:.1} | {max:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {p50:.1} | {p90:.1} | {p99:.1} | {max:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {refine:.1} | {:.1} |",
             r.threads,
             r.parts,
             r.samples,
             r.parts * r.samples,
+            r.refine_label,
             r.timings.len(),
             quantile_ms(&mut stage(r, |t| t.encode_us), 0.5),
             quantile_ms(&mut stage(r, |t| t.context_us), 0.5),
             quantile_ms(&mut stage(r, |t| t.denoise_us), 0.5),
             quantile_ms(&mut stage(r, |t| t.select_us), 0.5),
+            if p50 > 0.0 { 100.0 * refine / p50 } else { 0.0 },
         );
     }
     s
@@ -135,8 +187,10 @@ pub fn to_json(rows: &[BenchRow], machine: serde_json::Value) -> serde_json::Val
             };
             json!({
                 "threads": r.threads, "parts": r.parts, "samples": r.samples, "reps": r.timings.len(),
+                "refine": r.refine_label, "refine_iters": r.refine.iters, "refine_top": r.refine.top,
+                "score": score_name(r.refine.score),
                 "total_ms": q(&|t| t.total_us), "encode_ms": q(&|t| t.encode_us), "context_ms": q(&|t| t.context_us),
-                "denoise_ms": q(&|t| t.denoise_us), "select_ms": q(&|t| t.select_us),
+                "denoise_ms": q(&|t| t.denoise_us), "select_ms": q(&|t| t.select_us), "refine_ms": q(&|t| t.refine_us),
             })
         })
         .collect();
@@ -157,38 +211,64 @@ fn parse_sweep(sweep: &str) -> Result<Vec<(usize, usize)>, String> {
         .collect()
 }
 
-/// `partdex-infer bench`: measure the sweep for every thread count of `threads` (comma-separated)
-/// and print the report (markdown, or JSON with `json`).
-#[allow(clippy::too_many_arguments)]
-pub fn command(
-    object: &Path,
-    task: &str,
-    threads: &str,
-    sweep: &str,
-    reps: usize,
-    warmup: usize,
-    json: bool,
-    engine: &EngineArgs,
-) -> Result<(), String> {
+/// The settings of `--refine` (comma-separated `off`, `default`, `ITERS:TOP[:SCORE]`), each
+/// with its label.
+fn parse_refine(list: &str) -> Result<Vec<(String, RefineOptions)>, String> {
+    list.split(',')
+        .map(|entry| {
+            let e = entry.trim();
+            let o = match e {
+                "off" => RefineOptions::OFF,
+                "default" => RefineOptions::DEFAULT,
+                _ => {
+                    let bad = || format!("bad refine entry `{e}` (off, default or ITERS:TOP[:SCORE])");
+                    let mut f = e.split(':');
+                    let mut count = || f.next().and_then(|v| v.trim().parse().ok()).ok_or_else(bad);
+                    let (iters, top) = (count()?, count()?);
+                    let score = match f.next().map(str::trim) {
+                        None | Some("consistency") => Score::Consistency,
+                        Some("penetration-aware") => Score::PenetrationAware,
+                        Some(_) => return Err(bad()),
+                    };
+                    if f.next().is_some() {
+                        return Err(bad());
+                    }
+                    RefineOptions { iters, top, score }
+                }
+            };
+            Ok((e.to_string(), o))
+        })
+        .collect()
+}
+
+/// `partdex-infer bench`: measure the sweep for every thread count of `--threads-list`
+/// (comma-separated) and every refinement setting, and print the report (markdown, or JSON).
+pub fn command(a: &BenchArgs, engine: &EngineArgs) -> Result<(), String> {
+    let (object, task) = (&a.object, a.task.as_str());
     let pc = partdex::ply::read_ply(object).map_err(|e| e.to_string())?;
     let obj = pc.object(None).map_err(|e| match e {
         ObjectError::NoCategory => "object has no category",
         ObjectError::NoPartMask => "object has no part_mask",
     })?;
-    let opts = BenchOptions { reps, warmup, sweep: parse_sweep(sweep)? };
+    let opts = BenchOptions {
+        reps: a.reps,
+        warmup: a.warmup,
+        sweep: parse_sweep(&a.sweep)?,
+        refine: parse_refine(&a.refine)?,
+    };
     let params = RequestParams {
         seed: 0,
         samples_per_part: 1,
         lambda: 0.005,
         min_part_points: 32,
-        refine: partdex::engine::RefineOptions::DEFAULT,
+        refine: RefineOptions::DEFAULT,
     };
     let req = obj.request(task, params);
     let n_labels = obj.part_labels.len();
     let mut rows = Vec::new();
     let mut variant = String::new();
     let mut model_id = String::new();
-    for t in threads.split(',') {
+    for t in a.threads_list.split(',') {
         let t: usize = t.trim().parse().map_err(|_| format!("bad thread count `{t}`"))?;
         let mut a = engine.clone();
         a.threads = Some(t);
@@ -197,18 +277,44 @@ pub fn command(
         model_id = eng.model().model_id.clone();
         let mut mask = Vec::with_capacity(req.part_mask.len());
         for &(p, k) in &opts.sweep {
-            rows.push(measure(&mut eng, &req, &mut mask, p.min(n_labels), k, &opts)?);
+            // the settings of one configuration back to back: their rows compare side by side
+            for refine in &opts.refine {
+                rows.push(measure(&mut eng, &req, &mut mask, (p.min(n_labels), k), refine, &opts)?);
+            }
         }
     }
     let machine = serde_json::json!({
         "cpu": cpu_model(), "kernels": variant, "model": model_id, "object": object.display().to_string(),
         "storage": format!("{:?}", engine.files()?.storage), "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
     });
-    if json {
+    if a.json {
         println!("{}", serde_json::to_string_pretty(&to_json(&rows, machine)).unwrap_or_default());
     } else {
-        let header = format!("partdex-infer bench — {} | kernels {} | model {} | object {} | {} reps after {} warm-up", machine["cpu"].as_str().unwrap_or("?"), variant, model_id, object.display(), reps, warmup);
+        let header = format!("partdex-infer bench — {} | kernels {} | model {} | object {} | {} reps after {} warm-up", machine["cpu"].as_str().unwrap_or("?"), variant, model_id, object.display(), a.reps, a.warmup);
         println!("{}", markdown(&rows, &header));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refine_settings_parse_with_their_labels() {
+        let got = parse_refine("off, default,16:2,3:0:penetration-aware").unwrap();
+        let o = |iters, top, score| RefineOptions { iters, top, score };
+        assert_eq!(
+            got,
+            [
+                ("off".to_string(), RefineOptions::OFF),
+                ("default".to_string(), RefineOptions::DEFAULT),
+                ("16:2".to_string(), o(16, 2, Score::Consistency)),
+                ("3:0:penetration-aware".to_string(), o(3, 0, Score::PenetrationAware)),
+            ]
+        );
+        for bad in ["", "on", "8", "8:x", "8:4:fast", "8:4:consistency:1"] {
+            assert!(parse_refine(bad).unwrap_err().contains("bad refine entry"), "{bad}");
+        }
+    }
 }

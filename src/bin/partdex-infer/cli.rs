@@ -144,29 +144,10 @@ pub enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
-    /// Latency report (llama-bench style) over a threads × parts × samples sweep.
+    /// Latency report (llama-bench style) over a threads × parts × samples × refinement sweep.
     Bench {
-        /// Object to request grasps for.
-        #[arg(long, default_value = "weights/objects/trigger_sprayer.ply")]
-        object: PathBuf,
-        /// Task.
-        #[arg(long, default_value = "use")]
-        task: String,
-        /// Thread counts to run (comma-separated).
-        #[arg(long, default_value = "2")]
-        threads_list: String,
-        /// parts x samples pairs (comma-separated, e.g. 5x1,3x4).
-        #[arg(long, default_value = "1x1,5x1,3x4,5x2")]
-        sweep: String,
-        /// Repetitions per configuration.
-        #[arg(long, default_value_t = 10)]
-        reps: usize,
-        /// Warm-up requests per configuration.
-        #[arg(long, default_value_t = 2)]
-        warmup: usize,
-        /// Print JSON instead of markdown.
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        bench: crate::bench::BenchArgs,
         #[command(flatten)]
         engine: EngineArgs,
     },

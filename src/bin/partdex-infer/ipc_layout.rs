@@ -11,9 +11,13 @@ use std::fmt::Write as _;
 use std::mem::{align_of, offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
-use partdex::engine::request::warning;
+use partdex::engine::request::{self, warning};
+use partdex::engine::RefineOptions;
 use partdex::ipc::admin::{self, AdminRequest, AdminResponse};
-use partdex::ipc::types::{self, part_status, CandidateEntry, GraspRequest, GraspResponse, Health};
+use partdex::ipc::types::{
+    self, part_status, refine_mode, score, score_code, timing, CandidateEntry, GraspRequest,
+    GraspResponse, Health,
+};
 use partdex::ipc::{ServiceNames, Status, DEFAULT_PREFIX};
 
 /// A Rust field type as ctypes spells it.
@@ -90,13 +94,18 @@ fn layouts() -> Vec<Layout> {
             n_parts,
             lambda,
             min_part_points,
+            refine,
+            score,
+            refine_iters,
+            refine_top,
+            reserved,
             category,
             task,
             part_labels,
             points,
             part_mask,
         }),
-        layout!(CandidateEntry { part, sample, e, grasp }),
+        layout!(CandidateEntry { part, sample, e, grasp, refined, penetration, contact }),
         layout!(GraspResponse {
             schema_version,
             status,
@@ -106,6 +115,9 @@ fn layouts() -> Vec<Layout> {
             queue_position,
             queue_us,
             warnings,
+            refine_iters,
+            refine_top,
+            score,
             reserved,
             error,
             model_id,
@@ -195,6 +207,15 @@ fn constants(out: &mut String) {
         ("LABEL_BYTES", types::LABEL_BYTES),
         ("ERROR_BYTES", types::ERROR_BYTES),
         ("MODEL_ID_BYTES", types::MODEL_ID_BYTES),
+        ("REFINE_DEFAULT", refine_mode::DEFAULT as usize),
+        ("REFINE_OFF", refine_mode::OFF as usize),
+        ("REFINE_EXPLICIT", refine_mode::EXPLICIT as usize),
+        ("SCORE_CONSISTENCY", score::CONSISTENCY as usize),
+        ("SCORE_PENETRATION_AWARE", score::PENETRATION_AWARE as usize),
+        ("MAX_REFINE_ITERS", request::MAX_REFINE_ITERS),
+        ("DEFAULT_REFINE_ITERS", RefineOptions::DEFAULT.iters),
+        ("DEFAULT_REFINE_TOP", RefineOptions::DEFAULT.top),
+        ("DEFAULT_SCORE", score_code(RefineOptions::DEFAULT.score) as usize),
         ("ADMIN_RELOAD", admin::command::RELOAD as usize),
         ("ADMIN_OK", admin::outcome::OK as usize),
         ("ADMIN_UNKNOWN_COMMAND", admin::outcome::UNKNOWN_COMMAND as usize),
@@ -204,6 +225,11 @@ fn constants(out: &mut String) {
     ];
     for (name, v) in consts {
         let _ = writeln!(out, "{name} = {v}");
+    }
+    let _ = writeln!(out, "# `GraspResponse.timings_us` entries (µs) by index (`partdex::ipc::types::timing`).");
+    let _ = writeln!(out, "TIMINGS = {:?}", timing::NAMES);
+    for (i, name) in timing::NAMES.iter().enumerate() {
+        let _ = writeln!(out, "TIMING_{} = {i}", name.to_uppercase());
     }
     let _ = writeln!(out, "DEFAULT_PREFIX = {DEFAULT_PREFIX:?}\n\n");
     let n = ServiceNames::new("{prefix}");

@@ -77,9 +77,7 @@ fn run(command: Command) -> ExitCode {
             once::once(eng, &o)
                 .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
         }),
-        Command::Bench { object, task, threads_list, sweep, reps, warmup, json, engine } => {
-            bench::command(&object, &task, &threads_list, &sweep, reps, warmup, json, &engine)
-        }
+        Command::Bench { bench: b, engine } => bench::command(&b, &engine),
         Command::Eval { set, seeds, samples, lambda, only, json, engine } => {
             with_engine(&engine, |eng| {
                 let o = eval::EvalOptions { set, seeds, samples, lambda, filter: only };

@@ -3,9 +3,69 @@
 
 use std::path::{Path, PathBuf};
 
-use partdex::engine::{Engine, PartStatus, Request, Response};
+use partdex::engine::{Candidate, Engine, PartStatus, RefineOptions, Request, Response, Score};
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
+
+/// `--score`: the selection score (docs/ENGINE.md, "Refinement").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScoreArg {
+    /// The highest consistency E.
+    Consistency,
+    /// E less a penalty for the hand's penetration into the object.
+    PenetrationAware,
+}
+
+impl From<ScoreArg> for Score {
+    fn from(s: ScoreArg) -> Self {
+        match s {
+            ScoreArg::Consistency => Score::Consistency,
+            ScoreArg::PenetrationAware => Score::PenetrationAware,
+        }
+    }
+}
+
+/// The name of a score as `--score` spells it (and the JSON reports it).
+pub fn score_name(s: Score) -> &'static str {
+    match s {
+        Score::Consistency => "consistency",
+        Score::PenetrationAware => "penetration-aware",
+    }
+}
+
+/// The refinement flags `once` shares with nothing else: unset flags take
+/// [`RefineOptions::DEFAULT`]'s values; `--no-refine` is [`RefineOptions::OFF`].
+#[derive(Debug, Clone, clap::Args)]
+pub struct RefineArgs {
+    /// Refinement iterations per refined candidate (0: none; at most MAX_REFINE_ITERS, 64)
+    /// [default: the engine's, RefineOptions::DEFAULT].
+    #[arg(long)]
+    pub refine_iters: Option<usize>,
+    /// How many candidates are refined, the best by E (0 = all) [default: the engine's].
+    #[arg(long)]
+    pub refine_top: Option<usize>,
+    /// Selection score [default: consistency].
+    #[arg(long, value_enum)]
+    pub score: Option<ScoreArg>,
+    /// No refinement, consistency selection (the unrefined pipeline).
+    #[arg(long, conflicts_with_all = ["refine_iters", "refine_top", "score"])]
+    pub no_refine: bool,
+}
+
+impl RefineArgs {
+    /// The options these flags ask for.
+    pub fn options(&self) -> RefineOptions {
+        if self.no_refine {
+            return RefineOptions::OFF;
+        }
+        let d = RefineOptions::DEFAULT;
+        RefineOptions {
+            iters: self.refine_iters.unwrap_or(d.iters),
+            top: self.refine_top.unwrap_or(d.top),
+            score: self.score.map_or(d.score, Score::from),
+        }
+    }
+}
 
 /// Options of `once` (its command-line arguments).
 #[derive(Debug, Clone, clap::Args)]
@@ -30,6 +90,8 @@ pub struct OnceOptions {
     /// Parts with fewer points are skipped.
     #[arg(long, default_value_t = 64)]
     pub min_part_points: usize,
+    #[command(flatten)]
+    pub refine: RefineArgs,
     /// Write object.ply, hand.obj, hand.ply and grasp.png here.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -47,7 +109,7 @@ pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, S
         samples_per_part: o.samples,
         lambda: o.lambda,
         min_part_points: o.min_part_points,
-        refine: partdex::engine::RefineOptions::DEFAULT,
+        refine: o.refine.options(),
     };
     let req = obj.request(&o.task, params);
     let mut resp = engine.response();
@@ -60,6 +122,19 @@ pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, S
     Ok(report)
 }
 
+/// A measure in metres, `null` when not measured (the engine's −1).
+fn measured(m: f32) -> Option<f32> {
+    (m >= 0.0).then_some(m)
+}
+
+/// A candidate's JSON: its identity, E and the refinement's count and measures.
+fn candidate(c: &Candidate, label: &str) -> serde_json::Value {
+    json!({
+        "part": c.part, "label": label, "sample": c.sample, "e": c.e, "refined": c.refined,
+        "penetration_m": measured(c.penetration), "contact_m": measured(c.contact),
+    })
+}
+
 fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Value {
     let label = |n: u16| req.part_labels.get(n as usize).copied().unwrap_or("?");
     let best = resp.best_candidate();
@@ -69,12 +144,16 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
         "task": req.task,
         "seed": req.seed,
         "description_variant": resp.variant,
-        "best": best.map(|b| json!({
-            "part": b.part, "label": label(b.part), "sample": b.sample, "e": b.e,
-            "theta": &b.grasp[..48], "beta": &b.grasp[48..58], "translation": &b.grasp[58..61],
-            "joints": resp.best_joints,
-        })),
-        "candidates": resp.candidates.iter().map(|c| json!({"part": c.part, "label": label(c.part), "sample": c.sample, "e": c.e})).collect::<Vec<_>>(),
+        "refine": {"iters": req.refine.iters, "top": req.refine.top, "score": score_name(req.refine.score)},
+        "best": best.map(|b| {
+            let mut v = candidate(b, label(b.part));
+            v["theta"] = json!(&b.grasp[..48]);
+            v["beta"] = json!(&b.grasp[48..58]);
+            v["translation"] = json!(&b.grasp[58..61]);
+            v["joints"] = json!(resp.best_joints);
+            v
+        }),
+        "candidates": resp.candidates.iter().map(|c| candidate(c, label(c.part))).collect::<Vec<_>>(),
         "parts": resp.parts.iter().enumerate().map(|(n, s)| match s {
             PartStatus::Used { points } => json!({"label": req.part_labels[n], "status": "used", "points": points}),
             PartStatus::TooFewPoints { points } => json!({"label": req.part_labels[n], "status": "too_few_points", "points": points}),
@@ -83,7 +162,7 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
         "timings_us": {
             "validate": resp.timings.validate_us, "resample": resp.timings.resample_us, "encode": resp.timings.encode_us,
             "context": resp.timings.context_us, "denoise": resp.timings.denoise_us, "select": resp.timings.select_us,
-            "total": resp.timings.total_us,
+            "refine": resp.timings.refine_us, "total": resp.timings.total_us,
         },
         "warnings": partdex::engine::warning::names(resp.warnings).collect::<Vec<_>>(),
         "warning_text": partdex::engine::warning::describe(resp.warnings).collect::<Vec<_>>(),
