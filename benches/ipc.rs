@@ -7,6 +7,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use partdex::ipc::types::timing;
 use partdex::ipc::Client;
 
 fn bench(c: &mut Criterion) {
@@ -38,7 +39,7 @@ fn bench(c: &mut Criterion) {
             let reply = client.call_raw(Duration::from_secs(5), trivial).expect("reply");
             let rtt = t0.elapsed().as_micros() as i64;
             if i >= 200 {
-                over.push((rtt - reply.timings_us[7] as i64).max(0) as u64);
+                over.push((rtt - reply.timings_us[timing::DAEMON_TOTAL] as i64).max(0) as u64);
             }
         }
         over.sort_unstable();

@@ -1,11 +1,12 @@
 //! Whole requests (paper sizes, MiniLM bank, stand-in hand, shipped trigger sprayer): 5 parts ×
-//! 1 sample and 3 parts × 4 samples, 2 threads.
+//! 1 sample and 3 parts × 4 samples, 2 threads; each unrefined and, next to it, with the
+//! default refinement (`RefineOptions::DEFAULT`), so the refinement's cost reads side by side.
 
 use std::path::Path;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use partdex::engine::{Capacities, Request};
+use partdex::engine::{Capacities, RefineOptions, Request};
 use partdex::files::{load_engine, EngineFiles};
 use partdex::model::WeightStorage;
 
@@ -40,11 +41,16 @@ fn bench(c: &mut Criterion) {
                 part_labels: &labels[..parts],
                 points: &pc.points,
                 part_mask: &m,
-                refine: partdex::engine::RefineOptions::OFF,
+                refine: RefineOptions::OFF,
             };
             g.bench_function(format!("{parts} parts x {samples} samples {storage:?}"), |b| {
                 b.iter(|| eng.infer(&req, &mut resp).unwrap())
             });
+            let refined = Request { refine: RefineOptions::DEFAULT, ..req };
+            g.bench_function(
+                format!("{parts} parts x {samples} samples {storage:?} refined"),
+                |b| b.iter(|| eng.infer(&refined, &mut resp).unwrap()),
+            );
         }
     }
     g.finish();

@@ -8,12 +8,40 @@
 //! (requests, seeds S..S+N, default 3), `--samples K` (per part, default 2), `--json` (one JSON
 //! line per reply with every float as its f32 bit pattern, for bit-exact comparisons, e.g. with
 //! `examples/controller.py` in `tools/tests/test_controller.py`). A third positional argument is
-//! the prefix too.
+//! the prefix too. Refinement (docs/IPC.md, "Refinement options"; default: the daemon's
+//! defaults): `--no-refine`, or any of `--refine-iters N`, `--refine-top K`,
+//! `--score consistency|penetration-aware` (explicit options, the others from
+//! `RefineOptions::DEFAULT`).
 
 use std::time::{Duration, Instant};
 
-use partdex::ipc::types::{read_str, GraspResponse};
+use partdex::engine::{RefineOptions, Score};
+use partdex::ipc::types::{read_str, timing, GraspRequest, GraspResponse};
 use partdex::ipc::Client;
+
+/// The refinement a request asks for: `off`, else the explicit options if any were given,
+/// else the daemon's defaults.
+#[derive(Clone, Copy, Default)]
+struct Refine {
+    off: bool,
+    explicit: Option<RefineOptions>,
+}
+
+impl Refine {
+    /// Write this choice into `r`.
+    fn set(self, r: &mut GraspRequest) {
+        match (self.off, self.explicit) {
+            (true, _) => r.set_refine_off(),
+            (false, Some(o)) => r.set_refine(o),
+            (false, None) => r.set_refine_default(),
+        }
+    }
+
+    /// The explicit options, starting from the defaults.
+    fn explicit(&mut self) -> &mut RefineOptions {
+        self.explicit.get_or_insert(RefineOptions::DEFAULT)
+    }
+}
 
 /// The command line.
 struct Args {
@@ -24,6 +52,7 @@ struct Args {
     seeds: u64,
     samples: u32,
     json: bool,
+    refine: Refine,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -35,6 +64,7 @@ fn parse_args() -> Result<Args, String> {
         seeds: 3,
         samples: 2,
         json: false,
+        refine: Refine::default(),
     };
     let mut positional = 0;
     let mut it = std::env::args().skip(1);
@@ -50,6 +80,21 @@ fn parse_args() -> Result<Args, String> {
                     .map_err(|e| format!("--samples: {e}"))?
             }
             "--json" => a.json = true,
+            "--no-refine" => a.refine.off = true,
+            "--refine-iters" => {
+                a.refine.explicit().iters =
+                    number(value("--refine-iters")?, "--refine-iters")? as usize
+            }
+            "--refine-top" => {
+                a.refine.explicit().top = number(value("--refine-top")?, "--refine-top")? as usize
+            }
+            "--score" => {
+                a.refine.explicit().score = match value("--score")?.as_str() {
+                    "consistency" => Score::Consistency,
+                    "penetration-aware" => Score::PenetrationAware,
+                    s => return Err(format!("--score: unknown score {s}")),
+                }
+            }
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             _ => {
                 match positional {
@@ -61,6 +106,11 @@ fn parse_args() -> Result<Args, String> {
                 positional += 1;
             }
         }
+    }
+    if a.refine.off && a.refine.explicit.is_some() {
+        return Err(
+            "--no-refine cannot be combined with --refine-iters/--refine-top/--score".into()
+        );
     }
     Ok(a)
 }
@@ -83,9 +133,20 @@ fn json(seed: u64, r: &GraspResponse) -> serde_json::Value {
         "best_vertices": bits(r.best_vertices.as_flattened()),
         "variant": r.variant,
         "warnings": r.warnings,
+        "refine": [r.refine_iters, r.refine_top, r.score],
         "candidates": r.candidates[..n]
             .iter()
-            .map(|c| serde_json::json!([c.part, c.sample, c.e.to_bits(), bits(&c.grasp)]))
+            .map(|c| {
+                serde_json::json!([
+                    c.part,
+                    c.sample,
+                    c.e.to_bits(),
+                    bits(&c.grasp),
+                    c.refined,
+                    c.penetration.to_bits(),
+                    c.contact.to_bits()
+                ])
+            })
             .collect::<Vec<_>>(),
         "part_status": &r.part_status[..parts],
         "part_points": &r.part_points[..parts],
@@ -111,6 +172,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
             r.seed = seed;
             r.samples_per_part = a.samples;
+            a.refine.set(r);
         })?;
         let rtt = t0.elapsed();
         if a.json {
@@ -119,12 +181,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let part = obj.part_labels.get(reply.best_part as usize).copied().unwrap_or("?");
         println!(
-            "seed {seed}: grasp on `{part}` (sample {}, E = {:.3}) wrist at {:?} m; model {}; engine {} µs, round trip {} µs",
+            "seed {seed}: grasp on `{part}` (sample {}, E = {:.3}) wrist at {:?} m; model {}; refine {} iterations, top {}; engine {} µs (refine {} µs), round trip {} µs",
             reply.best_sample,
             reply.best_e,
             reply.best_joints[0],
             read_str(&reply.model_id).unwrap_or("?"),
-            reply.timings_us[6],
+            reply.refine_iters,
+            reply.refine_top,
+            reply.timings_us[timing::ENGINE_TOTAL],
+            reply.timings_us[timing::REFINE],
             rtt.as_micros()
         );
     }

@@ -100,7 +100,7 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
             Ok(r) if Status::from_code(r.status) == Status::Busy => busy += 1,
             Ok(r) => {
                 answered += 1;
-                engine_us += r.timings_us[6] as u64;
+                engine_us += r.timings_us[partdex::ipc::types::timing::ENGINE_TOTAL] as u64;
                 first.get_or_insert(t0.elapsed());
                 // parts whose label the bank does not know report 0 points
                 let unknown = partdex::ipc::types::part_status::UNKNOWN_LABEL;

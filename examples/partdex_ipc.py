@@ -10,7 +10,7 @@ structure's size, alignment and field offsets are checked against the Rust value
 import ctypes
 import enum
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 MAX_POINTS = 8192
 MAX_PARTS = 16
 MAX_SAMPLES = 8
@@ -19,12 +19,32 @@ N_VERTS = 778
 LABEL_BYTES = 32
 ERROR_BYTES = 128
 MODEL_ID_BYTES = 64
+REFINE_DEFAULT = 0
+REFINE_OFF = 1
+REFINE_EXPLICIT = 2
+SCORE_CONSISTENCY = 0
+SCORE_PENETRATION_AWARE = 1
+MAX_REFINE_ITERS = 64
+DEFAULT_REFINE_ITERS = 8
+DEFAULT_REFINE_TOP = 4
+DEFAULT_SCORE = 0
 ADMIN_RELOAD = 1
 ADMIN_OK = 0
 ADMIN_UNKNOWN_COMMAND = 1
 ADMIN_NOT_CONFIGURED = 2
 ADMIN_FAILED = 3
 ADMIN_SCHEMA_MISMATCH = 4
+# `GraspResponse.timings_us` entries (µs) by index (`partdex::ipc::types::timing`).
+TIMINGS = ["validate", "resample", "encode", "context", "denoise", "select", "refine", "engine_total", "daemon_total"]
+TIMING_VALIDATE = 0
+TIMING_RESAMPLE = 1
+TIMING_ENCODE = 2
+TIMING_CONTEXT = 3
+TIMING_DENOISE = 4
+TIMING_SELECT = 5
+TIMING_REFINE = 6
+TIMING_ENGINE_TOTAL = 7
+TIMING_DAEMON_TOTAL = 8
 DEFAULT_PREFIX = "partdex"
 
 
@@ -82,7 +102,7 @@ def _check(cls, size, align, offsets):
 
 
 class GraspRequest(ctypes.Structure):
-    """`partdex::GraspRequest.v2`: 115312 bytes, alignment 8."""
+    """`partdex::GraspRequest.v3`: 115320 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -94,20 +114,25 @@ class GraspRequest(ctypes.Structure):
         ("n_parts", ctypes.c_uint32),  # offset 36
         ("lambda", ctypes.c_float),  # offset 40
         ("min_part_points", ctypes.c_uint32),  # offset 44
-        ("category", ctypes.c_uint8 * 32),  # offset 48
-        ("task", ctypes.c_uint8 * 32),  # offset 80
-        ("part_labels", ctypes.c_uint8 * 32 * 16),  # offset 112
-        ("points", ctypes.c_float * 3 * 8192),  # offset 624
-        ("part_mask", ctypes.c_uint16 * 8192),  # offset 98928
+        ("refine", ctypes.c_uint8),  # offset 48
+        ("score", ctypes.c_uint8),  # offset 49
+        ("refine_iters", ctypes.c_uint16),  # offset 50
+        ("refine_top", ctypes.c_uint16),  # offset 52
+        ("reserved", ctypes.c_uint16),  # offset 54
+        ("category", ctypes.c_uint8 * 32),  # offset 56
+        ("task", ctypes.c_uint8 * 32),  # offset 88
+        ("part_labels", ctypes.c_uint8 * 32 * 16),  # offset 120
+        ("points", ctypes.c_float * 3 * 8192),  # offset 632
+        ("part_mask", ctypes.c_uint16 * 8192),  # offset 98936
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspRequest.v2"
+        return "partdex::GraspRequest.v3"
 
 
-_check(GraspRequest, 115312, 8, [
+_check(GraspRequest, 115320, 8, [
     ("schema_version", 0),
     ("n_points", 4),
     ("client_id", 8),
@@ -117,40 +142,51 @@ _check(GraspRequest, 115312, 8, [
     ("n_parts", 36),
     ("lambda", 40),
     ("min_part_points", 44),
-    ("category", 48),
-    ("task", 80),
-    ("part_labels", 112),
-    ("points", 624),
-    ("part_mask", 98928),
+    ("refine", 48),
+    ("score", 49),
+    ("refine_iters", 50),
+    ("refine_top", 52),
+    ("reserved", 54),
+    ("category", 56),
+    ("task", 88),
+    ("part_labels", 120),
+    ("points", 632),
+    ("part_mask", 98936),
 ])
 
 
 class CandidateEntry(ctypes.Structure):
-    """`partdex::CandidateEntry.v2`: 252 bytes, alignment 4."""
+    """`partdex::CandidateEntry.v3`: 264 bytes, alignment 4."""
 
     _fields_ = [
         ("part", ctypes.c_uint16),  # offset 0
         ("sample", ctypes.c_uint16),  # offset 2
         ("e", ctypes.c_float),  # offset 4
         ("grasp", ctypes.c_float * 61),  # offset 8
+        ("refined", ctypes.c_uint32),  # offset 252
+        ("penetration", ctypes.c_float),  # offset 256
+        ("contact", ctypes.c_float),  # offset 260
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::CandidateEntry.v2"
+        return "partdex::CandidateEntry.v3"
 
 
-_check(CandidateEntry, 252, 4, [
+_check(CandidateEntry, 264, 4, [
     ("part", 0),
     ("sample", 2),
     ("e", 4),
     ("grasp", 8),
+    ("refined", 252),
+    ("penetration", 256),
+    ("contact", 260),
 ])
 
 
 class GraspResponse(ctypes.Structure):
-    """`partdex::GraspResponse.v2`: 26336 bytes, alignment 8."""
+    """`partdex::GraspResponse.v3`: 27112 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -161,31 +197,34 @@ class GraspResponse(ctypes.Structure):
         ("queue_position", ctypes.c_uint32),  # offset 32
         ("queue_us", ctypes.c_uint32),  # offset 36
         ("warnings", ctypes.c_uint32),  # offset 40
-        ("reserved", ctypes.c_uint32),  # offset 44
-        ("error", ctypes.c_uint8 * 128),  # offset 48
-        ("model_id", ctypes.c_uint8 * 64),  # offset 176
-        ("best_part", ctypes.c_uint32),  # offset 240
-        ("best_sample", ctypes.c_uint32),  # offset 244
-        ("best_e", ctypes.c_float),  # offset 248
-        ("n_candidates", ctypes.c_uint32),  # offset 252
-        ("best_grasp", ctypes.c_float * 61),  # offset 256
-        ("variant", ctypes.c_uint32),  # offset 500
-        ("best_joints", ctypes.c_float * 3 * 21),  # offset 504
-        ("best_vertices", ctypes.c_float * 3 * 778),  # offset 756
-        ("candidates", CandidateEntry * 64),  # offset 10092
-        ("n_parts", ctypes.c_uint32),  # offset 26220
-        ("part_status", ctypes.c_uint8 * 16),  # offset 26224
-        ("part_points", ctypes.c_uint32 * 16),  # offset 26240
-        ("timings_us", ctypes.c_uint32 * 8),  # offset 26304
+        ("refine_iters", ctypes.c_uint16),  # offset 44
+        ("refine_top", ctypes.c_uint16),  # offset 46
+        ("score", ctypes.c_uint8),  # offset 48
+        ("reserved", ctypes.c_uint8 * 3),  # offset 49
+        ("error", ctypes.c_uint8 * 128),  # offset 52
+        ("model_id", ctypes.c_uint8 * 64),  # offset 180
+        ("best_part", ctypes.c_uint32),  # offset 244
+        ("best_sample", ctypes.c_uint32),  # offset 248
+        ("best_e", ctypes.c_float),  # offset 252
+        ("n_candidates", ctypes.c_uint32),  # offset 256
+        ("best_grasp", ctypes.c_float * 61),  # offset 260
+        ("variant", ctypes.c_uint32),  # offset 504
+        ("best_joints", ctypes.c_float * 3 * 21),  # offset 508
+        ("best_vertices", ctypes.c_float * 3 * 778),  # offset 760
+        ("candidates", CandidateEntry * 64),  # offset 10096
+        ("n_parts", ctypes.c_uint32),  # offset 26992
+        ("part_status", ctypes.c_uint8 * 16),  # offset 26996
+        ("part_points", ctypes.c_uint32 * 16),  # offset 27012
+        ("timings_us", ctypes.c_uint32 * 9),  # offset 27076
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspResponse.v2"
+        return "partdex::GraspResponse.v3"
 
 
-_check(GraspResponse, 26336, 8, [
+_check(GraspResponse, 27112, 8, [
     ("schema_version", 0),
     ("status", 4),
     ("client_id", 8),
@@ -194,27 +233,30 @@ _check(GraspResponse, 26336, 8, [
     ("queue_position", 32),
     ("queue_us", 36),
     ("warnings", 40),
-    ("reserved", 44),
-    ("error", 48),
-    ("model_id", 176),
-    ("best_part", 240),
-    ("best_sample", 244),
-    ("best_e", 248),
-    ("n_candidates", 252),
-    ("best_grasp", 256),
-    ("variant", 500),
-    ("best_joints", 504),
-    ("best_vertices", 756),
-    ("candidates", 10092),
-    ("n_parts", 26220),
-    ("part_status", 26224),
-    ("part_points", 26240),
-    ("timings_us", 26304),
+    ("refine_iters", 44),
+    ("refine_top", 46),
+    ("score", 48),
+    ("reserved", 49),
+    ("error", 52),
+    ("model_id", 180),
+    ("best_part", 244),
+    ("best_sample", 248),
+    ("best_e", 252),
+    ("n_candidates", 256),
+    ("best_grasp", 260),
+    ("variant", 504),
+    ("best_joints", 508),
+    ("best_vertices", 760),
+    ("candidates", 10096),
+    ("n_parts", 26992),
+    ("part_status", 26996),
+    ("part_points", 27012),
+    ("timings_us", 27076),
 ])
 
 
 class Health(ctypes.Structure):
-    """`partdex::Health.v2`: 272 bytes, alignment 8."""
+    """`partdex::Health.v3`: 272 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -237,7 +279,7 @@ class Health(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::Health.v2"
+        return "partdex::Health.v3"
 
 
 _check(Health, 272, 8, [
@@ -260,7 +302,7 @@ _check(Health, 272, 8, [
 
 
 class AdminRequest(ctypes.Structure):
-    """`partdex::AdminRequest.v2`: 8 bytes, alignment 4."""
+    """`partdex::AdminRequest.v3`: 8 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -270,7 +312,7 @@ class AdminRequest(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminRequest.v2"
+        return "partdex::AdminRequest.v3"
 
 
 _check(AdminRequest, 8, 4, [
@@ -280,7 +322,7 @@ _check(AdminRequest, 8, 4, [
 
 
 class AdminResponse(ctypes.Structure):
-    """`partdex::AdminResponse.v2`: 200 bytes, alignment 4."""
+    """`partdex::AdminResponse.v3`: 200 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -292,7 +334,7 @@ class AdminResponse(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminResponse.v2"
+        return "partdex::AdminResponse.v3"
 
 
 _check(AdminResponse, 200, 4, [

@@ -115,6 +115,47 @@ fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
 }
 
 #[test]
+fn once_reports_the_refinement_its_flags_choose() {
+    use serde_json::json;
+    let report = |args: &[&str]| -> serde_json::Value {
+        let o = once_mug_use(&[&["--samples", "2"], args].concat());
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let d = partdex::engine::RefineOptions::DEFAULT;
+    let cases = [
+        (vec![], json!({"iters": d.iters, "top": d.top, "score": "consistency"})),
+        (vec!["--no-refine"], json!({"iters": 0, "top": 0, "score": "consistency"})),
+        (
+            vec!["--refine-iters", "3", "--refine-top", "1", "--score", "penetration-aware"],
+            json!({"iters": 3, "top": 1, "score": "penetration-aware"}),
+        ),
+    ];
+    for (args, refine) in cases {
+        let v = report(&args);
+        assert_eq!(v["refine"], refine, "{args:?}");
+        assert!(v["timings_us"]["refine"].is_u64(), "{}", v["timings_us"]);
+        let iters = refine["iters"].as_u64().unwrap();
+        let mut all = v["candidates"].as_array().unwrap().clone();
+        all.push(v["best"].clone());
+        for c in &all {
+            // a measure is metres, or null when not measured (the engine's −1)
+            let measure = |k: &str| c[k].is_null() || c[k].as_f64().is_some_and(|m| m >= 0.0);
+            assert!(measure("penetration_m") && measure("contact_m"), "{c}");
+            assert!(c["refined"].as_u64().is_some_and(|n| n <= iters), "{c}");
+            if iters == 0 && refine["score"] == "consistency" {
+                assert_eq!((&c["refined"], &c["penetration_m"]), (&json!(0), &json!(null)), "{c}");
+            }
+        }
+    }
+    let over = (partdex::engine::request::MAX_REFINE_ITERS + 1).to_string();
+    let o = once_mug_use(&["--refine-iters", &over]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("refine"));
+    let o = once_mug_use(&["--no-refine", "--refine-top", "2"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--no-refine"));
+}
+
+#[test]
 fn once_refuses_bad_input_with_a_message() {
     let run = |args: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
@@ -166,6 +207,8 @@ fn bench_prints_a_table_and_json() {
                 "1",
                 "--threads-list",
                 "1,2",
+                "--refine",
+                "off,2:1",
                 "--object",
             ])
             .arg(&obj)
@@ -187,17 +230,27 @@ fn bench_prints_a_table_and_json() {
     assert!(
         t.contains("| threads | parts | samples |")
             && t.contains("p99 ms")
+            && t.contains("refine p50 | refine % of p50 |")
             && t.contains("kernels"),
         "{t}"
     );
-    assert_eq!(t.lines().filter(|l| l.starts_with("| 1 |") || l.starts_with("| 2 |")).count(), 4);
+    // threads × sweep × refinement, the refinement settings of a configuration side by side
+    assert_eq!(t.lines().filter(|l| l.starts_with("| 1 |") || l.starts_with("| 2 |")).count(), 8);
+    assert!(t.contains("| 1 | 1 | 1 | 1 | off |") && t.contains("| 1 | 1 | 1 | 1 | 2:1 |"), "{t}");
     let j = base(true);
     assert!(j.status.success());
     let v: serde_json::Value = serde_json::from_slice(&j.stdout).unwrap();
     let rows = v["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 4);
+    assert_eq!(rows.len(), 8);
     assert!(rows.iter().all(|r| r["reps"] == 2 && r["total_ms"]["p50"].as_f64().unwrap() > 0.0));
-    assert_eq!(rows[1]["parts"], 3);
+    assert!(rows.iter().all(|r| r["refine_ms"]["p50"].as_f64().is_some()));
+    let refine = |r: &serde_json::Value| (r["refine"].clone(), r["refine_iters"].clone());
+    assert_eq!(refine(&rows[0]), (serde_json::json!("off"), serde_json::json!(0)));
+    assert_eq!(refine(&rows[1]), (serde_json::json!("2:1"), serde_json::json!(2)));
+    assert_eq!(
+        (&rows[1]["parts"], &rows[2]["parts"]),
+        (&serde_json::json!(1), &serde_json::json!(3))
+    );
     assert_eq!(v["machine"]["model"], "tiny-synth-s1");
 }
 

@@ -1,8 +1,10 @@
 //! Property test of IPC request decoding: arbitrary `GraspRequest` contents (counts, strings,
-//! points, masks, parameters — valid ones mutated field by field, and wholly random ones) go
+//! points, masks, parameters, refinement options — valid ones mutated field by field, and
+//! wholly random ones) go
 //! through `convert::with_request` and the engine exactly as the daemon does. Nothing may panic;
 //! every request is either refused with a status and a non-empty error text, or answered, and
-//! an answered one borrowed exactly what the counts say.
+//! an answered one borrowed exactly what the counts say and the refinement options the request's
+//! fields say (a bad option is refused `BadParameter` before the engine).
 
 mod common;
 
@@ -44,6 +46,7 @@ enum Edit {
     Samples(u32),
     Lambda(f32),
     MinPoints(u32),
+    Refine { mode: u8, score: u8, iters: u16, top: u16 },
     Byte { field: u8, index: usize, value: u8 },
     Point { index: usize, axis: usize, value: f32 },
     Mask { index: usize, value: u16 },
@@ -65,6 +68,13 @@ fn edit() -> impl Strategy<Value = Edit> {
         prop_oneof![any::<u32>(), 0u32..12].prop_map(Edit::Samples),
         f32s.clone().prop_map(Edit::Lambda),
         any::<u32>().prop_map(Edit::MinPoints),
+        (
+            prop_oneof![0u8..4, any::<u8>()],
+            prop_oneof![0u8..3, any::<u8>()],
+            prop_oneof![0u16..3, 60u16..70, any::<u16>()],
+            prop_oneof![0u16..3, any::<u16>()],
+        )
+            .prop_map(|(mode, score, iters, top)| Edit::Refine { mode, score, iters, top }),
         (0u8..18, 0usize..32, any::<u8>()).prop_map(|(field, index, value)| Edit::Byte {
             field,
             index,
@@ -87,6 +97,9 @@ fn apply(r: &mut GraspRequest, e: &Edit) {
         Edit::Samples(v) => r.samples_per_part = v,
         Edit::Lambda(v) => r.lambda = v,
         Edit::MinPoints(v) => r.min_part_points = v,
+        Edit::Refine { mode, score, iters, top } => {
+            (r.refine, r.score, r.refine_iters, r.refine_top) = (mode, score, iters, top)
+        }
         Edit::Byte { field, index, value } => match field {
             0 => r.category[index] = value,
             1 => r.task[index] = value,
@@ -107,22 +120,31 @@ fn answer(engine: &mut Engine, r: &GraspRequest) {
         assert_eq!(q.part_mask.len(), r.n_points as usize);
         assert_eq!(q.part_labels.len(), r.n_parts as usize);
         assert!(q.points.len() <= MAX_POINTS && q.part_labels.len() <= MAX_PARTS);
-        engine.infer(q, &mut resp)
+        assert_eq!(Ok(q.refine), convert::refine_options(r));
+        (q.refine, engine.infer(q, &mut resp))
     });
     match decoded {
-        Ok(Ok(())) => {
-            convert::succeed(&mut out, &resp);
+        Ok((refine, Ok(()))) => {
+            convert::succeed(&mut out, &refine, &resp);
             assert_eq!(Status::from_code(out.status), Status::Ok);
             assert!(out.n_candidates >= 1);
             assert!(out.best_grasp.iter().all(|x| x.is_finite()));
+            assert_eq!(out.refine_in_force(), Some(refine));
+            let n = out.n_candidates as usize;
+            assert!(out.candidates[..n].iter().all(|c| c.refined as usize <= refine.iters));
         }
-        Ok(Err(e)) => {
+        Ok((_, Err(e))) => {
             convert::fail(&mut out, &e, &resp);
             assert_ne!(Status::from_code(out.status), Status::Ok);
         }
         Err(refusal) => {
             convert::refuse(&mut out, &refusal);
             assert_ne!(Status::from_code(out.status), Status::Ok);
+            if let Err(bad) = convert::refine_options(r) {
+                // a bad option is refused as such (unless an earlier field already was)
+                assert!(refusal == bad || refusal.status != Status::BadParameter, "{refusal}");
+                assert_eq!(bad.status, Status::BadParameter);
+            }
         }
     }
     if out.status != Status::Ok.code() {
@@ -158,6 +180,7 @@ proptest! {
         samples in any::<u32>(),
         lambda in any::<f32>(),
         min_points in any::<u32>(),
+        refine in any::<(u8, u8, u16, u16)>(),
         labels in prop::collection::vec(any::<u8>(), 32 * 18),
     ) {
         let mut r = zeroed::<GraspRequest>();
@@ -167,6 +190,7 @@ proptest! {
         r.samples_per_part = samples;
         r.lambda = lambda;
         r.min_part_points = min_points;
+        (r.refine, r.score, r.refine_iters, r.refine_top) = refine;
         r.category.copy_from_slice(&labels[..32]);
         r.task.copy_from_slice(&labels[32..64]);
         for (i, l) in r.part_labels.iter_mut().enumerate() {

@@ -1,7 +1,8 @@
 //! The real `partdex-infer serve` binary as a child process, talked to from this process over
 //! iceoryx2: bit-equal answers to the in-process engine for every sample object, concurrent
 //! clients, a client killed mid-request, a daemon killed and restarted, every bad request
-//! answered with its status, and the heartbeat's served count.
+//! answered with its status, the refinement options carried to the engine (and bad ones
+//! refused), and the heartbeat's served count.
 
 mod common;
 
@@ -9,6 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::daemon::{default_files, objects, prefix, serial, spawn, tiny_files};
+use partdex::engine::{RefineOptions, Score};
 use partdex::files::load_engine;
 use partdex::ipc::types::{read_str, write_str, GraspRequest, Status, MAX_POINTS, SCHEMA_VERSION};
 use partdex::ipc::{Client, ClientError};
@@ -50,7 +52,7 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
             part_labels: &labels,
             points: &pc.points,
             part_mask: &mask,
-            refine: partdex::engine::RefineOptions::OFF,
+            refine: RefineOptions::DEFAULT, // what refine = 0 means over IPC
         };
         eng.infer(&req, &mut resp).unwrap();
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -58,6 +60,10 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
         for (a, b) in reply.candidates.iter().zip(&resp.candidates) {
             assert_eq!((a.part, a.sample, a.e.to_bits()), (b.part, b.sample, b.e.to_bits()));
             assert_eq!(bits(&a.grasp), bits(&b.grasp), "{}", path.display());
+            assert_eq!(
+                (a.refined, a.penetration.to_bits(), a.contact.to_bits()),
+                (b.refined.into(), b.penetration.to_bits(), b.contact.to_bits())
+            );
         }
         let best = resp.best_candidate().unwrap();
         assert_eq!((reply.best_part, reply.best_sample), (best.part as u32, best.sample as u32));
@@ -115,6 +121,7 @@ fn concurrent_clients_lose_nothing_and_mix_nothing_up() {
             q.seed = s.2;
             q.samples_per_part = 1;
             q.lambda = partdex::engine::request::DEFAULT_LAMBDA; // what lambda = 0 means over IPC
+            q.refine = RefineOptions::DEFAULT; // and refine = 0
             eng.infer(&q, &mut resp).unwrap();
             assert_eq!(resp.best_candidate().unwrap().grasp[0].to_bits(), s.1, "seed {}", s.2);
         }
@@ -355,4 +362,94 @@ fn plausibility_warnings_reach_the_controller() {
     let w = ask(0.3);
     assert_ne!(w & warning::OFF_CENTRE, 0, "warnings {w:#x}");
     assert_ne!(w & warning::NO_CONTACT, 0, "warnings {w:#x}");
+}
+
+/// The daemon's answer to the tiny request (seed 4, 2 samples per part) with `set` applied,
+/// checked against the in-process engine given `want`: the same candidates bit for bit (their
+/// refinement counts and measures included), and `want` echoed as the options in force.
+fn refined_answer(
+    client: &Client,
+    eng: &mut partdex::engine::Engine,
+    set: impl Fn(&mut GraspRequest),
+    want: RefineOptions,
+) -> Vec<(u32, f32, f32)> {
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let reply = client
+        .call(T, |r| {
+            tiny_request(r, &req, 4);
+            r.samples_per_part = 2;
+            set(r);
+        })
+        .unwrap_or_else(|e| panic!("{want:?}: {e}"));
+    assert_eq!(reply.refine_in_force(), Some(want));
+    let mut q = req.request();
+    (q.seed, q.samples_per_part, q.refine) = (4, 2, want);
+    q.lambda = partdex::engine::request::DEFAULT_LAMBDA;
+    let mut resp = eng.response();
+    eng.infer(&q, &mut resp).unwrap();
+    let got = &reply.candidates[..reply.n_candidates as usize];
+    assert_eq!(got.len(), resp.candidates.len());
+    for (a, b) in got.iter().zip(&resp.candidates) {
+        let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!((a.part, a.sample, bits(&a.grasp)), (b.part, b.sample, bits(&b.grasp)));
+        assert_eq!(
+            (a.refined, a.e.to_bits(), a.penetration.to_bits(), a.contact.to_bits()),
+            (b.refined.into(), b.e.to_bits(), b.penetration.to_bits(), b.contact.to_bits())
+        );
+    }
+    got.iter().map(|c| (c.refined, c.penetration, c.contact)).collect()
+}
+
+#[test]
+fn refinement_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
+    let _serial = serial();
+    let files = tiny_files();
+    let p = prefix("refine");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let mut eng = load_engine(&files).unwrap();
+    // off: nothing refined, nothing measured
+    let off = refined_answer(&client, &mut eng, |r| r.set_refine_off(), RefineOptions::OFF);
+    assert_eq!(off.len(), 6);
+    assert!(off.iter().all(|&c| c == (0, -1.0, -1.0)), "{off:?}");
+    // default (the fill's zeros) and explicit options: what the engine does with them, and
+    // never more iterations or refined candidates than asked for
+    let explicit = RefineOptions { iters: 2, top: 1, score: Score::PenetrationAware };
+    for (set, want) in [
+        (
+            Box::new(|_: &mut GraspRequest| {}) as Box<dyn Fn(&mut GraspRequest)>,
+            RefineOptions::DEFAULT,
+        ),
+        (Box::new(move |r: &mut GraspRequest| r.set_refine(explicit)), explicit),
+    ] {
+        let got = refined_answer(&client, &mut eng, set, want);
+        assert!(got.iter().all(|c| c.0 as usize <= want.iters), "{want:?}: {got:?}");
+        assert!(got.iter().filter(|c| c.0 > 0).count() <= want.top, "{want:?}: {got:?}");
+    }
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    const MAX: usize = partdex::engine::request::MAX_REFINE_ITERS;
+    type Edit = fn(&mut GraspRequest);
+    let bad: [(Edit, String); 4] = [
+        (|r| r.refine = 7, "refine is not 0 (default), 1 (off) or 2".into()),
+        (
+            |r| (r.refine, r.refine_iters) = (2, MAX as u16 + 1),
+            format!("refine_iters exceeds {MAX}"),
+        ),
+        (|r| (r.refine, r.score) = (2, 9), "score is not 0 (consistency) or 1".into()),
+        (|r| r.refine_top = 3, "refine_top must be 0 unless refine is 2".into()),
+    ];
+    for (edit, text) in &bad {
+        match client.call(T, |r| {
+            tiny_request(r, &req, 4);
+            edit(r);
+        }) {
+            Err(ClientError::Status { status: Status::BadParameter, message }) => {
+                assert!(
+                    message.starts_with(text.as_str()),
+                    "{message:?} does not start with {text:?}"
+                )
+            }
+            other => panic!("{text}: expected BadParameter, got {other:?}"),
+        }
+    }
 }

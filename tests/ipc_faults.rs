@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use common::daemon::{default_files, prefix, serial, spawn, spawn_with, tiny_files};
 use partdex::files::load_engine;
-use partdex::ipc::types::{GraspRequest, Status};
+use partdex::ipc::types::{timing, GraspRequest, Status};
 use partdex::ipc::{Client, ClientError};
 use partdex::ply::PointCloud;
 
@@ -31,6 +31,8 @@ fn fill(r: &mut GraspRequest, pc: &PointCloud, task: &str, seed: u64, samples: u
     assert!(Client::fill_cloud(r, &cat, task, &labels, &pc.points, &mask));
     r.seed = seed;
     r.samples_per_part = samples;
+    // the unrefined pipeline, as the in-process requests these answers are compared with
+    r.set_refine_off();
 }
 
 /// Fill `r` with the tiny fixture's request (mug, use) under `seed`, `samples` per part.
@@ -227,7 +229,7 @@ fn requests_are_answered_first_come_first_served_across_clients() {
                         reply.queue_position,
                         t.elapsed(),
                         t0.elapsed(),
-                        reply.timings_us[6],
+                        reply.timings_us[timing::ENGINE_TOTAL],
                     ));
                 }
                 seen
@@ -492,7 +494,7 @@ fn the_heartbeat_keeps_its_period_during_a_long_request() {
         let worker = s.spawn(|| {
             let client = Client::connect(&p, T).expect("connect");
             go.wait();
-            client.call(T, heavy).map(|r| r.timings_us[6])
+            client.call(T, heavy).map(|r| r.timings_us[timing::ENGINE_TOTAL])
         });
         go.wait();
         // well inside the 0.25-0.5 s request: the heartbeat is fresh and says it is working

@@ -24,14 +24,20 @@ fn the_committed_python_layouts_equal_the_generators_output() {
     // version, and checks its layout
     let v = partdex::ipc::types::SCHEMA_VERSION;
     assert!(now.contains(&format!("\nSCHEMA_VERSION = {v}\n")));
-    for name in
-        ["GraspRequest", "GraspResponse", "CandidateEntry", "Health", "AdminRequest", "AdminResponse"]
-    {
+    for name in [
+        "GraspRequest",
+        "GraspResponse",
+        "CandidateEntry",
+        "Health",
+        "AdminRequest",
+        "AdminResponse",
+    ] {
         assert!(now.contains(&format!("return \"partdex::{name}.v{v}\"")), "{name}");
         assert!(now.contains(&format!("_check({name}, ")), "{name}");
     }
     // and the refinement codes and the timing indices a controller needs (docs/IPC.md)
-    for line in ["REFINE_OFF = 1", "REFINE_EXPLICIT = 2", "TIMING_REFINE = 6", "TIMING_ENGINE_TOTAL = 7"]
+    for line in
+        ["REFINE_OFF = 1", "REFINE_EXPLICIT = 2", "TIMING_REFINE = 6", "TIMING_ENGINE_TOTAL = 7"]
     {
         assert!(now.contains(&format!("\n{line}\n")), "{line}");
     }

@@ -12,7 +12,8 @@ cargo build --release --quiet --bin partdex-infer
 bin=target/release/partdex-infer
 for round in 1 2; do
   for storage in f32 bf16; do
-    PARTDEX_LOG=error $bin bench --weights synth:paper-minilm:0 --storage $storage --sweep "$sweep" --reps "$reps" --warmup 1 --json > "$out/rust-$storage-$round.json"
+    # --refine off: the baselines run the paper's pipeline, which has no refinement stage
+    PARTDEX_LOG=error $bin bench --weights synth:paper-minilm:0 --storage $storage --sweep "$sweep" --refine off --reps "$reps" --warmup 1 --json > "$out/rust-$storage-$round.json"
   done
   $py tools/bench_torch.py --mode best --compile --sweep "$sweep" --reps "$reps" --json > "$out/best-$round.json"
   $py tools/bench_torch.py --mode reference --sweep "$sweep" --reps "$(( reps < 3 ? reps : 3 ))" --json > "$out/reference-$round.json"

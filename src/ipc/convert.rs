@@ -139,7 +139,12 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
 /// option field set (non-zero) while the mode is "default" or "off", where it would be ignored.
 pub fn refine_options(r: &GraspRequest) -> Result<RefineOptions, Refusal> {
     let bad = |field, reason, limit| {
-        Err(Refusal { status: Status::BadParameter, field: RequestField::Named(field), reason, limit })
+        Err(Refusal {
+            status: Status::BadParameter,
+            field: RequestField::Named(field),
+            reason,
+            limit,
+        })
     };
     let fixed = match r.refine {
         refine_mode::DEFAULT => RefineOptions::DEFAULT,
@@ -347,17 +352,18 @@ mod tests {
 
     #[test]
     fn invalid_refinement_options_are_refused_naming_the_field() {
+        const OVER: u16 = MAX_REFINE_ITERS as u16 + 1;
+        let over = format!("refine_iters exceeds {MAX_REFINE_ITERS}");
         type Edit = fn(&mut GraspRequest);
         let cases: [(Edit, &str); 7] = [
             (|r| r.refine = 3, "refine is not 0 (default), 1 (off) or 2"),
             (|r| (r.refine, r.score) = (2, 2), "score is not 0 (consistency) or 1"),
-            (|r| (r.refine, r.refine_iters) = (2, 65), "refine_iters exceeds 64"),
-            (|r| (r.refine, r.refine_iters) = (2, u16::MAX), "refine_iters exceeds 64"),
+            (|r| (r.refine, r.refine_iters) = (2, OVER), &over),
+            (|r| (r.refine, r.refine_iters) = (2, u16::MAX), &over),
             (|r| r.refine_iters = 8, "refine_iters must be 0 unless refine is 2"),
             (|r| (r.refine, r.refine_top) = (1, 4), "refine_top must be 0 unless refine is 2"),
             (|r| r.score = 1, "score must be 0 unless refine is 2"),
         ];
-        assert_eq!(MAX_REFINE_ITERS, 64, "the expected texts above name the limit");
         for (edit, text) in cases {
             let mut r = request();
             edit(&mut r);

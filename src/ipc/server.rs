@@ -731,7 +731,11 @@ fn respond(
     out.daemon_seq = ports.heartbeat.beat().answered(failed.then_some(&out.error));
     out.queue_position = position;
     out.timings_us[timing::DAEMON_TOTAL] = t0.elapsed().as_micros().min(u32::MAX as u128) as u32;
-    tracing::debug!(status = out.status, engine_us = out.timings_us[timing::ENGINE_TOTAL], "answered");
+    tracing::debug!(
+        status = out.status,
+        engine_us = out.timings_us[timing::ENGINE_TOTAL],
+        "answered"
+    );
     if let Ok(copy) = ports.results.loan_uninit() {
         // SAFETY: GraspResponse is plain old data; the copy writes every byte of the
         // loaned payload before assume_init.

@@ -1,7 +1,8 @@
 """The Python controller (examples/controller.py, iceoryx2's Python binding) against the real
 daemon binary with the tiny fixture model: its answers are bit-equal to the Rust client's
-(examples/controller.rs --json) for the same objects and seeds, bad requests get their status and
-error text, and a daemon that is not there (or dies) is reported quickly.
+(examples/controller.rs --json) for the same objects, seeds and refinement options, the options
+reach the engine (the reply's options in force; nothing refined with refinement off), bad requests
+get their status and error text, and a daemon that is not there (or dies) is reported quickly.
 
 Needs target/release/partdex-infer and target/release/examples/controller (`cargo test --release
 --workspace` builds both; .ci/run runs it first). Without them the tests are skipped, except
@@ -87,19 +88,31 @@ def as_json(seed, r):
         "best_sample": r.best_sample, "best_e": f32_bits(r.best_e),
         "best_grasp": _bits(r.best_grasp), "best_joints": _bits(r.best_joints),
         "best_vertices": _bits(r.best_vertices), "variant": r.variant, "warnings": r.warnings,
-        "candidates": [[c.part, c.sample, f32_bits(c.e), _bits(c.grasp)]
+        "refine": [r.refine_iters, r.refine_top, r.score],
+        "candidates": [[c.part, c.sample, f32_bits(c.e), _bits(c.grasp), c.refined,
+                        f32_bits(c.penetration), f32_bits(c.contact)]
                        for c in r.candidates[:n]],
         "part_status": list(r.part_status[:parts]), "part_points": list(r.part_points[:parts]),
     }
 
 
+# (the Rust controller's flags, the Python controller's `refine`) for the same request
+REFINES = [
+    ([], None),
+    (["--no-refine"], ctl.OFF),
+    (["--refine-iters", "2", "--refine-top", "1", "--score", "penetration-aware"],
+     ctl.Refine(2, 1, ipc.SCORE_PENETRATION_AWARE)),
+]
+
+
 @pytest.mark.parametrize("obj", OBJECTS)
-def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj):
+@pytest.mark.parametrize("flags, refine", REFINES)
+def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj, flags, refine):
     prefix, c = daemon
     seeds, samples = 3, 2
     rust = subprocess.run(
         [str(RUST_CONTROLLER), obj, "use", "--prefix", prefix, "--seed", "0",
-         "--seeds", str(seeds), "--samples", str(samples), "--json"],
+         "--seeds", str(seeds), "--samples", str(samples), "--json", *flags],
         cwd=ROOT, capture_output=True, text=True, timeout=120, check=True,
     )
     expected = [json.loads(line) for line in rust.stdout.splitlines()]
@@ -108,11 +121,33 @@ def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj):
     assert (category, labels) == ("mug", ["body", "handle", "rim", "base"])
     for want in expected:
         got = as_json(want["seed"], c.call(category, "use", labels, points, mask,
-                                           seed=want["seed"], samples=samples))
+                                           seed=want["seed"], samples=samples, refine=refine))
         assert got["status"] == ipc.Status.Ok and got["model_id"] == "tiny-synth-s1"
         assert len(got["candidates"]) == 3 * samples  # body, handle, rim (base: no description)
         assert got == want, f"{obj} seed {want['seed']}"
     assert c.discarded == 0
+
+
+def test_the_refinement_options_reach_the_engine(daemon):
+    _, c = daemon
+    category, labels, points, mask = ctl.read_ply(ROOT / OBJECTS[0])
+    ask = lambda refine: c.call(category, "use", labels, points, mask, seed=5, samples=2,
+                                refine=refine)
+    off = ask(ctl.OFF)
+    assert ctl.refine_in_force(off) == ctl.Refine(0, 0, ipc.SCORE_CONSISTENCY)
+    cands = off.candidates[:off.n_candidates]
+    assert [(x.refined, x.penetration, x.contact) for x in cands] == [(0, -1.0, -1.0)] * 6
+    explicit = ctl.Refine(3, 2, ipc.SCORE_PENETRATION_AWARE)
+    for refine, want in [(None, ctl.DEFAULT_REFINE), (explicit, explicit)]:
+        r = ask(refine)
+        assert ctl.refine_in_force(r) == want  # what the engine ran with
+        cands = r.candidates[:r.n_candidates]
+        assert all(x.refined <= want.iters for x in cands)
+        assert sum(x.refined > 0 for x in cands) <= want.top
+        assert all(x.penetration >= 0 or x.penetration == -1.0 for x in cands)
+    assert (ipc.DEFAULT_REFINE_ITERS, ipc.DEFAULT_REFINE_TOP) != (0, 0)  # default is not off
+    with pytest.raises(ValueError):
+        ctl.set_refine(ipc.GraspRequest(), ctl.Refine(1 << 16, 0))
 
 
 def _reply(c, edit):
@@ -133,6 +168,14 @@ def _reply(c, edit):
      "n_parts exceeds 16"),
     (lambda r: setattr(r, "schema_version", 1), ipc.Status.SchemaMismatch,
      "schema_version differs"),
+    (lambda r: setattr(r, "refine", 3), ipc.Status.BadParameter,
+     "refine is not 0 (default), 1 (off) or 2"),
+    (lambda r: ctl.set_refine(r, ctl.Refine(ipc.MAX_REFINE_ITERS + 1, 0)),
+     ipc.Status.BadParameter, f"refine_iters exceeds {ipc.MAX_REFINE_ITERS}"),
+    (lambda r: ctl.set_refine(r, ctl.Refine(1, 1, 7)), ipc.Status.BadParameter,
+     "score is not 0 (consistency) or 1"),
+    (lambda r: setattr(r, "refine_iters", 4), ipc.Status.BadParameter,
+     "refine_iters must be 0 unless refine is 2"),
 ])
 def test_a_bad_request_gets_its_status_and_error_text(daemon, edit, status, text):
     _, c = daemon

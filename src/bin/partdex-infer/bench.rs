@@ -147,7 +147,10 @@ pub fn markdown(rows: &[BenchRow], header: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{header}\n");
     let _ = writeln!(s, "| threads | parts | samples | cand. | refine | reps | p50 ms | p90 ms | p99 ms | max ms | encode p50 | context p50 | denoise p50 | hand+E p50 | refine p50 | refine % of p50 |");
-    let _ = writeln!(s, "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        s,
+        "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
     for r in rows {
         let mut tot = stage(r, |t| t.total_us);
         let (p50, p90, p99, max) = (
@@ -221,7 +224,8 @@ fn parse_refine(list: &str) -> Result<Vec<(String, RefineOptions)>, String> {
                 "off" => RefineOptions::OFF,
                 "default" => RefineOptions::DEFAULT,
                 _ => {
-                    let bad = || format!("bad refine entry `{e}` (off, default or ITERS:TOP[:SCORE])");
+                    let bad =
+                        || format!("bad refine entry `{e}` (off, default or ITERS:TOP[:SCORE])");
                     let mut f = e.split(':');
                     let mut count = || f.next().and_then(|v| v.trim().parse().ok()).ok_or_else(bad);
                     let (iters, top) = (count()?, count()?);

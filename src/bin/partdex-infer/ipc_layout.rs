@@ -226,7 +226,10 @@ fn constants(out: &mut String) {
     for (name, v) in consts {
         let _ = writeln!(out, "{name} = {v}");
     }
-    let _ = writeln!(out, "# `GraspResponse.timings_us` entries (µs) by index (`partdex::ipc::types::timing`).");
+    let _ = writeln!(
+        out,
+        "# `GraspResponse.timings_us` entries (µs) by index (`partdex::ipc::types::timing`)."
+    );
     let _ = writeln!(out, "TIMINGS = {:?}", timing::NAMES);
     for (i, name) in timing::NAMES.iter().enumerate() {
         let _ = writeln!(out, "TIMING_{} = {i}", name.to_uppercase());
