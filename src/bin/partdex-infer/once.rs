@@ -33,7 +33,7 @@ pub fn score_name(s: Score) -> &'static str {
     }
 }
 
-/// The refinement flags `once` shares with nothing else: unset flags take
+/// `once`'s refinement flags: unset flags take
 /// [`RefineOptions::DEFAULT`]'s values; `--no-refine` is [`RefineOptions::OFF`].
 #[derive(Debug, Clone, clap::Args)]
 pub struct RefineArgs {
