@@ -37,7 +37,7 @@ use solve::Normal;
 pub const REFINE_POINTS: usize = 8192;
 /// Search radius (m) of an object point's nearest hand vertex: deeper points are not seen
 /// (the stand-in's palm is about 32 mm thick, its fingers 15–20 mm).
-pub const HAND_QUERY_M: f32 = 0.016;
+pub const HAND_QUERY_M: f32 = 0.012;
 /// Hand vertices closer than this (m) to the candidate's part before refinement are held on it.
 pub const CONTACT_ATTRACT_M: f32 = 0.01;
 /// Distance (m) within which a held vertex counts as touching (no contact residual).
