@@ -230,6 +230,7 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     let table = String::from_utf8_lossy(&o.stdout).to_string();
     for s in [
         "| split | selection |",
+        "| displace mean (cm) | displace var (cm²) |",
         "| held-out object | consistency |",
         "| held-out object | random part |",
         "| all | ground truth |",
@@ -238,6 +239,8 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     }
     let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!(rep["objects"], 1);
+    let free_fall = rep["displacement_free_fall_cm"].as_f64().unwrap();
+    assert!((free_fall - 11.1).abs() < 0.1, "{free_fall}");
     let rows = rep["rows"].as_array().unwrap();
     let row = |split: &str, sel: &str| {
         rows.iter().find(|r| r["split"] == split && r["selection"] == sel).unwrap().clone()
@@ -252,6 +255,9 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
         }
         assert!(r["penetration_depth_mm"].as_f64().unwrap() >= 0.0);
         assert!(r["penetration_volume_cm3"].as_f64().unwrap() >= 0.0);
+        let d = r["displacement_mean_cm"].as_f64().unwrap();
+        assert!((0.0..=free_fall * 1.001).contains(&d), "{r}");
+        assert!(r["displacement_var_cm2"].as_f64().unwrap() >= 0.0, "{r}");
     }
     // the generator's grasps, measured exactly: on the task's part, touching, shallow
     let gt = row("all", "ground truth");
@@ -260,6 +266,8 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     assert!(gt["contact_ratio"].as_f64().unwrap() >= 0.9, "{gt}");
     assert!(gt["on_part_contact"].as_f64().unwrap() >= 0.9, "{gt}");
     assert!(gt["penetration_depth_mm"].as_f64().unwrap() < 8.0, "{gt}");
+    // … and they hold the mug: Grasp Displace far below the free fall
+    assert!(gt["displacement_mean_cm"].as_f64().unwrap() < 1.0, "{gt}");
     // deterministic
     let again = eval_cmd(&args);
     assert_eq!(String::from_utf8_lossy(&again.stdout), table);

@@ -16,18 +16,22 @@
 //!   778 vertices and the face centroids, as E) or inside the hand;
 //! - contact ratio: the same for any object point;
 //! - penetration depth: the largest distance to the hand surface of an object point inside the
-//!   wrist-closed hand mesh (mm; 0 when none);
+//!   wrist-closed hand mesh (mm; 0 when none; containment and distance by parry3d, [`mesh`]);
 //! - penetration volume: the volume of the object's voxel solid (3 mm voxels) inside the hand (cm³);
+//! - Grasp Displace: the displacement of the object's centre of mass when the posed hand, fixed,
+//!   holds it under gravity for 0.15 s ([`physics`]; cm, mean and variance over requests);
 //! - diversity: per object × task, the variance over seeds of each grasp parameter, averaged over
 //!   the 48 pose parameters (rad²) and the 3 translation parameters (cm²);
 //! - nearest ground truth: the mean distance of the 21 joints to those of the closest
 //!   ground-truth grasp of the same object and task (cm).
 
 pub mod mesh;
+pub mod physics;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
@@ -99,6 +103,10 @@ pub struct Cell {
     pub pen_depth: f64,
     /// Sum of penetration volumes (m³).
     pub pen_volume: f64,
+    /// Sum of Grasp Displace distances (m).
+    pub disp: f64,
+    /// Sum of their squares (m²).
+    pub disp_sq: f64,
     /// Sum of nearest-ground-truth joint distances (m) and how many requests had ground truth.
     pub gt_dist: f64,
     /// Requests with ground truth.
@@ -132,6 +140,11 @@ pub struct Row {
     pub penetration_depth_mm: f64,
     /// Mean penetration volume (cm³).
     pub penetration_volume_cm3: f64,
+    /// Mean Grasp Displace: displacement of the object's centre of mass under gravity with the
+    /// hand fixed (cm).
+    pub displacement_mean_cm: f64,
+    /// Variance of Grasp Displace over the requests (population variance, cm²).
+    pub displacement_var_cm2: f64,
     /// Mean per-parameter pose variance (rad²).
     pub diversity_theta: f64,
     /// Mean per-axis translation variance (cm²).
@@ -153,19 +166,37 @@ pub struct Report {
     pub samples: usize,
     /// Objects evaluated.
     pub objects: usize,
+    /// Grasp Displace of an object the hand does not touch: its free fall in the simulated
+    /// time (cm), the metric's bound.
+    pub displacement_free_fall_cm: f64,
     /// Table rows.
     pub rows: Vec<Row>,
 }
 
+/// One grasp measured against its object.
 struct Measured {
     joints: [[f32; 3]; 21],
     strict: bool,
     within: bool,
-    on_part: bool,
-    contact: bool,
-    depth: f32,
-    volume: f64,
+    contact: Contact,
+    /// Grasp Displace (m).
+    displacement: f32,
+    /// Wall time of the simulation (s), for the progress line.
+    sim_s: f64,
     gt: Option<f32>,
+}
+
+/// Contact and penetration of one grasp.
+#[derive(Default)]
+struct Contact {
+    /// The hand touches (or holds inside) an object point.
+    any: bool,
+    /// … a point of the task's part.
+    on_part: bool,
+    /// Penetration depth (m).
+    depth: f32,
+    /// Penetration volume (m³).
+    volume: f64,
 }
 
 /// Read the set's object list.
@@ -198,6 +229,7 @@ pub fn run(
         pose: Pose::new(&hand_arc),
         cells: BTreeMap::new(),
         resp,
+        sims: (0, 0.0),
     };
     let mut n_objects = 0;
     for obj in &objs {
@@ -222,6 +254,7 @@ pub fn run(
         seeds: o.seeds,
         samples: o.samples,
         objects: n_objects,
+        displacement_free_fall_cm: physics::free_fall_m() * 1e2,
         rows,
     })
 }
@@ -235,6 +268,8 @@ struct Evaluation<'a> {
     pose: Pose,
     cells: Cells,
     resp: Response,
+    /// Simulations of the current object and their wall time (s).
+    sims: (usize, f64),
 }
 
 impl Evaluation<'_> {
@@ -245,12 +280,16 @@ impl Evaluation<'_> {
         let object = pc
             .object(Some(&obj.category))
             .map_err(|_| format!("{}: no part_mask", path.display()))?;
+        let solid = VoxelSolid::new(object.points, VOXEL_M);
         let scene = Scene {
             hand: self.hand,
             points: object.points,
             mask: object.part_mask,
-            solid: VoxelSolid::new(object.points, VOXEL_M),
+            body: physics::ObjectShape::boxes(&solid)
+                .ok_or_else(|| format!("{}: empty voxel solid", path.display()))?,
+            solid,
         };
+        self.sims = (0, 0.0);
         let mut line = format!("{:<26}", obj.name);
         for (task, part) in &obj.tasks {
             let target = object.part_labels.iter().position(|l| l == part).ok_or_else(|| {
@@ -259,6 +298,10 @@ impl Evaluation<'_> {
             let strict = self.task(obj, &object, &scene, task, target)?;
             let _ = write!(line, " {task}:{strict}/{}", self.o.seeds);
         }
+        let (n, t) = self.sims;
+        let ms = 1e3 * t / n.max(1) as f64;
+        let _ =
+            write!(line, "  ({} boxes, Grasp Displace {ms:.1} ms per grasp)", scene.body.parts());
         Ok(line)
     }
 
@@ -275,7 +318,8 @@ impl Evaluation<'_> {
         let gt_grasps = ground_truth(self.st, &format!("{}/{}", obj.name, task))?;
         let mut gt_joints = Vec::with_capacity(gt_grasps.len());
         for g in &gt_grasps {
-            let m = scene.measure(&mut self.pose, target, target, g, &[]);
+            let m = scene.measure(&mut self.pose, target, target, g, &[])?;
+            self.sims = (self.sims.0 + 1, self.sims.1 + m.sim_s);
             gt_joints.push(m.joints);
             record(&mut self.cells, &obj.split, MODES[2], &m);
         }
@@ -296,7 +340,10 @@ impl Evaluation<'_> {
                 .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
             for (mode, ch) in choices.into_iter().enumerate() {
                 let Some((part_n, grasp)) = ch else { continue };
-                let m = scene.measure(&mut self.pose, part_n as usize, target, &grasp, &gt_joints);
+                let m = scene
+                    .measure(&mut self.pose, part_n as usize, target, &grasp, &gt_joints)
+                    .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+                self.sims = (self.sims.0 + 1, self.sims.1 + m.sim_s);
                 ok[mode] += m.strict as usize;
                 picked[mode].push(grasp);
                 record(&mut self.cells, &obj.split, MODES[mode], &m);
@@ -357,6 +404,8 @@ struct Scene<'a> {
     points: &'a [[f32; 3]],
     mask: &'a [u16],
     solid: VoxelSolid,
+    /// The object's collider in the Grasp Displace simulation.
+    body: physics::ObjectShape,
 }
 
 /// The posed hand of one measurement, reused across measurements: LBS workspace, vertices,
@@ -384,7 +433,8 @@ impl Pose {
 
 impl Scene<'_> {
     /// Pose the hand for `grasp` and measure it against the object (`part_n` selected, `target`
-    /// the task's part, `gt` the ground-truth joints of the pair).
+    /// the task's part, `gt` the ground-truth joints of the pair): part selection, contact,
+    /// penetration, Grasp Displace and the distance to the nearest ground truth.
     fn measure(
         &self,
         pose: &mut Pose,
@@ -392,58 +442,85 @@ impl Scene<'_> {
         target: usize,
         grasp: &[f32; 61],
         gt: &[[[f32; 3]; 21]],
-    ) -> Measured {
-        let (pts, h) = (self.points, &self.hand.hand);
+    ) -> Result<Measured, String> {
+        let h = &self.hand.hand;
         let mut joints = [[0f32; 3]; 21];
         self.hand.forward(grasp, &mut pose.ws, &mut pose.verts, &mut joints);
-        let bit = |i: usize, n: usize| (self.mask[i] >> n) & 1 == 1;
-        let strict = part_n == target;
+        let closed = ClosedMesh::hand(&pose.verts, &h.faces, &h.wrist_boundary)?;
+        let contact = self.contact(pose, &closed, target);
+        let t0 = Instant::now();
+        let displacement =
+            physics::displacement(&self.body, &[(parry3d::math::Pose::IDENTITY, closed.shape())])?;
+        Ok(Measured {
+            joints,
+            strict: part_n == target,
+            within: self.within(part_n, target),
+            contact,
+            displacement,
+            sim_s: t0.elapsed().as_secs_f64(),
+            gt: nearest(&joints, gt),
+        })
+    }
+
+    fn bit(&self, i: usize, n: usize) -> bool {
+        (self.mask[i] >> n) & 1 == 1
+    }
+
+    /// Whether part `part_n` is the `target` part or lies ≥ 90 % inside it.
+    fn within(&self, part_n: usize, target: usize) -> bool {
         let (mut in_sel, mut n_sel) = (0usize, 0usize);
-        for i in 0..pts.len() {
-            if bit(i, part_n) {
+        for i in 0..self.points.len() {
+            if self.bit(i, part_n) {
                 n_sel += 1;
-                in_sel += bit(i, target) as usize;
+                in_sel += self.bit(i, target) as usize;
             }
         }
-        let within = strict || (n_sel > 0 && in_sel as f64 >= 0.9 * n_sel as f64);
-        let closed = ClosedMesh::hand(&pose.verts, &h.faces, &h.wrist_boundary);
+        part_n == target || (n_sel > 0 && in_sel as f64 >= 0.9 * n_sel as f64)
+    }
+
+    /// Contact and penetration of the posed hand `closed` (its vertices in `pose`).
+    fn contact(&self, pose: &mut Pose, closed: &ClosedMesh, target: usize) -> Contact {
         // contact is "within 5 mm of a surface point"; no point farther than the hand's
         // half-thickness bound from all of them is inside
         self.hand.surface(&pose.verts, &mut pose.surf);
         pose.near.build(&pose.surf, CONTACT_M);
         pose.shell.build(&pose.surf, INTERIOR_M);
         let (near, shell) = (&pose.near, &pose.shell);
-        let (mut contact, mut on_part, mut depth) = (false, false, 0f32);
-        for (i, p) in pts.iter().enumerate() {
+        let mut c = Contact::default();
+        for (i, p) in self.points.iter().enumerate() {
             if !shell.any_within(p) {
                 continue;
             }
-            let inside = closed.contains(*p);
+            let (inside, d) =
+                if closed.near_box(*p, 0.0) { closed.project(*p) } else { (false, 0.0) };
             if inside {
-                depth = depth.max(closed.distance(*p));
+                c.depth = c.depth.max(d);
             }
             if inside || near.any_within(p) {
-                contact = true;
-                on_part |= bit(i, target);
+                c.any = true;
+                c.on_part |= self.bit(i, target);
             }
         }
-        let volume = self
+        c.volume = self
             .solid
-            .volume_where(closed.lo(), closed.hi(), |c| shell.any_within(&c) && closed.contains(c));
-        let gt_d = gt
-            .iter()
-            .map(|g| {
-                let s: f32 = (0..21)
-                    .map(|j| {
-                        let d: [f32; 3] = std::array::from_fn(|k| joints[j][k] - g[j][k]);
-                        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-                    })
-                    .sum();
-                s / 21.0
-            })
-            .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))));
-        Measured { joints, strict, within, on_part, contact, depth, volume, gt: gt_d }
+            .volume_where(closed.lo(), closed.hi(), |v| shell.any_within(&v) && closed.contains(v));
+        c
     }
+}
+
+/// The mean joint distance (m) of `joints` to the nearest of the ground-truth joints `gt`.
+fn nearest(joints: &[[f32; 3]; 21], gt: &[[[f32; 3]; 21]]) -> Option<f32> {
+    gt.iter()
+        .map(|g| {
+            let s: f32 = (0..21)
+                .map(|j| {
+                    let d: [f32; 3] = std::array::from_fn(|k| joints[j][k] - g[j][k]);
+                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+                })
+                .sum();
+            s / 21.0
+        })
+        .fold(None, |a: Option<f32>, d| Some(a.map_or(d, |a| a.min(d))))
 }
 
 /// Add `m` to the cells of `split` and of "all" for `mode`.
@@ -478,10 +555,12 @@ fn add(c: &mut Cell, m: &Measured) {
     c.n += 1;
     c.part_strict += m.strict as usize;
     c.part_within += m.within as usize;
-    c.on_part += m.on_part as usize;
-    c.contact += m.contact as usize;
-    c.pen_depth += m.depth as f64;
-    c.pen_volume += m.volume;
+    c.on_part += m.contact.on_part as usize;
+    c.contact += m.contact.any as usize;
+    c.pen_depth += m.contact.depth as f64;
+    c.pen_volume += m.contact.volume;
+    c.disp += m.displacement as f64;
+    c.disp_sq += (m.displacement as f64).powi(2);
     if let Some(d) = m.gt {
         c.gt_dist += d as f64;
         c.gt_n += 1;
@@ -513,6 +592,8 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         contact_ratio: r(c.contact),
         penetration_depth_mm: m(c.pen_depth, c.n) * 1e3,
         penetration_volume_cm3: m(c.pen_volume, c.n) * 1e6,
+        displacement_mean_cm: m(c.disp, c.n) * 1e2,
+        displacement_var_cm2: (m(c.disp_sq, c.n) - m(c.disp, c.n).powi(2)).max(0.0) * 1e4,
         diversity_theta: m(c.div_theta, c.div_n),
         diversity_translation_cm2: m(c.div_tau, c.div_n) * 1e4,
         nearest_gt_cm: m(c.gt_dist, c.gt_n) * 1e2,
@@ -524,18 +605,25 @@ pub fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "model `{}` ({}); {} objects, seeds 0..{}, {} samples per part\n",
-        r.model_id, r.trained_on, r.objects, r.seeds, r.samples
+        "model `{}` ({}); {} objects, seeds 0..{}, {} samples per part; Grasp Displace over \
+         {:.2} s (free fall {:.1} cm)\n",
+        r.model_id,
+        r.trained_on,
+        r.objects,
+        r.seeds,
+        r.samples,
+        physics::STEPS as f64 * physics::STEP_S as f64,
+        r.displacement_free_fall_cm
     );
     let _ = writeln!(
         s,
-        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) |"
+        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | displace mean (cm) | displace var (cm²) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for w in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.4} | {:.2} | {} |",
+            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} | {} |",
             w.split,
             w.selection,
             w.requests,
@@ -545,10 +633,55 @@ pub fn markdown(r: &Report) -> String {
             100.0 * w.contact_ratio,
             w.penetration_depth_mm,
             w.penetration_volume_cm3,
+            w.displacement_mean_cm,
+            w.displacement_var_cm2,
             w.diversity_theta,
             w.diversity_translation_cm2,
             if w.nearest_gt_cm.is_nan() { "—".to_string() } else { format!("{:.2}", w.nearest_gt_cm) }
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Grasp Displace through [`Scene::measure`] on a shipped mug: its ground-truth grasps hold
+    /// it (a few mm at most), the same grasps 30 cm away let it fall freely, and measuring again
+    /// on a rebuilt scene gives the same bits.
+    #[test]
+    fn ground_truth_grasps_hold_the_mug_and_distant_ones_drop_it() {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let set = root.join(DEFAULT_SET);
+        let (st, objs) = read_set(&set).unwrap();
+        let hand_path = root.join("weights/hand-standin-right.safetensors");
+        let hand = HandLbs::new(partdex::hand::HandModel::load(&hand_path).unwrap());
+        let obj = objs.iter().find(|o| o.name == "test-mug-00").unwrap();
+        let pc = partdex::ply::read_ply(&set.join(&obj.file)).unwrap();
+        let object = pc.object(Some(&obj.category)).unwrap();
+        let scene = || {
+            let solid = VoxelSolid::new(object.points, VOXEL_M);
+            Scene {
+                hand: &hand,
+                points: object.points,
+                mask: object.part_mask,
+                body: physics::ObjectShape::boxes(&solid).unwrap(),
+                solid,
+            }
+        };
+        let (a, b) = (scene(), scene());
+        let mut pose = Pose::new(&hand);
+        let free = physics::free_fall_m() as f32;
+        for g in ground_truth(&st, "test-mug-00/use").unwrap().iter().take(4) {
+            let m = a.measure(&mut pose, 1, 1, g, &[]).unwrap();
+            assert!(m.displacement < 0.005, "{}", m.displacement);
+            let again = b.measure(&mut pose, 1, 1, g, &[]).unwrap();
+            assert_eq!(m.displacement.to_bits(), again.displacement.to_bits());
+            let mut away = *g;
+            away[58] += 0.3;
+            let m = a.measure(&mut pose, 1, 1, &away, &[]).unwrap();
+            assert!((m.displacement - free).abs() < 1e-4 * free, "{} vs {free}", m.displacement);
+        }
+    }
 }
