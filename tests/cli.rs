@@ -124,7 +124,7 @@ fn once_reports_the_refinement_its_flags_choose() {
     };
     let d = partdex::engine::RefineOptions::DEFAULT;
     let cases = [
-        (vec![], json!({"iters": d.iters, "top": d.top, "score": "consistency"})),
+        (vec![], json!({"iters": d.iters, "top": d.top, "score": "penetration-aware"})),
         (vec!["--no-refine"], json!({"iters": 0, "top": 0, "score": "consistency"})),
         (
             vec!["--refine-iters", "3", "--refine-top", "1", "--score", "penetration-aware"],

@@ -49,7 +49,7 @@ impl std::fmt::Display for LabelField {
 /// Default refinement iterations per refined candidate (docs/ENGINE.md, "Refinement": chosen
 /// from the measurements of docs/RESULTS.md).
 pub const DEFAULT_REFINE_ITERS: usize = 8;
-/// Default number of refined candidates: the top 4 by raw E.
+/// Default number of refined candidates: the top 4 by raw E of the selected part.
 pub const DEFAULT_REFINE_TOP: usize = 4;
 /// Largest refinement iteration count a request may ask for.
 pub const MAX_REFINE_ITERS: usize = 64;
@@ -72,8 +72,9 @@ pub struct RefineOptions {
     /// Damped Gauss–Newton iterations per refined candidate, 0..=[`MAX_REFINE_ITERS`]; 0 turns
     /// the stage off and gives the unrefined pipeline bit for bit.
     pub iters: usize,
-    /// How many candidates are refined: the `top` best by raw E (ties to the lower index);
-    /// 0 = all. The answer is chosen among the refined candidates.
+    /// How many candidates are refined: the `top` best by raw E (ties to the lower index) of
+    /// the part that the raw consistency selects; 0 = all of that part's. The answer is chosen
+    /// among the refined candidates, so the selected part is always the raw selection's.
     pub top: usize,
     /// The selection score.
     pub score: Score,
@@ -82,9 +83,14 @@ pub struct RefineOptions {
 impl RefineOptions {
     /// No refinement, consistency selection: the pipeline of docs/MODEL.md exactly.
     pub const OFF: Self = Self { iters: 0, top: 0, score: Score::Consistency };
-    /// The defaults ([`DEFAULT_REFINE_ITERS`], [`DEFAULT_REFINE_TOP`], consistency).
-    pub const DEFAULT: Self =
-        Self { iters: DEFAULT_REFINE_ITERS, top: DEFAULT_REFINE_TOP, score: Score::Consistency };
+    /// The defaults ([`DEFAULT_REFINE_ITERS`], [`DEFAULT_REFINE_TOP`], the penetration-aware
+    /// score: measured in docs/RESULTS.md, it is what brings penetration down while the part
+    /// choice stays the consistency measure's).
+    pub const DEFAULT: Self = Self {
+        iters: DEFAULT_REFINE_ITERS,
+        top: DEFAULT_REFINE_TOP,
+        score: Score::PenetrationAware,
+    };
 
     /// Whether the stage runs (or the candidates are measured for a penetration-aware score).
     pub fn active(&self) -> bool {

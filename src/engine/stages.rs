@@ -213,8 +213,9 @@ pub(super) fn pose_and_score(
     Ok(())
 }
 
-/// Refine the best `req.refine.top` candidates by raw E (all when 0) for `req.refine.iters`
-/// iterations, re-pose them, re-score their E and measure them (docs/ENGINE.md, "Refinement");
+/// Refine the best `req.refine.top` candidates by raw E (all when 0) of the part the raw
+/// consistency selects, for `req.refine.iters` iterations; re-pose them, re-score their E and
+/// measure them (docs/ENGINE.md, "Refinement");
 /// whole candidates per thread. Does nothing when the options are off. Fails if a refined hand
 /// or score is not finite.
 pub(super) fn refine(
@@ -271,26 +272,29 @@ pub(super) fn refine(
     Ok(())
 }
 
-/// Fill `ws.order` with the candidates by raw E, best first, ties to the lower index; returns
-/// how many of them the stage takes (`top`, all when 0).
+/// Fill `ws.order` with the candidates of the part that the raw consistency selects (the part
+/// of the first maximum of raw E), by raw E, best first, ties to the lower index; returns how
+/// many of them the stage takes (`top`, all of the part's when 0).
 fn refine_order(ws: &mut Workspace, top: usize) -> usize {
     let b = ws.cand.len();
+    let part = ws.cand[crate::select::select(&ws.e[..b]).unwrap_or(0)].part;
     ws.order.clear();
-    ws.order.extend(0..b);
+    ws.order.extend((0..b).filter(|&c| ws.cand[c].part == part));
     let e = &ws.e;
     // a total order (E descending, then index), so the unstable (allocation-free) sort is exact
     ws.order.sort_unstable_by(|&x, &y| e[y].total_cmp(&e[x]).then(x.cmp(&y)));
+    let n = ws.order.len();
     if top == 0 {
-        b
+        n
     } else {
-        top.min(b)
+        top.min(n)
     }
 }
 
 /// The selected candidate (docs/MODEL.md, "Consistency and selection"). Refinement off: the
 /// highest E, ties to the lowest index. On: among the refined (measured) candidates, the
-/// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M`), ties to the lowest
-/// index.
+/// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those that
+/// touch their part, contact 0, when any does), ties to the lowest index.
 pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
     let b = ws.cand.len();
     if !req.refine.active() {
@@ -300,8 +304,15 @@ pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
         Score::Consistency => ws.e[c],
         Score::PenetrationAware => ws.e[c] - ws.measures[c].penetration / PENETRATION_SCALE_M,
     };
+    // the penetration-aware score prefers the candidates that touch their part (contact 0)
+    let touching = req.refine.score == Score::PenetrationAware
+        && (0..b).any(|c| ws.measures[c].penetration >= 0.0 && ws.measures[c].contact == 0.0);
+    let eligible = |c: usize| {
+        let m = &ws.measures[c];
+        m.penetration >= 0.0 && (!touching || m.contact == 0.0)
+    };
     let mut best: Option<usize> = None;
-    for c in (0..b).filter(|&c| ws.measures[c].penetration >= 0.0) {
+    for c in (0..b).filter(|&c| eligible(c)) {
         if best.is_none_or(|bc| score(c) > score(bc)) {
             best = Some(c);
         }

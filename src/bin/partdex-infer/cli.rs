@@ -169,6 +169,12 @@ pub enum Command {
         /// Only objects whose name contains this.
         #[arg(long)]
         only: Option<String>,
+        /// Refinement iterations of the two refined rows (docs/ENGINE.md, "Refinement").
+        #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_ITERS)]
+        refine_iters: usize,
+        /// Candidates refined in the two refined rows (top by E; 0 = all).
+        #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
+        refine_top: usize,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,

@@ -78,12 +78,25 @@ fn run(command: Command) -> ExitCode {
                 .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
         }),
         Command::Bench { bench: b, engine } => bench::command(&b, &engine),
-        Command::Eval { set, seeds, samples, lambda, only, json, engine } => {
-            with_engine(&engine, |eng| {
-                let o = eval::EvalOptions { set, seeds, samples, lambda, filter: only };
-                eval(eng, &o, json)
-            })
-        }
+        Command::Eval {
+            set,
+            seeds,
+            samples,
+            lambda,
+            only,
+            refine_iters,
+            refine_top,
+            json,
+            engine,
+        } => with_engine(&engine, |eng| {
+            let refine = partdex::engine::RefineOptions {
+                iters: refine_iters,
+                top: refine_top,
+                ..Default::default()
+            };
+            let o = eval::EvalOptions { set, seeds, samples, lambda, filter: only, refine };
+            eval(eng, &o, json)
+        }),
         Command::Serve {
             config,
             prefix,

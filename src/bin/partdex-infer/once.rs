@@ -44,7 +44,7 @@ pub struct RefineArgs {
     /// How many candidates are refined, the best by E (0 = all) [default: the engine's].
     #[arg(long)]
     pub refine_top: Option<usize>,
-    /// Selection score [default: consistency].
+    /// Selection score [default: penetration-aware].
     #[arg(long, value_enum)]
     pub score: Option<ScoreArg>,
     /// No refinement, consistency selection (the unrefined pipeline).
@@ -92,7 +92,8 @@ pub struct OnceOptions {
     pub min_part_points: usize,
     #[command(flatten)]
     pub refine: RefineArgs,
-    /// Write object.ply, hand.obj, hand.ply and grasp.png here.
+    /// Write object.ply, hand.obj, hand.ply and grasp.png here; when the answer was refined,
+    /// also the same candidate before refinement (hand-unrefined.obj, grasp-unrefined.png).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -116,10 +117,31 @@ pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, S
     engine.infer(&req, &mut resp).map_err(|e| e.to_string())?;
     let report = report(engine, &req, &resp);
     if let Some(dir) = &o.out {
-        write_outputs(engine, dir, req.points, req.part_mask, &resp)
+        let before = unrefined_hand(engine, &req, &resp).map_err(|e| e.to_string())?;
+        write_outputs(engine, dir, req.points, req.part_mask, &resp, before.as_deref())
             .map_err(|e| format!("{}: {e}", dir.display()))?;
     }
     Ok(report)
+}
+
+/// The selected candidate's hand before refinement (the same request with refinement off,
+/// the same part and sample, posed); `None` when the answer was not refined.
+fn unrefined_hand(
+    engine: &mut Engine,
+    req: &Request<'_>,
+    resp: &Response,
+) -> Result<Option<Vec<[f32; 3]>>, partdex::engine::InferError> {
+    let Some(best) = resp.best_candidate().filter(|b| b.refined > 0) else { return Ok(None) };
+    let mut raw = engine.response();
+    engine.infer(&Request { refine: RefineOptions::OFF, ..*req }, &mut raw)?;
+    let Some(c) = raw.candidates.iter().find(|c| (c.part, c.sample) == (best.part, best.sample))
+    else {
+        return Ok(None);
+    };
+    let hand = engine.hand();
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    hand.forward(&c.grasp, &mut hand.workspace(), &mut verts, &mut [[0f32; 3]; 21]);
+    Ok(Some(verts))
 }
 
 /// A measure in metres, `null` when not measured (the engine's −1).
@@ -177,6 +199,7 @@ fn write_outputs(
     pts: &[[f32; 3]],
     mask: &[u16],
     resp: &Response,
+    unrefined: Option<&[[f32; 3]]>,
 ) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     let best_part = resp.best_candidate().map_or(u16::MAX, |b| b.part);
@@ -201,5 +224,12 @@ fn write_outputs(
     crate::render::write_mesh_ply(&dir.join("hand.ply"), &resp.best_vertices, faces)?;
     let pic = crate::render::grasp_picture(pts, colour, &resp.best_vertices, faces);
     let png = pic.png().map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("grasp.png"), png)
+    std::fs::write(dir.join("grasp.png"), png)?;
+    if let Some(verts) = unrefined {
+        crate::render::write_obj(&dir.join("hand-unrefined.obj"), verts, faces)?;
+        let pic = crate::render::grasp_picture(pts, colour, verts, faces);
+        let png = pic.png().map_err(std::io::Error::other)?;
+        std::fs::write(dir.join("grasp-unrefined.png"), png)?;
+    }
+    Ok(())
 }

@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use mesh::{ClosedMesh, VoxelSolid};
 use partdex::engine::request::DEFAULT_MIN_PART_POINTS;
-use partdex::engine::{Engine, InferError, PartStatus, Request, Response};
+use partdex::engine::{Engine, InferError, PartStatus, RefineOptions, Response, Score};
 use partdex::hand::lbs::{HandLbs, HandWorkspace};
 use partdex::object::{Object, RequestParams};
 use partdex::rng::{stream_seed, Xoshiro256pp};
@@ -84,6 +84,9 @@ pub struct EvalOptions {
     pub lambda: f32,
     /// Keep only objects whose name contains this.
     pub filter: Option<String>,
+    /// Iterations and top of the two refined rows (their scores are fixed: E, and
+    /// E − penetration), docs/ENGINE.md, "Refinement".
+    pub refine: RefineOptions,
 }
 
 /// Sums of one (split, selection) cell of the table.
@@ -103,6 +106,8 @@ pub struct Cell {
     pub pen_depth: f64,
     /// Sum of penetration volumes (m³).
     pub pen_volume: f64,
+    /// Sum of the engine's refinement stage times (µs; 0 for rows without an engine run).
+    pub refine_us: f64,
     /// Sum of Grasp Displace distances (m).
     pub disp: f64,
     /// Sum of their squares (m²).
@@ -151,6 +156,8 @@ pub struct Row {
     pub diversity_translation_cm2: f64,
     /// Mean joint distance to the nearest ground-truth grasp (cm).
     pub nearest_gt_cm: f64,
+    /// Mean time of the engine's refinement stage (ms; 0 for the unrefined rows).
+    pub refine_ms: f64,
 }
 
 /// The whole report.
@@ -321,25 +328,25 @@ impl Evaluation<'_> {
             let m = scene.measure(&mut self.pose, target, target, g, &[])?;
             self.sims = (self.sims.0 + 1, self.sims.1 + m.sim_s);
             gt_joints.push(m.joints);
-            record(&mut self.cells, &obj.split, MODES[2], &m);
+            record(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &m);
         }
-        record_diversity(&mut self.cells, &obj.split, MODES[2], &gt_grasps);
+        record_diversity(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &gt_grasps);
         let pair_key = fnv1a(&format!("{}/{task}", obj.name));
-        let mut picked: [Vec<[f32; 61]>; 2] = [Vec::new(), Vec::new()];
-        let mut ok = [0usize; 2];
+        let mut picked: [Vec<[f32; 61]>; 4] = Default::default();
+        let mut ok = [0usize; 4];
         for seed in 0..self.o.seeds {
             let params = RequestParams {
                 seed,
                 samples_per_part: self.o.samples,
                 lambda: self.o.lambda,
                 min_part_points: DEFAULT_MIN_PART_POINTS,
-                refine: partdex::engine::RefineOptions::OFF,
+                refine: RefineOptions::OFF,
             };
             let choices = self
-                .answer(&object.request(task, params), pair_key)
+                .answer(object, task, params, pair_key)
                 .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
             for (mode, ch) in choices.into_iter().enumerate() {
-                let Some((part_n, grasp)) = ch else { continue };
+                let Some((part_n, grasp, refine_us)) = ch else { continue };
                 let m = scene
                     .measure(&mut self.pose, part_n as usize, target, &grasp, &gt_joints)
                     .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
@@ -347,19 +354,42 @@ impl Evaluation<'_> {
                 ok[mode] += m.strict as usize;
                 picked[mode].push(grasp);
                 record(&mut self.cells, &obj.split, MODES[mode], &m);
+                for s in [obj.split.as_str(), "all"] {
+                    if let Some(c) = self.cells.get_mut(&(s.to_string(), MODES[mode])) {
+                        c.refine_us += refine_us as f64;
+                    }
+                }
             }
         }
         for (mode, grasps) in picked.iter().enumerate() {
             record_diversity(&mut self.cells, &obj.split, MODES[mode], grasps);
         }
-        Ok(ok[0])
+        Ok(ok[CONSISTENCY])
     }
 
-    /// Answer `req`; returns the engine's selected candidate and the random-part ablation's (a
-    /// part drawn from the seed among the used parts, its first sample), as (part, grasp).
-    fn answer(&mut self, req: &Request<'_>, pair_key: u64) -> Result<[Choice; 2], InferError> {
+    /// Answer the request for `task` with `params` four ways, in [`MODES`] order: the
+    /// engine's unrefined answer, its two refined answers (score E, score E − penetration),
+    /// and the random-part ablation of the unrefined candidates (a part drawn from the seed
+    /// among the used parts, its first sample); each as (part, grasp, refinement µs).
+    fn answer(
+        &mut self,
+        object: &Object<'_>,
+        task: &str,
+        params: RequestParams,
+        pair_key: u64,
+    ) -> Result<[Choice; 4], InferError> {
+        let mut out: [Choice; 4] = [None; 4];
+        for (mode, score) in [(REFINED, Score::Consistency), (REFINED_PEN, Score::PenetrationAware)]
+        {
+            let refine = RefineOptions { score, ..self.o.refine };
+            self.engine
+                .infer(&object.request(task, RequestParams { refine, ..params }), &mut self.resp)?;
+            let us = self.resp.timings.refine_us;
+            out[mode] = self.resp.best_candidate().map(|c| (c.part, c.grasp, us));
+        }
+        let req = object.request(task, RequestParams { refine: RefineOptions::OFF, ..params });
         let resp = &mut self.resp;
-        self.engine.infer(req, resp)?;
+        self.engine.infer(&req, resp)?;
         let used: Vec<u16> = resp
             .parts
             .iter()
@@ -371,22 +401,31 @@ impl Evaluation<'_> {
         let draw = (rng.next_u64() % used.len().max(1) as u64) as usize;
         // no used part (an answer always has one): no ablation candidate
         let rand_part = used.get(draw).copied().unwrap_or(u16::MAX);
-        Ok([
-            resp.best_candidate().map(|c| (c.part, c.grasp)),
-            resp.candidates
-                .iter()
-                .find(|c| c.part == rand_part && c.sample == 0)
-                .map(|c| (c.part, c.grasp)),
-        ])
+        out[CONSISTENCY] = resp.best_candidate().map(|c| (c.part, c.grasp, 0));
+        out[RANDOM_PART] = resp
+            .candidates
+            .iter()
+            .find(|c| c.part == rand_part && c.sample == 0)
+            .map(|c| (c.part, c.grasp, 0));
+        Ok(out)
     }
 }
 
-/// A selected candidate: its part and grasp.
-type Choice = Option<(u16, [f32; 61])>;
+/// A selected candidate: its part, grasp and the refinement stage's time (µs).
+type Choice = Option<(u16, [f32; 61], u32)>;
 
-/// Selection modes, in table order: the engine's answer, the random-part ablation, and the
-/// ground-truth grasps themselves (the data's own quality under the same measures).
-const MODES: [&str; 3] = ["consistency", "random part", "ground truth"];
+/// Selection modes, in table order: the engine's unrefined answer (the paper's pipeline), its
+/// refined answers selected by E and by E − penetration (docs/ENGINE.md, "Refinement"), the
+/// random-part ablation, and the ground-truth grasps themselves (the data's own quality under
+/// the same measures).
+const MODES: [&str; 5] =
+    ["consistency", "refined", "refined, E − pen.", "random part", "ground truth"];
+/// Indices into [`MODES`].
+const CONSISTENCY: usize = 0;
+const REFINED: usize = 1;
+const REFINED_PEN: usize = 2;
+const RANDOM_PART: usize = 3;
+const GROUND_TRUTH: usize = 4;
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
 fn ground_truth(st: &TensorFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
@@ -597,6 +636,7 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         diversity_theta: m(c.div_theta, c.div_n),
         diversity_translation_cm2: m(c.div_tau, c.div_n) * 1e4,
         nearest_gt_cm: m(c.gt_dist, c.gt_n) * 1e2,
+        refine_ms: m(c.refine_us, c.n) * 1e-3,
     }
 }
 
@@ -617,13 +657,13 @@ pub fn markdown(r: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | displace mean (cm) | displace var (cm²) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) |"
+        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | displace mean (cm) | displace var (cm²) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) | refine (ms) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for w in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} | {} |",
+            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} | {} | {:.1} |",
             w.split,
             w.selection,
             w.requests,
@@ -637,7 +677,8 @@ pub fn markdown(r: &Report) -> String {
             w.displacement_var_cm2,
             w.diversity_theta,
             w.diversity_translation_cm2,
-            if w.nearest_gt_cm.is_nan() { "—".to_string() } else { format!("{:.2}", w.nearest_gt_cm) }
+            if w.nearest_gt_cm.is_nan() { "—".to_string() } else { format!("{:.2}", w.nearest_gt_cm) },
+            w.refine_ms
         );
     }
     s
