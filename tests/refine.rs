@@ -140,3 +140,48 @@ fn refinement_pushes_a_penetrating_hand_out_and_keeps_it_on_the_part() {
     rw.refine(&hand, &mut g2, &target, 16);
     assert_eq!(g.map(f32::to_bits), g2.map(f32::to_bits));
 }
+
+/// End to end on the shipped model: for the mug's `use` and `hold`, the default refinement's
+/// answer penetrates less than the unrefined answer (both measured by the engine), lies on the
+/// same part, and still touches it.
+#[test]
+fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
+    use partdex::engine::{Capacities, RefineOptions, Score};
+    use partdex::files::{load_engine, EngineFiles};
+    use partdex::object::RequestParams;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let files = EngineFiles {
+        weights: root.join("weights/partdex-compact-synth.safetensors").display().to_string(),
+        bank: root.join("weights/descriptions-minilm.safetensors"),
+        hand: root.join("weights/hand-standin-right.safetensors"),
+        storage: partdex::model::WeightStorage::F32,
+        caps: Capacities::default(),
+        allow_encoder_mismatch: false,
+    };
+    let mut eng = load_engine(&files).unwrap();
+    let pc = partdex::ply::read_ply(&root.join("weights/objects/mug.ply")).unwrap();
+    let obj = pc.object(None).unwrap();
+    let mut resp = eng.response();
+    for task in ["use", "hold"] {
+        let params = |refine| RequestParams {
+            seed: 0,
+            samples_per_part: 4,
+            lambda: 0.005,
+            min_part_points: 64,
+            refine,
+        };
+        // unrefined answer, measured (iters 0 + the penetration-aware score measures the top)
+        eng.infer(&obj.request(task, params(RefineOptions::OFF)), &mut resp).unwrap();
+        let raw = *resp.best_candidate().unwrap();
+        let measure = RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware };
+        eng.infer(&obj.request(task, params(measure)), &mut resp).unwrap();
+        let raw_m = resp.candidates.iter().find(|c| (c.part, c.sample) == (raw.part, raw.sample));
+        let raw_pen = raw_m.unwrap().penetration;
+        eng.infer(&obj.request(task, params(RefineOptions::DEFAULT)), &mut resp).unwrap();
+        let best = *resp.best_candidate().unwrap();
+        assert!(best.refined > 0, "{task}: {best:?}");
+        assert_eq!(best.part, raw.part, "{task}: refinement keeps the selected part");
+        assert!(best.penetration < 0.5 * raw_pen, "{task}: {raw_pen} -> {}", best.penetration);
+        assert_eq!(best.contact, 0.0, "{task}: the refined hand touches its part");
+    }
+}

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Pictures of docs/RESULTS.md: `partdex-infer once` on shipped sample objects with the default
-# model (seed 0, default samples): one PNG per object × task in docs/results/, and a Markdown row
+# model (seed 0, default samples, default refinement): one PNG per object × task in docs/results/
+# (and the same candidate before refinement for three of them), and a Markdown row
 # of the selected part and every candidate's E on stdout.
 # Usage: bash tools/results_pictures.sh   (after cargo build --release)
 set -euo pipefail
@@ -13,6 +14,12 @@ for pair in mug:use mug:hold knife:use scissors:use pen:hold trigger_sprayer:hol
   obj=${pair%%:*}; task=${pair##*:}
   "$bin" once "weights/objects/$obj.ply" --task "$task" --out "$tmp/$obj-$task" > "$tmp/$obj-$task.json" 2>/dev/null
   case "$pair" in mug:hold|bottle:use) ;; *) cp "$tmp/$obj-$task/grasp.png" "$out/$obj-$task.png" ;; esac
+  # before/after refinement (docs/ENGINE.md, "Refinement") for three objects
+  case "$pair" in mug:use|knife:use|trigger_sprayer:hold)
+    if [ -f "$tmp/$obj-$task/grasp-unrefined.png" ]; then
+      cp "$tmp/$obj-$task/grasp-unrefined.png" "$out/$obj-$task-unrefined.png"
+    fi ;;
+  esac
   python3 - "$tmp/$obj-$task.json" "$obj" "$task" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
