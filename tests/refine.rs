@@ -65,8 +65,17 @@ fn vertex_jacobians_equal_finite_differences() {
         kin.set_shape(&hand, &g[48..58]);
         let q = q_of(g);
         kin.pose(&hand, &q);
-        let vs: Vec<usize> =
-            tips.iter().map(|&t| t as usize).chain([0, 100, 250, 400, nv / 2, nv - 1]).collect();
+        // tips, a spread of vertices, and every vertex with a non-zero pose blend shape (so the
+        // Jacobian's posedirs term is checked too)
+        let posed = (0..nv).filter(|&v| {
+            hand.hand.posedirs[3 * v * 135..3 * (v + 1) * 135].iter().any(|x| *x != 0.0)
+        });
+        let vs: Vec<usize> = tips
+            .iter()
+            .map(|&t| t as usize)
+            .chain([0, 100, 250, 400, nv / 2, nv - 1])
+            .chain(posed)
+            .collect();
         for &v in &vs {
             kin.pose(&hand, &q);
             kin.jacobian(&hand, v, &mut jac);
@@ -89,6 +98,11 @@ fn vertex_jacobians_equal_finite_differences() {
         }
     }
     assert!(worst > 0.0);
+    assert!(
+        (0..nv)
+            .any(|v| hand.hand.posedirs[3 * v * 135..3 * (v + 1) * 135].iter().any(|x| *x != 0.0)),
+        "the stand-in has pose blend shapes to check"
+    );
 }
 
 /// A slab of points (2 mm grid in x and z over 8 cm × 8 cm around `centre`, 5 layers from

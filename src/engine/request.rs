@@ -59,18 +59,20 @@ pub const MAX_REFINE_ITERS: usize = 64;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Score {
     /// The highest geometric consistency E (the paper's rule), ties to the lowest index.
-    #[default]
     Consistency,
     /// The highest `E − penetration / PENETRATION_SCALE` (see
-    /// [`crate::refine::PENETRATION_SCALE_M`]): a hand pushed into its part loses.
+    /// [`crate::refine::PENETRATION_SCALE_M`]) among the candidates that touch their part: a
+    /// hand pushed into its part loses. The default ([`RefineOptions::DEFAULT`]).
+    #[default]
     PenetrationAware,
 }
 
 /// The refinement stage's options of one request (docs/ENGINE.md, "Refinement").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RefineOptions {
-    /// Damped Gauss–Newton iterations per refined candidate, 0..=[`MAX_REFINE_ITERS`]; 0 turns
-    /// the stage off and gives the unrefined pipeline bit for bit.
+    /// Levenberg–Marquardt iterations per refined candidate, 0..=[`MAX_REFINE_ITERS`]. 0 with
+    /// [`Score::Consistency`] turns the stage off (the unrefined pipeline, bit for bit); 0 with
+    /// [`Score::PenetrationAware`] measures the top candidates and selects by that score.
     pub iters: usize,
     /// How many candidates are refined: the `top` best by raw E (ties to the lower index) of
     /// the part that the raw consistency selects; 0 = all of that part's. The answer is chosen
@@ -158,7 +160,8 @@ pub struct Candidate {
     pub e: f32,
     /// Denormalised grasp (θ 48 | β 10 | τ 3); the refined grasp when `refined > 0`.
     pub grasp: [f32; 61],
-    /// Refinement iterations run on this candidate (0: not refined).
+    /// Refinement steps taken on this candidate (iterations whose step lowered the cost; 0: its
+    /// grasp is the sampled one).
     pub refined: u8,
     /// Deepest object point behind this hand's surface (m; the engine's estimate, docs/ENGINE.md,
     /// "Refinement"), or −1 when the candidate was not measured (refinement off, or not in the

@@ -256,6 +256,7 @@ pub(super) fn refine(
         let (c, h) = (job.c, &job.hand);
         let finite = job.grasp.iter().all(|v| v.is_finite())
             && h.verts.iter().flatten().all(|v| v.is_finite())
+            && h.joints.iter().flatten().all(|v| v.is_finite())
             && h.e.is_finite()
             && job.measures.penetration.is_finite()
             && job.measures.contact.is_finite();

@@ -70,7 +70,7 @@ pub fn score_of_code(c: u8) -> Option<Score> {
 }
 
 /// Indices of [`GraspResponse::timings_us`]; every entry is a wall time in µs, the first
-/// seven are the engine's [`crate::engine::Timings`] in its field order.
+/// eight are the engine's [`crate::engine::Timings`] in its field order.
 pub mod timing {
     /// `Timings::validate_us`: validation and bank lookups.
     pub const VALIDATE: usize = 0;
@@ -143,8 +143,8 @@ pub struct GraspRequest {
     /// Refinement iterations per refined candidate, 0..=[`crate::engine::request::MAX_REFINE_ITERS`],
     /// with `refine` = 2 (0: none); must be 0 otherwise.
     pub refine_iters: u16,
-    /// How many candidates are refined (the best by raw E; 0 = all) with `refine` = 2; must
-    /// be 0 otherwise.
+    /// How many candidates are refined (the best by raw E of the selected part; 0 = all of its)
+    /// with `refine` = 2; must be 0 otherwise.
     pub refine_top: u16,
     /// Reserved: written 0, not read.
     pub reserved: u16,
@@ -265,7 +265,8 @@ pub struct CandidateEntry {
     pub e: f32,
     /// Denormalised grasp (θ 48 | β 10 | τ 3); the refined grasp when `refined` > 0.
     pub grasp: [f32; 61],
-    /// Refinement iterations run on this candidate (0: not refined).
+    /// Refinement steps taken on this candidate (iterations whose step lowered the cost; 0: its
+    /// grasp is the sampled one).
     pub refined: u32,
     /// Deepest object point behind the hand's surface (m), or −1 when not measured
     /// (refinement off, or the candidate not among the refined top; docs/ENGINE.md,

@@ -38,6 +38,10 @@ pub const REFINE_POINTS: usize = 8192;
 /// Search radius (m) of an object point's nearest hand vertex: deeper points are not seen
 /// (the stand-in's palm is about 32 mm thick, its fingers 15–20 mm).
 pub const HAND_QUERY_M: f32 = 0.012;
+/// Search radius (m) of the measures' nearest hand vertex ([`RefineWorkspace::measure`]):
+/// larger than the residuals' [`HAND_QUERY_M`], so that the reported penetration also sees the
+/// points the optimiser does not.
+pub const MEASURE_QUERY_M: f32 = 0.016;
 /// Hand vertices closer than this (m) to the candidate's part before refinement are held on it.
 pub const CONTACT_ATTRACT_M: f32 = 0.01;
 /// Distance (m) within which a held vertex counts as touching (no contact residual).
@@ -78,10 +82,11 @@ pub struct Target<'a> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measures {
     /// Deepest object point behind the hand's surface (m; 0 when none), by the nearest-vertex
-    /// normal test within [`HAND_QUERY_M`].
+    /// normal test within [`MEASURE_QUERY_M`].
     pub penetration: f32,
     /// Distance from the hand's vertices to the nearest part point (m), 0 when a part point is
-    /// behind the surface or within [`CONTACT_TOUCH_M`], capped at [`CONTACT_RANGE_M`].
+    /// behind the surface (within [`MEASURE_QUERY_M`]) or within [`CONTACT_TOUCH_M`], capped at
+    /// [`CONTACT_RANGE_M`].
     pub contact: f32,
 }
 
@@ -98,7 +103,8 @@ pub struct RefineWorkspace {
     hand_grid: RadiusGrid,
     part_pts: Vec<[f32; 3]>,
     part_grid: RadiusGrid,
-    held: Vec<u32>,
+    /// Held vertices and their nearest part point (index into `part_pts`) before refinement.
+    held: Vec<(u32, u32)>,
     /// Hand segment of every vertex: 0 the palm, 1..=5 the fingers (index, middle, pinky, ring,
     /// thumb: joints 1–3, 4–6, 7–9, 10–12, 13–15).
     segment: Vec<u8>,
@@ -222,8 +228,10 @@ impl RefineWorkspace {
         self.held.clear();
         let r2 = CONTACT_ATTRACT_M * CONTACT_ATTRACT_M;
         for (v, p) in self.verts.iter().enumerate() {
-            if self.part_grid.nearest_within(p).is_some_and(|(_, d2)| d2 < r2) {
-                self.held.push(v as u32);
+            if let Some((pi, d2)) = self.part_grid.nearest_within(p) {
+                if d2 < r2 {
+                    self.held.push((v as u32, pi));
+                }
             }
         }
     }
@@ -260,7 +268,7 @@ impl RefineWorkspace {
         self.pen_sum.fill(0.0);
         self.pen_sq.fill(0.0);
         let stride = target.points.len().div_ceil(REFINE_POINTS).max(1);
-        let (lo, hi) = self.reach();
+        let (lo, hi) = self.reach(HAND_QUERY_M);
         let near = |p: &&[f32; 3]| (0..3).all(|c| p[c] >= lo[c] && p[c] <= hi[c]);
         for p in target.points.iter().step_by(stride).filter(near) {
             if let Some((h, s)) = self.behind(p) {
@@ -286,9 +294,9 @@ impl RefineWorkspace {
         }
     }
 
-    /// The box within which an object point can have a hand vertex within [`HAND_QUERY_M`]:
-    /// the posed vertices' bounding box grown by that radius.
-    fn reach(&self) -> ([f32; 3], [f32; 3]) {
+    /// The box within which an object point can have a hand vertex within `radius`: the posed
+    /// vertices' bounding box grown by it.
+    fn reach(&self, radius: f32) -> ([f32; 3], [f32; 3]) {
         let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
         for v in &self.verts {
             for c in 0..3 {
@@ -296,7 +304,7 @@ impl RefineWorkspace {
                 hi[c] = hi[c].max(v[c]);
             }
         }
-        (lo.map(|x| x - HAND_QUERY_M), hi.map(|x| x + HAND_QUERY_M))
+        (lo.map(|x| x - radius), hi.map(|x| x + radius))
     }
 
     /// The hand vertex `p` lies behind and its signed distance `s < 0` (m), if any.
@@ -311,11 +319,15 @@ impl RefineWorkspace {
     fn contact_rows(&mut self, hand: &HandLbs, out: &mut Normal) {
         // (vertex, part point, squared distance) of each segment's nearest held vertex
         let mut best: [Option<(usize, u32, f32)>; N_SEGMENTS] = [None; N_SEGMENTS];
-        for &v in &self.held {
+        for &(v, p0) in &self.held {
             let v = v as usize;
-            let Some((pi, d2)) = self.part_grid.nearest_within(&self.verts[v]) else {
-                continue;
-            };
+            // beyond the grid's reach the held vertex is pulled to its first nearest point, so
+            // that drifting far from the part never makes the residual vanish
+            let (pi, d2) = self.part_grid.nearest_within(&self.verts[v]).unwrap_or_else(|| {
+                let (x, p) = (self.verts[v], self.part_pts[p0 as usize]);
+                let d: [f32; 3] = std::array::from_fn(|c| x[c] - p[c]);
+                (p0, (d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
+            });
             let b = &mut best[self.segment[v] as usize];
             if b.is_none_or(|(_, _, bd)| d2 < bd) {
                 *b = Some((v, pi, d2));
@@ -345,24 +357,23 @@ impl RefineWorkspace {
         }
         self.verts.copy_from_slice(verts);
         vertex_normals(&self.kin.verts, &hand.hand.faces, &mut self.normals);
-        self.hand_grid.build(&self.verts, HAND_QUERY_M);
+        self.hand_grid.build(&self.verts, MEASURE_QUERY_M);
         let mut pen = 0f64;
-        let (lo, hi) = self.reach();
+        let (lo, hi) = self.reach(MEASURE_QUERY_M);
         let near = |p: &&[f32; 3]| (0..3).all(|c| p[c] >= lo[c] && p[c] <= hi[c]);
         for p in target.points.iter().filter(near) {
             if let Some((_, s)) = self.behind(p) {
                 pen = pen.max(-s);
             }
         }
-        let mut contact = CONTACT_RANGE_M as f64;
-        for &i in target.part {
-            let p = &target.points[i as usize];
-            if self.behind(p).is_some() {
-                contact = 0.0;
-                break;
-            }
-            if let Some((_, d2)) = self.hand_grid.nearest_within(p) {
-                contact = contact.min((d2 as f64).sqrt());
+        let inside = target.part.iter().any(|&i| self.behind(&target.points[i as usize]).is_some());
+        let mut contact = if inside { 0.0 } else { CONTACT_RANGE_M as f64 };
+        if !inside {
+            self.hand_grid.build(&self.verts, CONTACT_RANGE_M);
+            for &i in target.part {
+                if let Some((_, d2)) = self.hand_grid.nearest_within(&target.points[i as usize]) {
+                    contact = contact.min((d2 as f64).sqrt());
+                }
             }
         }
         if contact <= CONTACT_TOUCH_M {
@@ -406,10 +417,17 @@ fn segments(hand: &HandLbs) -> Vec<u8> {
         .collect()
 }
 
-/// +1 when `hand`'s faces wind outward (the template's signed volume is positive), else −1.
+/// +1 when `hand`'s faces wind outward (the template's signed volume about the wrist opening's
+/// centroid is positive), else −1.
 fn orientation(hand: &HandLbs) -> f64 {
     let v = &hand.hand.v_template;
-    let p = |i: u32| [0, 1, 2].map(|c| v[3 * i as usize + c] as f64);
+    // about the wrist opening's centroid, the missing cap adds (almost) nothing: its fan
+    // triangles' tetrahedra are flat
+    let wrist = &hand.hand.wrist_boundary;
+    let o: [f64; 3] = std::array::from_fn(|c| {
+        wrist.iter().map(|&i| v[3 * i as usize + c] as f64).sum::<f64>() / wrist.len() as f64
+    });
+    let p = |i: u32| [0, 1, 2].map(|c| v[3 * i as usize + c] as f64 - o[c]);
     let vol: f64 = hand
         .hand
         .faces

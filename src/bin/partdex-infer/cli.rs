@@ -172,7 +172,8 @@ pub enum Command {
         /// Refinement iterations of the two refined rows (docs/ENGINE.md, "Refinement").
         #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_ITERS)]
         refine_iters: usize,
-        /// Candidates refined in the two refined rows (top by E; 0 = all).
+        /// Candidates refined in the two refined rows (the best by raw E of the selected part;
+        /// 0 = all of that part's).
         #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
         refine_top: usize,
         /// Also write the report as JSON here.

@@ -41,7 +41,8 @@ pub struct RefineArgs {
     /// [default: the engine's, RefineOptions::DEFAULT].
     #[arg(long)]
     pub refine_iters: Option<usize>,
-    /// How many candidates are refined, the best by E (0 = all) [default: the engine's].
+    /// How many candidates are refined, the best by raw E of the part the consistency measure
+    /// selects (0 = all of that part's) [default: the engine's].
     #[arg(long)]
     pub refine_top: Option<usize>,
     /// Selection score [default: penetration-aware].
