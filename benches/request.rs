@@ -42,6 +42,7 @@ fn bench(c: &mut Criterion) {
                 points: &pc.points,
                 part_mask: &m,
                 refine: RefineOptions::OFF,
+                sampler: partdex::engine::SamplerOptions::PAPER,
             };
             g.bench_function(format!("{parts} parts x {samples} samples {storage:?}"), |b| {
                 b.iter(|| eng.infer(&req, &mut resp).unwrap())

@@ -11,11 +11,12 @@
 //! the prefix too. Refinement (docs/IPC.md, "Refinement options"; default: the daemon's
 //! defaults): `--no-refine`, or any of `--refine-iters N`, `--refine-top K`,
 //! `--score consistency|penetration-aware` (explicit options, the others from
-//! `RefineOptions::DEFAULT`).
+//! `RefineOptions::DEFAULT`). Sampler (docs/IPC.md, "Sampler options"; default: the paper's
+//! 100-step DDPM): `--steps N`, `--sampler ddpm|ddim`, `--eta F`.
 
 use std::time::{Duration, Instant};
 
-use partdex::engine::{RefineOptions, Score};
+use partdex::engine::{RefineOptions, SamplerKind, SamplerOptions, Score};
 use partdex::ipc::types::{read_str, timing, GraspRequest, GraspResponse};
 use partdex::ipc::Client;
 
@@ -53,6 +54,7 @@ struct Args {
     samples: u32,
     json: bool,
     refine: Refine,
+    sampler: SamplerOptions,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -65,6 +67,7 @@ fn parse_args() -> Result<Args, String> {
         samples: 2,
         json: false,
         refine: Refine::default(),
+        sampler: SamplerOptions::PAPER,
     };
     let mut positional = 0;
     let mut it = std::env::args().skip(1);
@@ -94,6 +97,16 @@ fn parse_args() -> Result<Args, String> {
                     "penetration-aware" => Score::PenetrationAware,
                     s => return Err(format!("--score: unknown score {s}")),
                 }
+            }
+            "--steps" => a.sampler.steps = number(value("--steps")?, "--steps")? as usize,
+            "--sampler" => {
+                let v = value("--sampler")?;
+                a.sampler.kind = SamplerKind::from_name(&v)
+                    .ok_or(format!("--sampler: unknown sampler {v} (ddpm or ddim)"))?
+            }
+            "--eta" => {
+                a.sampler.eta =
+                    value("--eta")?.parse::<f32>().map_err(|e| format!("--eta: {e}"))?
             }
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             _ => {
@@ -134,6 +147,7 @@ fn json(seed: u64, r: &GraspResponse) -> serde_json::Value {
         "variant": r.variant,
         "warnings": r.warnings,
         "refine": [r.refine_iters, r.refine_top, r.score],
+        "sampler": [r.sampler, r.steps],
         "candidates": r.candidates[..n]
             .iter()
             .map(|c| {
@@ -173,6 +187,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.seed = seed;
             r.samples_per_part = a.samples;
             a.refine.set(r);
+            r.set_sampler(a.sampler);
         })?;
         let rtt = t0.elapsed();
         if a.json {
@@ -181,11 +196,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let part = obj.part_labels.get(reply.best_part as usize).copied().unwrap_or("?");
         println!(
-            "seed {seed}: grasp on `{part}` (sample {}, E = {:.3}) wrist at {:?} m; model {}; refine {} iterations, top {}; engine {} µs (refine {} µs), round trip {} µs",
+            "seed {seed}: grasp on `{part}` (sample {}, E = {:.3}) wrist at {:?} m; model {}; {} {} steps; refine {} iterations, top {}; engine {} µs (refine {} µs), round trip {} µs",
             reply.best_sample,
             reply.best_e,
             reply.best_joints[0],
             read_str(&reply.model_id).unwrap_or("?"),
+            if reply.sampler == partdex::ipc::types::sampler::DDIM { "ddim" } else { "ddpm" },
+            reply.steps,
             reply.refine_iters,
             reply.refine_top,
             reply.timings_us[timing::ENGINE_TOTAL],

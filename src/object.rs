@@ -3,7 +3,7 @@
 //! builds the [`Request`] for a task. Every caller that asks for grasps on a PLY (the CLI's
 //! `once`, `bench` and `eval`, the examples) goes through these two steps.
 
-use crate::engine::{RefineOptions, Request};
+use crate::engine::{RefineOptions, Request, SamplerOptions};
 use crate::ply::PointCloud;
 
 /// Why a point cloud cannot be the object of a request.
@@ -32,6 +32,8 @@ pub struct RequestParams {
     pub min_part_points: usize,
     /// Refinement and selection score.
     pub refine: RefineOptions,
+    /// Sampler and steps.
+    pub sampler: SamplerOptions,
 }
 
 /// A point cloud ready for requests: its category, part labels (borrowed as `&str`, the way
@@ -77,6 +79,7 @@ impl Object<'_> {
             points: self.points,
             part_mask: self.part_mask,
             refine: p.refine,
+            sampler: p.sampler,
         }
     }
 }
@@ -104,6 +107,7 @@ mod tests {
             lambda: 0.01,
             min_part_points: 5,
             refine: RefineOptions::OFF,
+            sampler: SamplerOptions::PAPER,
         };
         let r = obj.request("use", p);
         assert_eq!((r.seed, r.samples_per_part, r.lambda, r.min_part_points), (7, 3, 0.01, 5));

@@ -171,6 +171,38 @@ fn bad_lambda_and_labels() {
 }
 
 #[test]
+fn bad_sampler_options() {
+    use partdex::diffusion::PlanError;
+    use partdex::engine::{SamplerKind, SamplerOptions};
+    let fine = OwnedRequest::from_fixture("tiny");
+    let ddim = |steps, eta| SamplerOptions { kind: SamplerKind::Ddim, steps, eta };
+    expect(
+        &fine,
+        |q| q.sampler = SamplerOptions { steps: 101, ..SamplerOptions::PAPER },
+        |e| *e == InferError::BadSampler(PlanError::Steps { steps: 101, max: 100 }),
+    );
+    expect(
+        &fine,
+        |q| q.sampler = SamplerOptions { eta: 0.5, ..SamplerOptions::PAPER },
+        |e| *e == InferError::BadSampler(PlanError::Eta { eta: 0.5 }),
+    );
+    for eta in [f32::NAN, -0.25, 1.5, f32::INFINITY] {
+        expect(
+            &fine,
+            |q| q.sampler = ddim(10, eta),
+            |e| matches!(e, InferError::BadSampler(PlanError::Eta { .. })),
+        );
+    }
+    // the bounds themselves are accepted
+    let mut eng = engine("tiny", 1);
+    let mut resp = eng.response();
+    for o in [ddim(1, 1.0), ddim(100, 0.0), SamplerOptions { steps: 1, ..SamplerOptions::PAPER }] {
+        fine.with(|q| eng.infer(&Request { sampler: o, ..*q }, &mut resp)).unwrap();
+        assert_eq!(resp.sampler.steps, o.steps);
+    }
+}
+
+#[test]
 fn non_finite_denoiser_output_is_a_status_not_a_grasp() {
     use common::Parts;
     let mut parts = Parts::read(&common::fixture("tiny-f32.safetensors"));

@@ -4,7 +4,7 @@
 mod common;
 
 use common::model::{engine, OwnedRequest};
-use partdex::engine::{Engine, RefineOptions, Response, Score};
+use partdex::engine::{Engine, RefineOptions, Response, SamplerOptions, Score};
 
 /// Every result byte of a response (timings excluded).
 fn bytes(r: &Response) -> Vec<u8> {
@@ -33,7 +33,11 @@ fn run(eng: &mut Engine, req: &OwnedRequest) -> Response {
 }
 
 fn threads_and_repeats(config: &str, refine: RefineOptions) {
-    let req = OwnedRequest { refine, ..OwnedRequest::from_fixture(config) };
+    threads_and_repeats_with(config, refine, SamplerOptions::PAPER);
+}
+
+fn threads_and_repeats_with(config: &str, refine: RefineOptions, sampler: SamplerOptions) {
+    let req = OwnedRequest { refine, sampler, ..OwnedRequest::from_fixture(config) };
     let mut one = engine(config, 1);
     let mut two = engine(config, 2);
     let mut three = engine(config, 3);
@@ -62,6 +66,24 @@ fn refined_threads_and_repeats() {
         threads_and_repeats(config, RefineOptions::DEFAULT);
         let all = RefineOptions { iters: 4, top: 0, score: Score::PenetrationAware };
         threads_and_repeats(config, all);
+    }
+}
+
+/// Few-step samplers (docs/MODEL.md, "Samplers"), deterministic and stochastic, are
+/// bit-reproducible across thread counts too, with and without refinement.
+#[test]
+fn few_step_threads_and_repeats() {
+    use partdex::engine::SamplerKind;
+    for config in ["tiny", "paper"] {
+        for sampler in [
+            SamplerOptions { kind: SamplerKind::Ddim, steps: 10, eta: 0.0 },
+            SamplerOptions { kind: SamplerKind::Ddim, steps: 5, eta: 0.5 },
+            SamplerOptions { kind: SamplerKind::Ddpm, steps: 20, eta: 0.0 },
+        ] {
+            threads_and_repeats_with(config, RefineOptions::OFF, sampler);
+        }
+        let ddim = SamplerOptions { kind: SamplerKind::Ddim, steps: 10, eta: 0.0 };
+        threads_and_repeats_with(config, RefineOptions::DEFAULT, ddim);
     }
 }
 

@@ -1,5 +1,5 @@
 //! Property test of IPC request decoding: arbitrary `GraspRequest` contents (counts, strings,
-//! points, masks, parameters, refinement options — valid ones mutated field by field, and
+//! points, masks, parameters, refinement and sampler options — valid ones mutated field by field, and
 //! wholly random ones) go
 //! through `convert::with_request` and the engine exactly as the daemon does. Nothing may panic;
 //! every request is either refused with a status and a non-empty error text, or answered, and
@@ -47,6 +47,7 @@ enum Edit {
     Lambda(f32),
     MinPoints(u32),
     Refine { mode: u8, score: u8, iters: u16, top: u16 },
+    Sampler { code: u8, steps: u16, eta: f32 },
     Byte { field: u8, index: usize, value: u8 },
     Point { index: usize, axis: usize, value: f32 },
     Mask { index: usize, value: u16 },
@@ -75,6 +76,12 @@ fn edit() -> impl Strategy<Value = Edit> {
             prop_oneof![0u16..3, any::<u16>()],
         )
             .prop_map(|(mode, score, iters, top)| Edit::Refine { mode, score, iters, top }),
+        (
+            prop_oneof![0u8..2, any::<u8>()],
+            prop_oneof![0u16..12, 99u16..102, any::<u16>()],
+            prop_oneof![Just(0.0f32), 0.0f32..1.0, f32s.clone()],
+        )
+            .prop_map(|(code, steps, eta)| Edit::Sampler { code, steps, eta }),
         (0u8..18, 0usize..32, any::<u8>()).prop_map(|(field, index, value)| Edit::Byte {
             field,
             index,
@@ -100,6 +107,7 @@ fn apply(r: &mut GraspRequest, e: &Edit) {
         Edit::Refine { mode, score, iters, top } => {
             (r.refine, r.score, r.refine_iters, r.refine_top) = (mode, score, iters, top)
         }
+        Edit::Sampler { code, steps, eta } => (r.sampler, r.steps, r.eta) = (code, steps, eta),
         Edit::Byte { field, index, value } => match field {
             0 => r.category[index] = value,
             1 => r.task[index] = value,
@@ -132,6 +140,9 @@ fn answer(engine: &mut Engine, r: &GraspRequest) {
             assert_eq!(out.refine_in_force(), Some(refine));
             let n = out.n_candidates as usize;
             assert!(out.candidates[..n].iter().all(|c| c.refined as usize <= refine.iters));
+            // the sampler that ran: the request's, steps resolved within the model's T
+            assert_eq!(out.sampler, r.sampler);
+            assert!(out.steps >= 1 && out.steps <= 100 && (r.steps == 0 || out.steps == r.steps));
         }
         Ok((_, Err(e))) => {
             convert::fail(&mut out, &e, &resp);

@@ -453,3 +453,71 @@ fn refinement_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
         }
     }
 }
+
+/// Schema 4's sampler fields (docs/IPC.md, "Sampler options"): the daemon's answer with a
+/// few-step sampler equals the in-process engine's bit for bit, the reply echoes the sampler
+/// that ran (the model's T for a request's 0), and bad sampler fields are refused by name.
+#[test]
+fn sampler_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
+    use partdex::engine::{SamplerKind, SamplerOptions};
+    use partdex::ipc::types::sampler;
+    let _serial = serial();
+    let files = tiny_files();
+    let p = prefix("sampler");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let mut eng = load_engine(&files).unwrap();
+    let req = common::model::OwnedRequest::from_fixture("tiny");
+    let mut resp = eng.response();
+    let cases = [
+        (SamplerOptions::PAPER, sampler::DDPM, 100),
+        (SamplerOptions { kind: SamplerKind::Ddim, steps: 10, eta: 0.0 }, sampler::DDIM, 10),
+        (SamplerOptions { kind: SamplerKind::Ddim, steps: 4, eta: 0.75 }, sampler::DDIM, 4),
+        (SamplerOptions { kind: SamplerKind::Ddpm, steps: 20, eta: 0.0 }, sampler::DDPM, 20),
+    ];
+    let mut grasps = Vec::new();
+    for (o, code, steps) in cases {
+        let reply = client
+            .call(T, |r| {
+                tiny_request(r, &req, 4);
+                r.set_refine_off();
+                r.set_sampler(o);
+            })
+            .unwrap_or_else(|e| panic!("{o:?}: {e}"));
+        assert_eq!((reply.sampler, reply.steps), (code, steps), "{o:?}");
+        let mut q = req.request();
+        (q.seed, q.refine, q.sampler) = (4, RefineOptions::OFF, o);
+        q.lambda = partdex::engine::request::DEFAULT_LAMBDA;
+        eng.infer(&q, &mut resp).unwrap();
+        let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let got = &reply.candidates[..reply.n_candidates as usize];
+        assert_eq!(got.len(), resp.candidates.len(), "{o:?}");
+        for (a, b) in got.iter().zip(&resp.candidates) {
+            assert_eq!((a.part, a.sample, bits(&a.grasp)), (b.part, b.sample, bits(&b.grasp)));
+        }
+        grasps.push(bits(&reply.best_grasp));
+    }
+    // every setting gave another answer
+    for i in 0..grasps.len() {
+        for j in i + 1..grasps.len() {
+            assert_ne!(grasps[i], grasps[j], "settings {i} and {j}");
+        }
+    }
+    type Edit = fn(&mut GraspRequest);
+    let bad: [(Edit, &str); 3] = [
+        (|r| r.sampler = 5, "sampler is not 0 (ddpm) or 1 (ddim)"),
+        (|r| r.steps = 101, "sampler steps 101 exceed the model's 100 diffusion steps"),
+        (|r| (r.sampler, r.steps, r.eta) = (1, 10, -0.5), "sampler eta -0.5 is invalid"),
+    ];
+    for (edit, text) in bad {
+        match client.call(T, |r| {
+            tiny_request(r, &req, 4);
+            edit(r);
+        }) {
+            Err(ClientError::Status { status: Status::BadParameter, message }) => {
+                assert!(message.starts_with(text), "{message:?} does not start with {text:?}")
+            }
+            other => panic!("{text}: expected BadParameter, got {other:?}"),
+        }
+    }
+}

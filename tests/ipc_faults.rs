@@ -157,6 +157,7 @@ fn abandoned_requests_never_reach_another_client() {
                 points: &pen.points,
                 part_mask: &mask,
                 refine: partdex::engine::RefineOptions::OFF,
+                sampler: partdex::engine::SamplerOptions::PAPER,
             };
             eng.infer(&req, &mut resp).expect("in-process answer");
             let best = resp.best_candidate().expect("a best candidate");

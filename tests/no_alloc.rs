@@ -79,6 +79,7 @@ fn infer_does_not_allocate_after_warm_up() {
         points: &pen.points,
         part_mask: &mask,
         refine: partdex::engine::RefineOptions::OFF,
+        sampler: partdex::engine::SamplerOptions::PAPER,
     };
     eng.infer(&req, &mut resp).unwrap();
     assert_eq!(resp.candidates.len(), 10);
@@ -127,6 +128,22 @@ fn infer_does_not_allocate_after_warm_up() {
         r.unwrap();
         assert!(resp.candidates.iter().any(|c| c.penetration >= 0.0), "{refine:?}: not measured");
         assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "{refine:?}: allocations");
+    }
+    // nor do the few-step samplers (docs/MODEL.md, "Samplers"; never run before on this
+    // engine), nor a refused sampler
+    use partdex::engine::{SamplerKind, SamplerOptions};
+    for sampler in [
+        SamplerOptions { kind: SamplerKind::Ddim, steps: 10, eta: 0.0 },
+        SamplerOptions { kind: SamplerKind::Ddim, steps: 3, eta: 1.0 },
+        SamplerOptions { kind: SamplerKind::Ddpm, steps: 7, eta: 0.0 },
+        SamplerOptions { kind: SamplerKind::Ddpm, steps: 1000, eta: 0.0 },
+    ] {
+        let few = Request { sampler, ..req };
+        ON.store(true, Ordering::SeqCst);
+        let r = eng.infer(&few, &mut resp);
+        ON.store(false, Ordering::SeqCst);
+        assert_eq!(r.is_ok(), sampler.steps <= 100, "{sampler:?}");
+        assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "{sampler:?}: allocations");
     }
     // an invalid request does not allocate either
     let bad = Request { lambda: -1.0, ..req };

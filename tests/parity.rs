@@ -222,6 +222,55 @@ fn paper_whole_request() {
     whole_request("paper");
 }
 
+/// Few-step samplers (docs/MODEL.md, "Samplers"): the engine's answer with each sampler case
+/// of the fixture (DDIM η = 0 and strided DDPM at 10 steps, DDIM η = 0.5 at 5) equals the
+/// reference's: every normalised grasp within 1e-3, the same selected candidate.
+fn few_step_samplers(config: &str) {
+    use common::model::{engine, OwnedRequest};
+    use partdex::engine::{SamplerKind, SamplerOptions};
+
+    let (f, _, _) = request(config);
+    let meta: serde_json::Value = serde_json::from_str(&f.metadata["samplers"]).unwrap();
+    let cases = meta.as_array().expect("fixture lists its sampler cases");
+    assert_eq!(cases.len(), 3, "{config}: sampler cases");
+    let mut eng = engine(config, 2);
+    let mut resp = eng.response();
+    for case in cases {
+        let name = case["name"].as_str().unwrap();
+        let mut req = OwnedRequest::from_fixture(config);
+        req.sampler = SamplerOptions {
+            kind: SamplerKind::from_name(case["kind"].as_str().unwrap()).unwrap(),
+            steps: case["steps"].as_u64().unwrap() as usize,
+            eta: case["eta"].as_f64().unwrap() as f32,
+        };
+        req.with(|r| eng.infer(r, &mut resp)).unwrap();
+        let want = f.f32(&format!("sampler.{name}.grasp_norm"), None).unwrap();
+        assert_eq!(resp.candidates.len() * 61, want.len(), "{config} {name}");
+        let m = eng.model();
+        for (c, cand) in resp.candidates.iter().enumerate() {
+            let mut got = [0f32; 61];
+            m.normalizer.normalise(&cand.grasp, &mut got);
+            let (e, _) = max_err(&got, &want[c * 61..(c + 1) * 61]);
+            assert!(e <= 1e-3, "{config} {name}: candidate {c} normalised grasp differs by {e:e}");
+        }
+        let best = f.int(&format!("sampler.{name}.best"), None).unwrap()[0];
+        assert_eq!(resp.best as i64, best, "{config} {name}: selected candidate");
+        // and the paper's grasps differ: the sampler really changed
+        let paper = f.f32("grasp_norm", None).unwrap();
+        assert!(max_err(&want, &paper).0 > 0.1, "{config} {name}: same as 100 steps");
+    }
+}
+
+#[test]
+fn tiny_few_step_samplers() {
+    few_step_samplers("tiny");
+}
+
+#[test]
+fn paper_few_step_samplers() {
+    few_step_samplers("paper");
+}
+
 /// Reduced-precision weight storage (f16, bf16; compute stays f32) has its own documented
 /// tolerance (docs/ENGINE.md): on `paper`, every final normalised grasp within 2e-3 (f16) /
 /// 2e-2 (bf16) max abs of the f32 reference (measured: 7.1e-4 and 5.2e-3).

@@ -72,6 +72,7 @@ fn run(eng: &mut Engine, resp: &mut Response, i: usize, o: &Object) -> Result<()
         points: &o.points,
         part_mask: &o.mask,
         refine: partdex::engine::RefineOptions::OFF,
+        sampler: partdex::engine::SamplerOptions::PAPER,
     };
     let r = eng.infer(&req, resp);
     match &r {

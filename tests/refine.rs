@@ -183,6 +183,7 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
             lambda: 0.005,
             min_part_points: 64,
             refine,
+            sampler: partdex::engine::SamplerOptions::PAPER,
         };
         // unrefined answer, measured (iters 0 + the penetration-aware score measures the top)
         eng.infer(&obj.request(task, params(RefineOptions::OFF)), &mut resp).unwrap();

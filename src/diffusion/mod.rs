@@ -1,4 +1,5 @@
-//! DDPM schedule and ancestral sampler (docs/MODEL.md, "Diffusion").
+//! DDPM schedule and ancestral sampler (docs/MODEL.md, "Diffusion"); few-step samplers over a
+//! sub-sequence of its timesteps in [`sampler`].
 //!
 //! β_i = β_start + (β_end − β_start)·i/(T−1) in f64; α = 1 − β; ᾱ = ∏α; coefficients computed in
 //! f64 and rounded to f32; the update runs in f32 in the order
@@ -7,6 +8,9 @@
 //! stream per candidate (x_T first, then one vector per step t = T−1 … 1).
 
 use crate::config::ScheduleConfig;
+
+pub mod sampler;
+pub use sampler::{PlanError, PlanStep, SamplerKind, SamplerOptions, StepPlan};
 
 /// Smallest ᾱ_{T−1} a schedule may reach: x̂₀'s coefficient √(1/ᾱ) stays ≤ 10⁶, so the f32
 /// update keeps meaningful digits (docs/FORMATS.md, "Config bounds").

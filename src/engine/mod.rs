@@ -23,7 +23,7 @@ pub use crate::limits::{
 };
 pub use request::{
     warning, Candidate, InferError, LabelField, PartStatus, RefineOptions, Request, Response,
-    Score, Timings,
+    SamplerKind, SamplerOptions, Score, Timings,
 };
 
 use crate::bank::Bank;
@@ -195,6 +195,7 @@ impl Engine {
             (Arc::clone(&self.bank), Arc::clone(&self.model), Arc::clone(&self.hand));
         let (ws, pool) = (&mut self.ws, &self.pool);
         let text = validate::request(&self.caps, &bank, req)?;
+        stages::plan_steps(&model, ws, req, resp)?;
         resp.variant = text.variant;
         let t1 = Instant::now();
         let used = stages::split_parts(ws, &self.caps, req, &text, resp)?;

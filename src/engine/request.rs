@@ -3,6 +3,7 @@
 //! A [`Request`] borrows everything (the IPC layer builds one over shared memory without
 //! copying). A [`Response`] is allocated once with the engine's capacities and refilled in place.
 
+pub use crate::diffusion::{SamplerKind, SamplerOptions};
 use crate::limits::MAX_PARTS;
 pub use crate::limits::{MAX_COORD, MAX_LABEL, MAX_LAMBDA};
 
@@ -130,6 +131,9 @@ pub struct Request<'a> {
     pub part_mask: &'a [u16],
     /// Refinement and selection score ([`RefineOptions::OFF`] for the paper's pipeline).
     pub refine: RefineOptions,
+    /// Sampler and its number of steps ([`SamplerOptions::PAPER`] for the paper's pipeline;
+    /// docs/MODEL.md, "Samplers").
+    pub sampler: SamplerOptions,
 }
 
 /// What happened to one part.
@@ -234,6 +238,9 @@ pub struct Response {
     /// status or any other field: a grasp is still returned (`docs/ENGINE.md`, "Plausibility
     /// warnings").
     pub warnings: u32,
+    /// The sampler that ran: the request's, with `steps` resolved (the model's T for a
+    /// request's 0).
+    pub sampler: SamplerOptions,
 }
 
 impl Response {
@@ -256,6 +263,7 @@ impl Response {
             timings: Timings::default(),
             variant: 0,
             warnings: 0,
+            sampler: SamplerOptions::PAPER,
         }
     }
 
@@ -379,6 +387,10 @@ pub enum InferError {
         /// Iterations asked for.
         iters: usize,
     },
+    /// Sampler options out of range: more steps than the model's schedule, or an η that is
+    /// not in 0..=1 (DDIM) or not 0 (DDPM).
+    #[error("{0}")]
+    BadSampler(crate::diffusion::PlanError),
     /// The denoiser or the refinement produced NaN/inf (a grasp, a hand vertex or a score).
     #[error(
         "the engine produced a non-finite grasp or hand for candidate (part {part}, sample {sample})"

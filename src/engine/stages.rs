@@ -4,7 +4,9 @@
 //! [`for_each_share`] — whole encoder jobs, parts or candidates per thread — so no result
 //! depends on the thread count.
 
-use super::request::{warning, Candidate, InferError, PartStatus, Request, Response, Score};
+use super::request::{
+    warning, Candidate, InferError, PartStatus, Request, Response, SamplerOptions, Score,
+};
 use super::validate::TextInputs;
 use super::workspace::{CandidateId, Workspace};
 use super::Capacities;
@@ -159,14 +161,28 @@ pub(super) fn draw_candidates(
     }
 }
 
-/// The sampler: T ancestral steps over all candidates as one batch, then the denormalised
-/// grasps. Fails on the first non-finite grasp.
+/// The request's sampler steps (docs/MODEL.md, "Samplers"): the timesteps and coefficients
+/// of `req.sampler` over the model's schedule, into memory allocated once. Fails, before any
+/// work, on steps beyond the schedule or an invalid η.
+pub(super) fn plan_steps(
+    model: &Model,
+    ws: &mut Workspace,
+    req: &Request<'_>,
+    resp: &mut Response,
+) -> Result<(), InferError> {
+    ws.plan.build(&model.schedule, &req.sampler).map_err(InferError::BadSampler)?;
+    resp.sampler = SamplerOptions { steps: ws.plan.steps().len(), ..req.sampler };
+    Ok(())
+}
+
+/// The sampler: the plan's steps (T ancestral steps for the paper's sampler) over all
+/// candidates as one batch, then the denormalised grasps. Fails on the first non-finite grasp.
 pub(super) fn denoise(model: &Model, pool: &Pool, ws: &mut Workspace) -> Result<(), InferError> {
     let _span = tracing::debug_span!("denoise").entered();
     let (b, d_x) = (ws.cand.len(), model.d_x());
-    let Workspace { x, eps, z, streams, slot_of, kv, den, grasp, cand, .. } = ws;
-    for t in (0..model.steps()).rev() {
-        model.denoise_step(pool, t, b, x, slot_of, kv, den, eps, streams, z);
+    let Workspace { x, eps, z, plan, streams, slot_of, kv, den, grasp, cand, .. } = ws;
+    for step in plan.steps() {
+        model.denoise_step(pool, step, b, x, slot_of, kv, den, eps, streams, z);
     }
     for c in 0..b {
         let g = &mut grasp[c * d_x..(c + 1) * d_x];

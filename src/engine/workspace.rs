@@ -8,6 +8,7 @@ use crate::hand::lbs::{HandLbs, HandWorkspace};
 use crate::model::denoiser::{DenoiserWorkspace, KvCache};
 use crate::model::encoder::EncoderWorkspace;
 use crate::model::{ConditionWorkspace, Model};
+use crate::diffusion::StepPlan;
 use crate::refine::{Measures, RefineWorkspace};
 use crate::rng::NormalStream;
 
@@ -66,6 +67,8 @@ pub(super) struct Workspace {
     pub x: Vec<f32>,
     pub eps: Vec<f32>,
     pub z: Vec<f32>,
+    /// The request's sampler steps (capacity T).
+    pub plan: StepPlan,
     pub streams: Vec<NormalStream>,
     pub cand: Vec<CandidateId>,
     /// The KV slot of candidate c's part (the denoiser's view).
@@ -113,6 +116,7 @@ impl Workspace {
             x: vec![0.0; nb * d_x],
             eps: vec![0.0; nb * d_x],
             z: vec![0.0; d_x],
+            plan: StepPlan::with_capacity(model.steps()),
             streams: Vec::with_capacity(nb),
             cand: Vec::with_capacity(nb),
             slot_of: Vec::with_capacity(nb),

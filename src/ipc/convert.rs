@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use super::types::*;
 use crate::engine::request::{DEFAULT_LAMBDA, DEFAULT_MIN_PART_POINTS, MAX_REFINE_ITERS};
-use crate::engine::{InferError, PartStatus, RefineOptions, Request, Response};
+use crate::engine::{InferError, PartStatus, RefineOptions, Request, Response, SamplerOptions};
 
 /// A `fmt::Write` into a fixed byte array (text cut at the end, always NUL-terminated).
 pub struct FixedText<'a> {
@@ -129,8 +129,24 @@ pub fn with_request<R>(r: &GraspRequest, f: impl FnOnce(&Request<'_>) -> R) -> R
         points: &r.points[..np],
         part_mask: &r.part_mask[..np],
         refine,
+        sampler: sampler_options(r)?,
     };
     Ok(f(&req))
+}
+
+/// The sampler `r` asks for (docs/IPC.md, "Sampler options"): an unknown `sampler` code is
+/// refused here with [`Status::BadParameter`]; the steps and η are checked by the engine
+/// against the model's schedule ([`InferError::BadSampler`], the same status).
+pub fn sampler_options(r: &GraspRequest) -> Result<SamplerOptions, Refusal> {
+    let Some(kind) = sampler_of_code(r.sampler) else {
+        return Err(Refusal {
+            status: Status::BadParameter,
+            field: RequestField::Named("sampler"),
+            reason: "is not 0 (ddpm) or 1 (ddim)",
+            limit: None,
+        });
+    };
+    Ok(SamplerOptions { kind, steps: r.steps as usize, eta: r.eta })
 }
 
 /// The refinement options `r` asks for: its `refine` mode and the fields that mode governs
@@ -185,7 +201,7 @@ pub fn status_of(e: &InferError) -> Status {
         NoParts | TooManyParts { .. } | BadSamples { .. } | TooManyCandidates { .. } => {
             Status::BadCounts
         }
-        BadLambda { .. } | BadMinPartPoints | BadRefine { .. } => Status::BadParameter,
+        BadLambda { .. } | BadMinPartPoints | BadRefine { .. } | BadSampler(_) => Status::BadParameter,
         BadLabel { .. } => Status::BadField,
         UnknownCategory(_) | UnknownTask { .. } | NoUsablePart { .. } => Status::UnknownLabel,
         NonFiniteOutput { .. } => Status::NonFiniteOutput,
@@ -205,7 +221,8 @@ pub fn begin(out: &mut GraspResponse, client_id: u64, request_id: u64, model_id:
     out.refine_iters = 0;
     out.refine_top = 0;
     out.score = 0;
-    out.reserved = [0; 3];
+    out.sampler = 0;
+    out.steps = 0;
     write_str(&mut out.model_id, model_id);
     out.error.fill(0);
     out.status = Status::Ok.code();
@@ -269,6 +286,8 @@ pub fn succeed(out: &mut GraspResponse, refine: &RefineOptions, resp: &Response)
     out.refine_iters = u16::try_from(refine.iters).unwrap_or(u16::MAX);
     out.refine_top = u16::try_from(refine.top).unwrap_or(u16::MAX);
     out.score = score_code(refine.score);
+    out.sampler = sampler_code(resp.sampler.kind);
+    out.steps = u16::try_from(resp.sampler.steps).unwrap_or(u16::MAX);
     let n = resp.candidates.len().min(MAX_CANDIDATES);
     out.n_candidates = n as u32;
     for (o, c) in out.candidates.iter_mut().zip(&resp.candidates[..n]) {
@@ -348,6 +367,25 @@ mod tests {
             assert_eq!(r.refine, refine_mode::EXPLICIT);
             assert_eq!(received(&r), Ok(o));
         }
+    }
+
+    #[test]
+    fn the_engine_receives_the_sampler_the_client_sent() {
+        use crate::engine::SamplerKind;
+        let mut r = request();
+        let got = |r: &GraspRequest| with_request(r, |q| q.sampler).map_err(|e| e.to_string());
+        assert_eq!(got(&r), Ok(SamplerOptions::PAPER)); // all zeros: the paper's sampler
+        for o in [
+            SamplerOptions { kind: SamplerKind::Ddim, steps: 10, eta: 0.0 },
+            SamplerOptions { kind: SamplerKind::Ddim, steps: 5, eta: 0.5 },
+            SamplerOptions { kind: SamplerKind::Ddpm, steps: 20, eta: 0.0 },
+        ] {
+            r.set_sampler(o);
+            assert_eq!(got(&r), Ok(o));
+        }
+        r.sampler = 2;
+        let e = got(&r).unwrap_err();
+        assert!(e.starts_with("sampler is not 0 (ddpm) or 1 (ddim)"), "{e}");
     }
 
     #[test]

@@ -4,13 +4,14 @@
 
 use iceoryx2::prelude::*;
 
-use crate::engine::{RefineOptions, Score};
+use crate::engine::{RefineOptions, SamplerKind, SamplerOptions, Score};
 use crate::limits;
 
 /// Version of these layouts; a request with another version is answered with
 /// [`Status::SchemaMismatch`]. Version 3 added the refinement options and measures
-/// (docs/IPC.md, "Refinement options").
-pub const SCHEMA_VERSION: u32 = 3;
+/// (docs/IPC.md, "Refinement options"); version 4 the sampler options (docs/IPC.md, "Sampler
+/// options").
+pub const SCHEMA_VERSION: u32 = 4;
 /// Points per request ([`limits::LAYOUT_POINTS`]).
 pub const MAX_POINTS: usize = limits::LAYOUT_POINTS;
 /// Parts per request ([`limits::MAX_PARTS`]).
@@ -69,6 +70,32 @@ pub fn score_of_code(c: u8) -> Option<Score> {
     }
 }
 
+/// Values of [`GraspRequest::sampler`] and [`GraspResponse::sampler`] (the engine's
+/// [`crate::engine::SamplerKind`]; docs/MODEL.md, "Samplers").
+pub mod sampler {
+    /// [`crate::engine::SamplerKind::Ddpm`]: ancestral DDPM (the paper's at all T steps).
+    pub const DDPM: u8 = 0;
+    /// [`crate::engine::SamplerKind::Ddim`]: DDIM with the request's η.
+    pub const DDIM: u8 = 1;
+}
+
+/// The code of a sampler kind.
+pub fn sampler_code(k: SamplerKind) -> u8 {
+    match k {
+        SamplerKind::Ddpm => sampler::DDPM,
+        SamplerKind::Ddim => sampler::DDIM,
+    }
+}
+
+/// The sampler kind of a code, or `None` for a code that is not one of [`sampler`].
+pub fn sampler_of_code(c: u8) -> Option<SamplerKind> {
+    match c {
+        sampler::DDPM => Some(SamplerKind::Ddpm),
+        sampler::DDIM => Some(SamplerKind::Ddim),
+        _ => None,
+    }
+}
+
 /// Indices of [`GraspResponse::timings_us`]; every entry is a wall time in µs, the first
 /// eight are the engine's [`crate::engine::Timings`] in its field order.
 pub mod timing {
@@ -109,7 +136,7 @@ pub mod timing {
 
 /// A grasp request, written by the controller directly into shared memory.
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspRequest.v3")]
+#[type_name("partdex::GraspRequest.v4")]
 #[repr(C)]
 pub struct GraspRequest {
     /// Must equal [`SCHEMA_VERSION`].
@@ -146,8 +173,17 @@ pub struct GraspRequest {
     /// How many candidates are refined (the best by raw E of the selected part; 0 = all of its)
     /// with `refine` = 2; must be 0 otherwise.
     pub refine_top: u16,
+    /// Denoiser evaluations of the sampler, 1..=T; 0 means the model's T (the paper's 100-step
+    /// sampler with `sampler` = 0). More than T is refused ([`Status::BadParameter`]).
+    pub steps: u16,
+    /// Sampler ([`sampler`]): 0 = DDPM (ancestral; strided below T steps), 1 = DDIM. Other
+    /// values are refused.
+    pub sampler: u8,
     /// Reserved: written 0, not read.
-    pub reserved: u16,
+    pub reserved: [u8; 3],
+    /// DDIM stochasticity η in [0, 1] (0: deterministic given the seed's x_T); must be 0 for
+    /// DDPM.
+    pub eta: f32,
     /// Category, UTF-8, NUL-terminated.
     pub category: [u8; LABEL_BYTES],
     /// Task, UTF-8, NUL-terminated.
@@ -169,6 +205,14 @@ impl GraspRequest {
         self.score = score_code(o.score);
         self.refine_iters = u16::try_from(o.iters).unwrap_or(u16::MAX);
         self.refine_top = u16::try_from(o.top).unwrap_or(u16::MAX);
+    }
+
+    /// Ask for the sampler `o` (`sampler`, `steps`, `eta`). Steps beyond the layout's u16
+    /// are stored as `u16::MAX`, which the daemon refuses (above any model's T).
+    pub fn set_sampler(&mut self, o: SamplerOptions) {
+        self.sampler = sampler_code(o.kind);
+        self.steps = u16::try_from(o.steps).unwrap_or(u16::MAX);
+        self.eta = o.eta;
     }
 
     /// Ask for no refinement (`refine` = [`refine_mode::OFF`], the option fields 0).
@@ -254,7 +298,7 @@ pub mod part_status {
 
 /// One candidate of a response.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::CandidateEntry.v3")]
+#[type_name("partdex::CandidateEntry.v4")]
 #[repr(C)]
 pub struct CandidateEntry {
     /// Part index n.
@@ -279,7 +323,7 @@ pub struct CandidateEntry {
 
 /// A grasp response (also published on the results service).
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspResponse.v3")]
+#[type_name("partdex::GraspResponse.v4")]
 #[repr(C)]
 pub struct GraspResponse {
     /// [`SCHEMA_VERSION`].
@@ -308,8 +352,11 @@ pub struct GraspResponse {
     pub refine_top: u16,
     /// With status `Ok`: the selection score in force ([`score`]); 0 otherwise.
     pub score: u8,
-    /// Reserved, zero.
-    pub reserved: [u8; 3],
+    /// With status `Ok`: the sampler that ran ([`sampler`]); 0 otherwise.
+    pub sampler: u8,
+    /// With status `Ok`: the sampler steps that ran (the model's T for a request's 0); 0
+    /// otherwise.
+    pub steps: u16,
     /// Error text (empty on success), UTF-8, NUL-terminated.
     pub error: [u8; ERROR_BYTES],
     /// Model identifier, UTF-8, NUL-terminated.
@@ -358,7 +405,7 @@ impl GraspResponse {
 
 /// Heartbeat of the daemon.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::Health.v3")]
+#[type_name("partdex::Health.v4")]
 #[repr(C)]
 pub struct Health {
     /// [`SCHEMA_VERSION`].

@@ -22,7 +22,7 @@ use partdex_kernels::cpu::Isa;
 
 use crate::bank::Embedding;
 use crate::config::ModelConfig;
-use crate::diffusion::Schedule;
+use crate::diffusion::{PlanStep, Schedule};
 use crate::par::Parallel;
 use crate::rng::NormalStream;
 use crate::weights::ModelWeights;
@@ -222,15 +222,15 @@ impl Model {
         self.eps_model.d_x()
     }
 
-    /// One ancestral step t of the sampler for `b` candidates: ε̂ of the normalised grasps `x`
-    /// (`b × d_x`; candidate c conditioned on `kv` slot `slot_of[c]`) into `eps`, then every
-    /// candidate's update in place with its next noise vector from `noise[c]` (none at t = 0),
-    /// drawn through `z` (`d_x`).
+    /// One sampler step for `b` candidates (docs/MODEL.md, "Samplers"): ε̂ at the step's
+    /// timestep of the normalised grasps `x` (`b × d_x`; candidate c conditioned on `kv` slot
+    /// `slot_of[c]`) into `eps`, then every candidate's update in place with its next noise
+    /// vector from `noise[c]` (none on the last step), drawn through `z` (`d_x`).
     #[allow(clippy::too_many_arguments)]
     pub fn denoise_step(
         &self,
         par: &dyn Parallel,
-        t: usize,
+        step: &PlanStep,
         b: usize,
         x: &mut [f32],
         slot_of: &[usize],
@@ -246,22 +246,17 @@ impl Model {
             par,
             &x[..b * d_x],
             b,
-            t,
+            step.t,
             slot_of,
             kv,
             ws,
             &mut eps[..b * d_x],
         );
         for c in 0..b {
-            if t > 0 {
+            if step.draws {
                 noise[c].fill(&mut z[..d_x]);
             }
-            self.schedule.step(
-                t,
-                &mut x[c * d_x..(c + 1) * d_x],
-                &eps[c * d_x..(c + 1) * d_x],
-                &z[..d_x],
-            );
+            step.apply(&mut x[c * d_x..(c + 1) * d_x], &eps[c * d_x..(c + 1) * d_x], &z[..d_x]);
         }
     }
 

@@ -73,6 +73,7 @@ pub struct OwnedRequest {
     pub min_part_points: usize,
     /// [`partdex::engine::RefineOptions::OFF`] (the reference pipeline) unless a test sets it.
     pub refine: partdex::engine::RefineOptions,
+    pub sampler: partdex::engine::SamplerOptions,
 }
 
 impl OwnedRequest {
@@ -93,6 +94,7 @@ impl OwnedRequest {
             lambda: req["lambda"].as_f64().unwrap() as f32,
             min_part_points: req["min_part_points"].as_u64().unwrap() as usize,
             refine: partdex::engine::RefineOptions::OFF,
+            sampler: partdex::engine::SamplerOptions::PAPER,
         }
     }
 
@@ -108,6 +110,7 @@ impl OwnedRequest {
             points: &self.points,
             part_mask: &self.mask,
             refine: self.refine,
+            sampler: self.sampler,
         }
     }
 

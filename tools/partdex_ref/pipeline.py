@@ -3,7 +3,8 @@
 A request is a dict:
   points [N, 3] f32 (metres), part_mask [N] uint16 (bit n = part n), part_labels [P],
   f_cat [T_c, T_d] (category/task description tokens), f_part [P] of [T_p, T_d],
-  seed (u64), samples (K per part), lam (λ, metres), min_part_points.
+  seed (u64), samples (K per part), lam (λ, metres), min_part_points, and optionally
+  sampler (kind "ddpm"|"ddim", steps (0 = T), eta) — the paper's ("ddpm", 0, 0.0) by default.
 Candidates are (part n, sample k) for every part with enough points, n ascending, then k.
 """
 
@@ -79,7 +80,9 @@ def run_request(model: PartDexTOG, schedule: Schedule, hand: HandModel, req: dic
     ctx_b = torch.stack([ctxs[parts_used.index(n)] for n, _ in cands])
     mask_b = torch.stack([masks[parts_used.index(n)] for n, _ in cands])
     trace = {}
-    x0 = sample(model.eps_model, schedule, ctx_b, mask_b, torch.from_numpy(noise), trace)
+    kind, steps, eta = req.get("sampler", ("ddpm", 0, 0.0))
+    x0 = sample(model.eps_model, schedule, ctx_b, mask_b, torch.from_numpy(noise), trace,
+                steps=steps, sampler=kind, eta=eta)
     g = model.normalizer.denormalize(x0)
     verts, joints = hand.forward(g)
     surface = hand.surface_points(verts)

@@ -3,7 +3,8 @@
 For each config in (tiny, paper): a synthesised model (tiny: the file itself, in f32/f16/bf16;
 paper: only a per-tensor sha256 manifest, since the Rust side re-synthesises the weights), a
 description bank, a fixture request (procedural mug-like object with 4 overlapping parts, one
-too small), and every intermediate of the reference's answer. Also a MANO-shaped test hand.
+too small), every intermediate of the reference's answer, and the answers of a few few-step
+samplers (SAMPLER_CASES). Also a MANO-shaped test hand.
 
   tools/.venv/bin/python tools/make_fixtures.py [--only tiny|paper]
 """
@@ -37,6 +38,9 @@ LAMBDA = 0.06  # generous λ (m) so that untrained grasps give E > 0 for some ca
 MIN_PART_POINTS = 64
 PART_LABELS = ["body", "handle", "rim", "logo"]
 VARIANTS = 2
+# few-step sampler cases (docs/MODEL.md, "Samplers"): (name, kind, steps, eta); each adds
+# `sampler.NAME.grasp_norm`, `.E` and `.best` to the request fixture
+SAMPLER_CASES = [("ddim-10", "ddim", 10, 0.0), ("ddpm-10", "ddpm", 10, 0.0), ("ddim-5-eta0.5", "ddim", 5, 0.5)]
 
 
 def fixture_object():
@@ -173,11 +177,17 @@ def make(name: str, hand_arrays: dict):
         arr[f"part.{n}.context_mask"] = out["context_mask"][n].astype(np.int32)
     for i, d in enumerate(out["min_dist"]):
         arr[f"min_dist.{i}"] = d
+    for case, kind, steps, eta in SAMPLER_CASES:
+        few = run_request(model, schedule, hand, dict(req, sampler=(kind, steps, eta)))
+        arr[f"sampler.{case}.grasp_norm"] = few["grasp_norm"]
+        arr[f"sampler.{case}.E"] = few["E"].astype(np.float64)
+        arr[f"sampler.{case}.best"] = np.array([few["best"]], dtype=np.int32)
     meta = {"config": name, "model_seed": str(seed), "model": f"{name}-f32.safetensors" if name == "tiny" else "synth",
             "bank": f"{name}-bank.safetensors", "hand": "hand-test.safetensors",
             "request": {"seed": REQUEST_SEED, "samples": SAMPLES, "lambda": LAMBDA,
                         "min_part_points": MIN_PART_POINTS, "category": "mug", "task": "use",
                         "part_labels": PART_LABELS, "variant": variant},
+            "samplers": [{"name": c, "kind": k, "steps": s, "eta": e} for c, k, s, e in SAMPLER_CASES],
             "generator": "tools/make_fixtures.py"}
     save(FIX / f"{name}-request.safetensors", arr, meta)
     print(f"{name}: candidates {out['candidates']}, E {np.round(out['E'], 4).tolist()}, best {out['best']}, "

@@ -89,6 +89,7 @@ def as_json(seed, r):
         "best_grasp": _bits(r.best_grasp), "best_joints": _bits(r.best_joints),
         "best_vertices": _bits(r.best_vertices), "variant": r.variant, "warnings": r.warnings,
         "refine": [r.refine_iters, r.refine_top, r.score],
+        "sampler": [r.sampler, r.steps],
         "candidates": [[c.part, c.sample, f32_bits(c.e), _bits(c.grasp), c.refined,
                         f32_bits(c.penetration), f32_bits(c.contact)]
                        for c in r.candidates[:n]],
@@ -96,18 +97,22 @@ def as_json(seed, r):
     }
 
 
-# (the Rust controller's flags, the Python controller's `refine`) for the same request
+# (the Rust controller's flags, the Python controller's `refine` and `sampler`) for the same
+# request
 REFINES = [
-    ([], None),
-    (["--no-refine"], ctl.OFF),
+    ([], None, None),
+    (["--no-refine"], ctl.OFF, None),
     (["--refine-iters", "2", "--refine-top", "1", "--score", "penetration-aware"],
-     ctl.Refine(2, 1, ipc.SCORE_PENETRATION_AWARE)),
+     ctl.Refine(2, 1, ipc.SCORE_PENETRATION_AWARE), None),
+    (["--steps", "10", "--sampler", "ddim"], None, ctl.Sampler(10, ipc.SAMPLER_DDIM, 0.0)),
+    (["--no-refine", "--steps", "5", "--sampler", "ddim", "--eta", "0.5"], ctl.OFF,
+     ctl.Sampler(5, ipc.SAMPLER_DDIM, 0.5)),
 ]
 
 
 @pytest.mark.parametrize("obj", OBJECTS)
-@pytest.mark.parametrize("flags, refine", REFINES)
-def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj, flags, refine):
+@pytest.mark.parametrize("flags, refine, sampler", REFINES)
+def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj, flags, refine, sampler):
     prefix, c = daemon
     seeds, samples = 3, 2
     rust = subprocess.run(
@@ -121,10 +126,13 @@ def test_answers_equal_the_rust_clients_bit_for_bit(daemon, obj, flags, refine):
     assert (category, labels) == ("mug", ["body", "handle", "rim", "base"])
     for want in expected:
         got = as_json(want["seed"], c.call(category, "use", labels, points, mask,
-                                           seed=want["seed"], samples=samples, refine=refine))
+                                           seed=want["seed"], samples=samples, refine=refine,
+                                           sampler=sampler))
         assert got["status"] == ipc.Status.Ok and got["model_id"] == "tiny-synth-s1"
         assert len(got["candidates"]) == 3 * samples  # body, handle, rim (base: no description)
         assert got == want, f"{obj} seed {want['seed']}"
+        # the sampler that ran: the model's T (the tiny fixture model: 100) unless asked
+        assert got["sampler"] == ([sampler.kind, sampler.steps] if sampler else [0, 100])
     assert c.discarded == 0
 
 
@@ -176,6 +184,11 @@ def _reply(c, edit):
      "score is not 0 (consistency) or 1"),
     (lambda r: setattr(r, "refine_iters", 4), ipc.Status.BadParameter,
      "refine_iters must be 0 unless refine is 2"),
+    (lambda r: setattr(r, "sampler", 2), ipc.Status.BadParameter, "sampler is not 0 (ddpm) or 1"),
+    (lambda r: ctl.set_sampler(r, ctl.Sampler(101)), ipc.Status.BadParameter,
+     "sampler steps 101 exceed the model's 100 diffusion steps"),
+    (lambda r: ctl.set_sampler(r, ctl.Sampler(10, ipc.SAMPLER_DDIM, 1.5)), ipc.Status.BadParameter,
+     "sampler eta 1.5 is invalid"),
 ])
 def test_a_bad_request_gets_its_status_and_error_text(daemon, edit, status, text):
     _, c = daemon

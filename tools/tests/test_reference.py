@@ -8,7 +8,7 @@ import torch
 
 from partdex_ref import rng
 from partdex_ref.config import REGISTRY, get_config, param_count, tensor_specs
-from partdex_ref.diffusion import Schedule, antithetic_t, sample, training_loss
+from partdex_ref.diffusion import Schedule, antithetic_t, apply_step, plan, sample, timestep, training_loss
 from partdex_ref.model import PartDexTOG, ball_query, fps, load_weights, pad_tokens, timestep_embedding
 from partdex_ref.synth import fnv1a64, synthesize
 
@@ -110,6 +110,42 @@ def test_sampler_is_deterministic(tiny):
     a = sample(tiny.eps_model, Schedule(), ctx, mask, noise)
     b = sample(tiny.eps_model, Schedule(), ctx, mask, noise)
     assert torch.equal(a, b) and torch.isfinite(a).all()
+
+
+def test_full_ddpm_plan_is_the_schedules_sampler():
+    sch = Schedule()
+    steps = plan(sch)
+    assert [st["t"] for st in steps] == list(range(99, -1, -1))
+    g = torch.Generator().manual_seed(3)
+    x1 = torch.randn(4, 61, generator=g)
+    x2 = x1.clone()
+    for st in steps:
+        eps, z = torch.randn(4, 61, generator=g), torch.randn(4, 61, generator=g)
+        x1 = sch.step(x1, eps, st["t"], z if st["t"] > 0 else None)
+        x2 = apply_step(st, x2, eps, z if st["draws"] else None)
+        assert torch.equal(x1, x2), st["t"]
+
+
+def test_few_step_plans():
+    sch = Schedule()
+    assert [timestep(i, 5, 100) for i in range(5)] == [0, 25, 50, 74, 99]
+    assert [st["t"] for st in plan(sch, 1)] == [99]
+    for s in (1, 5, 10, 50):
+        ts = [st["t"] for st in plan(sch, s, "ddim")]
+        assert ts[0] == 99 and ts[-1] == (0 if s > 1 else 99) and ts == sorted(ts, reverse=True)
+        assert len(set(ts)) == s
+    # DDIM (eta 0) with the true noise recovers x0 exactly, in any number of steps
+    x0, eps = torch.tensor([0.25, -0.5, 1.0]), torch.tensor([0.7, -1.1, 0.2])
+    for s in (1, 5, 10, 50):
+        ab = sch.alphas_cumprod_64[99]
+        x = (math.sqrt(ab) * x0.double() + math.sqrt(1 - ab) * eps.double()).float()
+        for st in plan(sch, s, "ddim"):
+            x = apply_step(st, x, eps, torch.zeros(3) if st["draws"] else None)
+        assert torch.allclose(x, x0, atol=1e-5), s
+    for bad in [dict(steps=101), dict(steps=10, sampler="ddpm", eta=0.5),
+                dict(steps=10, sampler="ddim", eta=1.5), dict(steps=10, sampler="euler")]:
+        with pytest.raises(ValueError):
+            plan(sch, **bad)
 
 
 def test_training_loss_and_antithetic_t(tiny):

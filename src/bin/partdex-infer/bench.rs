@@ -8,12 +8,12 @@ use std::fmt::Write as _;
 
 use std::path::PathBuf;
 
-use partdex::engine::{Engine, RefineOptions, Request, Response, Score, Timings};
+use partdex::engine::{Engine, RefineOptions, Request, Response, SamplerOptions, Score, Timings};
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
 use crate::cli::EngineArgs;
-use crate::once::score_name;
+use crate::once::{sampler_label, score_name};
 
 /// The options of `bench` (its command-line arguments).
 #[derive(Debug, Clone, clap::Args)]
@@ -35,6 +35,12 @@ pub struct BenchArgs {
     /// `penetration-aware`; e.g. `off,default` shows what refinement costs.
     #[arg(long, default_value = "default")]
     pub refine: String,
+    /// Sampler steps to measure, each a row beside the others (comma-separated; 0 = the
+    /// model's T), with `--sampler` and `--eta`; e.g. `--steps 100,10 --sampler ddim`.
+    #[arg(long, default_value = "0")]
+    pub steps: String,
+    #[command(flatten)]
+    pub sampler: crate::once::SamplerArgs,
     /// Repetitions per configuration.
     #[arg(long, default_value_t = 10)]
     pub reps: usize,
@@ -57,6 +63,8 @@ pub struct BenchOptions {
     pub sweep: Vec<(usize, usize)>,
     /// Refinement settings, each with its label as given on the command line.
     pub refine: Vec<(String, RefineOptions)>,
+    /// Sampler settings.
+    pub samplers: Vec<SamplerOptions>,
 }
 
 /// One row of the report.
@@ -72,6 +80,8 @@ pub struct BenchRow {
     pub refine_label: String,
     /// The refinement options measured.
     pub refine: RefineOptions,
+    /// The sampler measured (steps resolved: the model's T for 0).
+    pub sampler: SamplerOptions,
     /// Per-repetition timings.
     pub timings: Vec<Timings>,
 }
@@ -99,14 +109,14 @@ pub fn quantile_ms(v: &mut [u32], q: f64) -> f64 {
     v[i] as f64 / 1000.0
 }
 
-/// Measure `req` restricted to its first `parts` parts with `samples` samples per part and the
-/// refinement setting `refine` (label, options).
+/// Measure `req` restricted to its first `parts` parts with `samples` samples per part, the
+/// refinement setting `refine` (label, options) and the sampler `sampler`.
 pub fn measure(
     engine: &mut Engine,
     req: &Request<'_>,
     mask: &mut Vec<u16>,
     (parts, samples): (usize, usize),
-    refine: &(String, RefineOptions),
+    (refine, sampler): (&(String, RefineOptions), SamplerOptions),
     o: &BenchOptions,
 ) -> Result<BenchRow, String> {
     let keep: u16 = if parts >= 16 { u16::MAX } else { ((1u32 << parts) - 1) as u16 };
@@ -117,6 +127,7 @@ pub fn measure(
         part_mask: mask,
         samples_per_part: samples,
         refine: refine.1,
+        sampler,
         ..*req
     };
     let mut resp: Response = engine.response();
@@ -134,6 +145,7 @@ pub fn measure(
         samples,
         refine_label: refine.0.clone(),
         refine: refine.1,
+        sampler: resp.sampler,
         timings,
     })
 }
@@ -146,10 +158,10 @@ fn stage(rows: &BenchRow, f: impl Fn(&Timings) -> u32) -> Vec<u32> {
 pub fn markdown(rows: &[BenchRow], header: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{header}\n");
-    let _ = writeln!(s, "| threads | parts | samples | cand. | refine | reps | p50 ms | p90 ms | p99 ms | max ms | encode p50 | context p50 | denoise p50 | hand+E p50 | refine p50 | refine % of p50 |");
+    let _ = writeln!(s, "| threads | parts | samples | cand. | sampler | refine | reps | p50 ms | p90 ms | p99 ms | max ms | encode p50 | context p50 | denoise p50 | hand+E p50 | refine p50 | refine % of p50 |");
     let _ = writeln!(
         s,
-        "|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "|---:|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     for r in rows {
         let mut tot = stage(r, |t| t.total_us);
@@ -162,11 +174,12 @@ pub fn markdown(rows: &[BenchRow], header: &str) -> String {
         let refine = quantile_ms(&mut stage(r, |t| t.refine_us), 0.5);
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {p50:.1} | {p90:.1} | {p99:.1} | {max:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {refine:.1} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {p50:.1} | {p90:.1} | {p99:.1} | {max:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {refine:.1} | {:.1} |",
             r.threads,
             r.parts,
             r.samples,
             r.parts * r.samples,
+            sampler_label(&r.sampler),
             r.refine_label,
             r.timings.len(),
             quantile_ms(&mut stage(r, |t| t.encode_us), 0.5),
@@ -192,6 +205,7 @@ pub fn to_json(rows: &[BenchRow], machine: serde_json::Value) -> serde_json::Val
                 "threads": r.threads, "parts": r.parts, "samples": r.samples, "reps": r.timings.len(),
                 "refine": r.refine_label, "refine_iters": r.refine.iters, "refine_top": r.refine.top,
                 "score": score_name(r.refine.score),
+                "sampler": r.sampler.kind.name(), "steps": r.sampler.steps, "eta": r.sampler.eta,
                 "total_ms": q(&|t| t.total_us), "encode_ms": q(&|t| t.encode_us), "context_ms": q(&|t| t.context_us),
                 "denoise_ms": q(&|t| t.denoise_us), "select_ms": q(&|t| t.select_us), "refine_ms": q(&|t| t.refine_us),
             })
@@ -211,6 +225,13 @@ fn parse_sweep(sweep: &str) -> Result<Vec<(usize, usize)>, String> {
                 b.trim().parse().map_err(|_| format!("bad samples in `{p}`"))?,
             ))
         })
+        .collect()
+}
+
+/// The entries of `--steps` (comma-separated counts).
+pub fn parse_steps(list: &str) -> Result<Vec<usize>, String> {
+    list.split(',')
+        .map(|s| s.trim().parse().map_err(|_| format!("bad steps entry `{s}`")))
         .collect()
 }
 
@@ -259,6 +280,7 @@ pub fn command(a: &BenchArgs, engine: &EngineArgs) -> Result<(), String> {
         warmup: a.warmup,
         sweep: parse_sweep(&a.sweep)?,
         refine: parse_refine(&a.refine)?,
+        samplers: parse_steps(&a.steps)?.into_iter().map(|s| a.sampler.options(s)).collect(),
     };
     let params = RequestParams {
         seed: 0,
@@ -266,6 +288,7 @@ pub fn command(a: &BenchArgs, engine: &EngineArgs) -> Result<(), String> {
         lambda: 0.005,
         min_part_points: 32,
         refine: RefineOptions::DEFAULT,
+        sampler: partdex::engine::SamplerOptions::PAPER,
     };
     let req = obj.request(task, params);
     let n_labels = obj.part_labels.len();
@@ -282,8 +305,11 @@ pub fn command(a: &BenchArgs, engine: &EngineArgs) -> Result<(), String> {
         let mut mask = Vec::with_capacity(req.part_mask.len());
         for &(p, k) in &opts.sweep {
             // the settings of one configuration back to back: their rows compare side by side
-            for refine in &opts.refine {
-                rows.push(measure(&mut eng, &req, &mut mask, (p.min(n_labels), k), refine, &opts)?);
+            for &sampler in &opts.samplers {
+                for refine in &opts.refine {
+                    let setting = (refine, sampler);
+                    rows.push(measure(&mut eng, &req, &mut mask, (p.min(n_labels), k), setting, &opts)?);
+                }
             }
         }
     }

@@ -176,7 +176,14 @@ pub enum Command {
         /// 0 = all of that part's).
         #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
         refine_top: usize,
-        /// Also write the report as JSON here.
+        /// Sampler steps, comma-separated (0 = the model's T): the whole evaluation runs once
+        /// per entry, then a quality-against-steps summary; e.g. `--steps 100,50,20,10,5
+        /// --sampler ddim`.
+        #[arg(long, default_value = "0")]
+        steps: String,
+        #[command(flatten)]
+        sampler: crate::once::SamplerArgs,
+        /// Also write the report as JSON here (an array of reports for several steps).
         #[arg(long)]
         json: Option<PathBuf>,
         #[command(flatten)]

@@ -19,7 +19,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use cli::{Cli, Command, EngineArgs};
-use partdex::engine::Engine;
+use partdex::engine::{Engine, SamplerOptions};
 
 /// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only).
 fn init_logging() {
@@ -58,11 +58,30 @@ fn inspect(file: &std::path::Path, json: bool) -> ExitCode {
 }
 
 /// `eval`: print the Markdown table, and write the JSON report to `json` if given.
-fn eval(eng: &mut Engine, o: &eval::EvalOptions, json: Option<PathBuf>) -> Result<(), String> {
-    let rep = eval::run(eng, o, |l| eprintln!("{l}"))?;
-    println!("{}", eval::markdown(&rep));
+/// `eval` once per entry of `steps` (the sampler's steps; 0 = the model's T): one table each,
+/// then, for more than one entry, the quality-against-steps summary (docs/RESULTS.md).
+fn eval(
+    eng: &mut Engine,
+    o: &eval::EvalOptions,
+    steps: &[usize],
+    json: Option<PathBuf>,
+) -> Result<(), String> {
+    let mut reports = Vec::new();
+    for &s in steps {
+        let o = eval::EvalOptions { sampler: SamplerOptions { steps: s, ..o.sampler }, ..o.clone() };
+        let rep = eval::run(eng, &o, |l| eprintln!("{l}"))?;
+        println!("{}", eval::markdown(&rep));
+        reports.push(rep);
+    }
+    if reports.len() > 1 {
+        println!("{}", eval::steps_summary(&reports));
+    }
     if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+        let text = match reports.as_slice() {
+            [one] => serde_json::to_string_pretty(one),
+            all => serde_json::to_string_pretty(all),
+        }
+        .map_err(|e| e.to_string())?;
         std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(())
@@ -86,6 +105,8 @@ fn run(command: Command) -> ExitCode {
             only,
             refine_iters,
             refine_top,
+            steps,
+            sampler,
             json,
             engine,
         } => with_engine(&engine, |eng| {
@@ -94,8 +115,17 @@ fn run(command: Command) -> ExitCode {
                 top: refine_top,
                 ..Default::default()
             };
-            let o = eval::EvalOptions { set, seeds, samples, lambda, filter: only, refine };
-            eval(eng, &o, json)
+            let steps = bench::parse_steps(&steps)?;
+            let o = eval::EvalOptions {
+                set,
+                seeds,
+                samples,
+                lambda,
+                filter: only,
+                refine,
+                sampler: sampler.options(0),
+            };
+            eval(eng, &o, &steps, json)
         }),
         Command::Serve {
             config,

@@ -3,7 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use partdex::engine::{Candidate, Engine, PartStatus, RefineOptions, Request, Response, Score};
+use partdex::engine::{
+    Candidate, Engine, PartStatus, RefineOptions, Request, Response, SamplerKind, SamplerOptions,
+    Score,
+};
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
@@ -68,6 +71,52 @@ impl RefineArgs {
     }
 }
 
+/// `--sampler`: the sampler's update rule (docs/MODEL.md, "Samplers").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SamplerArg {
+    /// Ancestral DDPM (the paper's sampler at the model's T steps; strided below).
+    Ddpm,
+    /// DDIM (deterministic at --eta 0).
+    Ddim,
+}
+
+impl From<SamplerArg> for SamplerKind {
+    fn from(s: SamplerArg) -> Self {
+        match s {
+            SamplerArg::Ddpm => SamplerKind::Ddpm,
+            SamplerArg::Ddim => SamplerKind::Ddim,
+        }
+    }
+}
+
+/// The sampler flags of `once`, `bench` and `eval`: unset, the paper's sampler (DDPM over all
+/// of the model's T steps).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SamplerArgs {
+    /// Sampler update rule.
+    #[arg(long, value_enum, default_value = "ddpm")]
+    pub sampler: SamplerArg,
+    /// DDIM stochasticity η in [0, 1] (0: deterministic given the seed); must be 0 for ddpm.
+    #[arg(long, default_value_t = 0.0)]
+    pub eta: f32,
+}
+
+impl SamplerArgs {
+    /// The options for `steps` denoiser evaluations (0: the model's T).
+    pub fn options(&self, steps: usize) -> SamplerOptions {
+        SamplerOptions { kind: self.sampler.into(), steps, eta: self.eta }
+    }
+}
+
+/// A sampler's short label for reports: `ddpm 100`, `ddim 10`, `ddim 5 η0.5`.
+pub fn sampler_label(s: &SamplerOptions) -> String {
+    if s.eta == 0.0 {
+        format!("{} {}", s.kind.name(), s.steps)
+    } else {
+        format!("{} {} η{}", s.kind.name(), s.steps, s.eta)
+    }
+}
+
 /// Options of `once` (its command-line arguments).
 #[derive(Debug, Clone, clap::Args)]
 pub struct OnceOptions {
@@ -93,6 +142,12 @@ pub struct OnceOptions {
     pub min_part_points: usize,
     #[command(flatten)]
     pub refine: RefineArgs,
+    /// Denoiser evaluations of the sampler, 1..=T [default: 0, the model's T: the paper's
+    /// 100 steps].
+    #[arg(long, default_value_t = 0)]
+    pub steps: usize,
+    #[command(flatten)]
+    pub sampler: SamplerArgs,
     /// Write object.ply, hand.obj, hand.ply and grasp.png here; when the answer was refined,
     /// also the same candidate before refinement (hand-unrefined.obj, grasp-unrefined.png).
     #[arg(long)]
@@ -112,6 +167,7 @@ pub fn once(engine: &mut Engine, o: &OnceOptions) -> Result<serde_json::Value, S
         lambda: o.lambda,
         min_part_points: o.min_part_points,
         refine: o.refine.options(),
+        sampler: o.sampler.options(o.steps),
     };
     let req = obj.request(&o.task, params);
     let mut resp = engine.response();
@@ -168,6 +224,7 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
         "seed": req.seed,
         "description_variant": resp.variant,
         "refine": {"iters": req.refine.iters, "top": req.refine.top, "score": score_name(req.refine.score)},
+        "sampler": {"kind": resp.sampler.kind.name(), "steps": resp.sampler.steps, "eta": resp.sampler.eta},
         "best": best.map(|b| {
             let mut v = candidate(b, label(b.part));
             v["theta"] = json!(&b.grasp[..48]);

@@ -37,7 +37,9 @@ use serde::{Deserialize, Serialize};
 
 use mesh::{ClosedMesh, VoxelSolid};
 use partdex::engine::request::DEFAULT_MIN_PART_POINTS;
-use partdex::engine::{Engine, InferError, PartStatus, RefineOptions, Response, Score};
+use partdex::engine::{
+    Engine, InferError, PartStatus, RefineOptions, Response, SamplerOptions, Score,
+};
 use partdex::hand::lbs::{HandLbs, HandWorkspace};
 use partdex::object::{Object, RequestParams};
 use partdex::rng::{stream_seed, Xoshiro256pp};
@@ -87,6 +89,8 @@ pub struct EvalOptions {
     /// Iterations and top of the two refined rows (their scores are fixed: E, and
     /// E − penetration), docs/ENGINE.md, "Refinement".
     pub refine: RefineOptions,
+    /// The sampler of every engine request (docs/MODEL.md, "Samplers").
+    pub sampler: SamplerOptions,
 }
 
 /// Sums of one (split, selection) cell of the table.
@@ -108,6 +112,9 @@ pub struct Cell {
     pub pen_volume: f64,
     /// Sum of the engine's refinement stage times (µs; 0 for rows without an engine run).
     pub refine_us: f64,
+    /// Sum of the engine's whole request times (µs; 0 for rows without an engine run of
+    /// their own).
+    pub total_us: f64,
     /// Sum of Grasp Displace distances (m).
     pub disp: f64,
     /// Sum of their squares (m²).
@@ -158,6 +165,9 @@ pub struct Row {
     pub nearest_gt_cm: f64,
     /// Mean time of the engine's refinement stage (ms; 0 for the unrefined rows).
     pub refine_ms: f64,
+    /// Mean time of the engine's whole request (ms; 0 for the rows without a request of their
+    /// own: random part, ground truth).
+    pub request_ms: f64,
 }
 
 /// The whole report.
@@ -176,6 +186,10 @@ pub struct Report {
     /// Grasp Displace of an object the hand does not touch: its free fall in the simulated
     /// time (cm), the metric's bound.
     pub displacement_free_fall_cm: f64,
+    /// The sampler of the engine's requests (`ddpm 100`, `ddim 10`, …).
+    pub sampler: String,
+    /// Sampler steps that ran (the model's T for the paper's sampler).
+    pub steps: usize,
     /// Table rows.
     pub rows: Vec<Row>,
 }
@@ -237,6 +251,7 @@ pub fn run(
         cells: BTreeMap::new(),
         resp,
         sims: (0, 0.0),
+        steps: 0,
     };
     let mut n_objects = 0;
     for obj in &objs {
@@ -262,6 +277,8 @@ pub fn run(
         samples: o.samples,
         objects: n_objects,
         displacement_free_fall_cm: physics::free_fall_m() * 1e2,
+        sampler: crate::once::sampler_label(&SamplerOptions { steps: ev.steps, ..o.sampler }),
+        steps: ev.steps,
         rows,
     })
 }
@@ -277,6 +294,8 @@ struct Evaluation<'a> {
     resp: Response,
     /// Simulations of the current object and their wall time (s).
     sims: (usize, f64),
+    /// Sampler steps the engine ran (from its responses).
+    steps: usize,
 }
 
 impl Evaluation<'_> {
@@ -341,12 +360,13 @@ impl Evaluation<'_> {
                 lambda: self.o.lambda,
                 min_part_points: DEFAULT_MIN_PART_POINTS,
                 refine: RefineOptions::OFF,
+                sampler: self.o.sampler,
             };
             let choices = self
                 .answer(object, task, params, pair_key)
                 .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
             for (mode, ch) in choices.into_iter().enumerate() {
-                let Some((part_n, grasp, refine_us)) = ch else { continue };
+                let Some((part_n, grasp, refine_us, total_us)) = ch else { continue };
                 let m = scene
                     .measure(&mut self.pose, part_n as usize, target, &grasp, &gt_joints)
                     .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
@@ -357,6 +377,7 @@ impl Evaluation<'_> {
                 for s in [obj.split.as_str(), "all"] {
                     if let Some(c) = self.cells.get_mut(&(s.to_string(), MODES[mode])) {
                         c.refine_us += refine_us as f64;
+                        c.total_us += total_us as f64;
                     }
                 }
             }
@@ -384,8 +405,9 @@ impl Evaluation<'_> {
             let refine = RefineOptions { score, ..self.o.refine };
             self.engine
                 .infer(&object.request(task, RequestParams { refine, ..params }), &mut self.resp)?;
-            let us = self.resp.timings.refine_us;
-            out[mode] = self.resp.best_candidate().map(|c| (c.part, c.grasp, us));
+            let t = self.resp.timings;
+            out[mode] =
+                self.resp.best_candidate().map(|c| (c.part, c.grasp, t.refine_us, t.total_us));
         }
         let req = object.request(task, RequestParams { refine: RefineOptions::OFF, ..params });
         let resp = &mut self.resp;
@@ -401,18 +423,20 @@ impl Evaluation<'_> {
         let draw = (rng.next_u64() % used.len().max(1) as u64) as usize;
         // no used part (an answer always has one): no ablation candidate
         let rand_part = used.get(draw).copied().unwrap_or(u16::MAX);
-        out[CONSISTENCY] = resp.best_candidate().map(|c| (c.part, c.grasp, 0));
+        let total = resp.timings.total_us;
+        self.steps = resp.sampler.steps;
+        out[CONSISTENCY] = resp.best_candidate().map(|c| (c.part, c.grasp, 0, total));
         out[RANDOM_PART] = resp
             .candidates
             .iter()
             .find(|c| c.part == rand_part && c.sample == 0)
-            .map(|c| (c.part, c.grasp, 0));
+            .map(|c| (c.part, c.grasp, 0, 0));
         Ok(out)
     }
 }
 
 /// A selected candidate: its part, grasp and the refinement stage's time (µs).
-type Choice = Option<(u16, [f32; 61], u32)>;
+type Choice = Option<(u16, [f32; 61], u32, u32)>;
 
 /// Selection modes, in table order: the engine's unrefined answer (the paper's pipeline), its
 /// refined answers selected by E and by E − penetration (docs/ENGINE.md, "Refinement"), the
@@ -637,6 +661,7 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         diversity_translation_cm2: m(c.div_tau, c.div_n) * 1e4,
         nearest_gt_cm: m(c.gt_dist, c.gt_n) * 1e2,
         refine_ms: m(c.refine_us, c.n) * 1e-3,
+        request_ms: m(c.total_us, c.n) * 1e-3,
     }
 }
 
@@ -645,25 +670,26 @@ pub fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "model `{}` ({}); {} objects, seeds 0..{}, {} samples per part; Grasp Displace over \
-         {:.2} s (free fall {:.1} cm)\n",
+        "model `{}` ({}); {} objects, seeds 0..{}, {} samples per part, sampler {}; Grasp \
+         Displace over {:.2} s (free fall {:.1} cm)\n",
         r.model_id,
         r.trained_on,
         r.objects,
         r.seeds,
         r.samples,
+        r.sampler,
         physics::STEPS as f64 * physics::STEP_S as f64,
         r.displacement_free_fall_cm
     );
     let _ = writeln!(
         s,
-        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | displace mean (cm) | displace var (cm²) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) | refine (ms) |"
+        "| split | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | pen. volume (cm³) | displace mean (cm) | displace var (cm²) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) | refine (ms) | request (ms) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for w in &r.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} | {} | {:.1} |",
+            "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} | {:.2} | {} | {:.1} | {:.1} |",
             w.split,
             w.selection,
             w.requests,
@@ -678,8 +704,44 @@ pub fn markdown(r: &Report) -> String {
             w.diversity_theta,
             w.diversity_translation_cm2,
             if w.nearest_gt_cm.is_nan() { "—".to_string() } else { format!("{:.2}", w.nearest_gt_cm) },
-            w.refine_ms
+            w.refine_ms,
+            w.request_ms
         );
+    }
+    s
+}
+
+/// Quality against sampler steps: for each report (one sampler setting), the engine's rows —
+/// unrefined and the default refined selection — of the held-out objects and the held-out
+/// category, with the mean request time of each.
+pub fn steps_summary(reports: &[Report]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| sampler | split | selection | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) | diversity θ (rad²) | diversity τ (cm²) | nearest GT (cm) | request (ms) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in reports {
+        for w in r.rows.iter().filter(|w| {
+            w.split != "all" && [MODES[CONSISTENCY], MODES[REFINED_PEN]].contains(&w.selection.as_str())
+        }) {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} | {:.4} | {:.2} | {:.2} | {:.1} |",
+                r.sampler,
+                w.split,
+                w.selection,
+                100.0 * w.part_accuracy,
+                100.0 * w.part_accuracy_within,
+                100.0 * w.on_part_contact,
+                100.0 * w.contact_ratio,
+                w.penetration_depth_mm,
+                w.diversity_theta,
+                w.diversity_translation_cm2,
+                w.nearest_gt_cm,
+                w.request_ms
+            );
+        }
     }
     s
 }
