@@ -85,10 +85,10 @@ impl Normal {
             }
             self.rhs[(i, 0)] = -self.jtr[i];
         }
-        let mut stack = MemStack::new(&mut self.mem);
+        let stack = MemStack::new(&mut self.mem);
         let reg = Default::default();
-        cholesky_in_place(self.a.as_mut(), reg, Par::Seq, &mut stack, Default::default()).ok()?;
-        solve_in_place(self.a.as_ref(), self.rhs.as_mut(), Par::Seq, &mut stack);
+        cholesky_in_place(self.a.as_mut(), reg, Par::Seq, stack, Default::default()).ok()?;
+        solve_in_place(self.a.as_ref(), self.rhs.as_mut(), Par::Seq, stack);
         let out: [f64; N_Q] = std::array::from_fn(|i| self.rhs[(i, 0)]);
         out.iter().all(|v| v.is_finite()).then_some(out)
     }
