@@ -321,9 +321,35 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     assert!(gt["penetration_depth_mm"].as_f64().unwrap() < 8.0, "{gt}");
     // … and they hold the mug: Grasp Displace far below the free fall
     assert!(gt["displacement_mean_cm"].as_f64().unwrap() < 1.0, "{gt}");
-    // deterministic
+    // deterministic, except for the wall times (the columns headed "(ms)")
     let again = eval_cmd(&args);
-    assert_eq!(String::from_utf8_lossy(&again.stdout), table);
+    let (a, b) = (without_times(&table), without_times(&String::from_utf8_lossy(&again.stdout)));
+    assert!(a.contains("| consistency |") && !a.contains("(ms)"), "{a}");
+    assert_eq!(a, b);
+}
+
+/// `table` (eval's Markdown) without its timing columns, the ones whose header names "(ms)":
+/// wall times differ from run to run, everything else must not.
+fn without_times(table: &str) -> String {
+    let mut timed: Vec<usize> = Vec::new();
+    let mut out = String::new();
+    for line in table.lines() {
+        if !line.starts_with('|') {
+            timed.clear();
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        }
+        let cells: Vec<&str> = line.split('|').collect();
+        if timed.is_empty() && line.contains("(ms)") {
+            timed = (0..cells.len()).filter(|&i| cells[i].contains("(ms)")).collect();
+        }
+        let kept: Vec<&str> =
+            cells.iter().enumerate().filter(|(i, _)| !timed.contains(i)).map(|(_, c)| *c).collect();
+        out.push_str(&kept.join("|"));
+        out.push('\n');
+    }
+    out
 }
 
 #[test]
