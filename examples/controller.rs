@@ -105,8 +105,7 @@ fn parse_args() -> Result<Args, String> {
                     .ok_or(format!("--sampler: unknown sampler {v} (ddpm or ddim)"))?
             }
             "--eta" => {
-                a.sampler.eta =
-                    value("--eta")?.parse::<f32>().map_err(|e| format!("--eta: {e}"))?
+                a.sampler.eta = value("--eta")?.parse::<f32>().map_err(|e| format!("--eta: {e}"))?
             }
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             _ => {

@@ -10,7 +10,7 @@ structure's size, alignment and field offsets are checked against the Rust value
 import ctypes
 import enum
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 MAX_POINTS = 8192
 MAX_PARTS = 16
 MAX_SAMPLES = 8
@@ -24,6 +24,8 @@ REFINE_OFF = 1
 REFINE_EXPLICIT = 2
 SCORE_CONSISTENCY = 0
 SCORE_PENETRATION_AWARE = 1
+SAMPLER_DDPM = 0
+SAMPLER_DDIM = 1
 MAX_REFINE_ITERS = 64
 DEFAULT_REFINE_ITERS = 8
 DEFAULT_REFINE_TOP = 4
@@ -102,7 +104,7 @@ def _check(cls, size, align, offsets):
 
 
 class GraspRequest(ctypes.Structure):
-    """`partdex::GraspRequest.v3`: 115320 bytes, alignment 8."""
+    """`partdex::GraspRequest.v4`: 115328 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -118,21 +120,24 @@ class GraspRequest(ctypes.Structure):
         ("score", ctypes.c_uint8),  # offset 49
         ("refine_iters", ctypes.c_uint16),  # offset 50
         ("refine_top", ctypes.c_uint16),  # offset 52
-        ("reserved", ctypes.c_uint16),  # offset 54
-        ("category", ctypes.c_uint8 * 32),  # offset 56
-        ("task", ctypes.c_uint8 * 32),  # offset 88
-        ("part_labels", ctypes.c_uint8 * 32 * 16),  # offset 120
-        ("points", ctypes.c_float * 3 * 8192),  # offset 632
-        ("part_mask", ctypes.c_uint16 * 8192),  # offset 98936
+        ("steps", ctypes.c_uint16),  # offset 54
+        ("sampler", ctypes.c_uint8),  # offset 56
+        ("reserved", ctypes.c_uint8 * 3),  # offset 57
+        ("eta", ctypes.c_float),  # offset 60
+        ("category", ctypes.c_uint8 * 32),  # offset 64
+        ("task", ctypes.c_uint8 * 32),  # offset 96
+        ("part_labels", ctypes.c_uint8 * 32 * 16),  # offset 128
+        ("points", ctypes.c_float * 3 * 8192),  # offset 640
+        ("part_mask", ctypes.c_uint16 * 8192),  # offset 98944
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspRequest.v3"
+        return "partdex::GraspRequest.v4"
 
 
-_check(GraspRequest, 115320, 8, [
+_check(GraspRequest, 115328, 8, [
     ("schema_version", 0),
     ("n_points", 4),
     ("client_id", 8),
@@ -146,17 +151,20 @@ _check(GraspRequest, 115320, 8, [
     ("score", 49),
     ("refine_iters", 50),
     ("refine_top", 52),
-    ("reserved", 54),
-    ("category", 56),
-    ("task", 88),
-    ("part_labels", 120),
-    ("points", 632),
-    ("part_mask", 98936),
+    ("steps", 54),
+    ("sampler", 56),
+    ("reserved", 57),
+    ("eta", 60),
+    ("category", 64),
+    ("task", 96),
+    ("part_labels", 128),
+    ("points", 640),
+    ("part_mask", 98944),
 ])
 
 
 class CandidateEntry(ctypes.Structure):
-    """`partdex::CandidateEntry.v3`: 264 bytes, alignment 4."""
+    """`partdex::CandidateEntry.v4`: 264 bytes, alignment 4."""
 
     _fields_ = [
         ("part", ctypes.c_uint16),  # offset 0
@@ -171,7 +179,7 @@ class CandidateEntry(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::CandidateEntry.v3"
+        return "partdex::CandidateEntry.v4"
 
 
 _check(CandidateEntry, 264, 4, [
@@ -186,7 +194,7 @@ _check(CandidateEntry, 264, 4, [
 
 
 class GraspResponse(ctypes.Structure):
-    """`partdex::GraspResponse.v3`: 27112 bytes, alignment 8."""
+    """`partdex::GraspResponse.v4`: 27112 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -200,7 +208,8 @@ class GraspResponse(ctypes.Structure):
         ("refine_iters", ctypes.c_uint16),  # offset 44
         ("refine_top", ctypes.c_uint16),  # offset 46
         ("score", ctypes.c_uint8),  # offset 48
-        ("reserved", ctypes.c_uint8 * 3),  # offset 49
+        ("sampler", ctypes.c_uint8),  # offset 49
+        ("steps", ctypes.c_uint16),  # offset 50
         ("error", ctypes.c_uint8 * 128),  # offset 52
         ("model_id", ctypes.c_uint8 * 64),  # offset 180
         ("best_part", ctypes.c_uint32),  # offset 244
@@ -221,7 +230,7 @@ class GraspResponse(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspResponse.v3"
+        return "partdex::GraspResponse.v4"
 
 
 _check(GraspResponse, 27112, 8, [
@@ -236,7 +245,8 @@ _check(GraspResponse, 27112, 8, [
     ("refine_iters", 44),
     ("refine_top", 46),
     ("score", 48),
-    ("reserved", 49),
+    ("sampler", 49),
+    ("steps", 50),
     ("error", 52),
     ("model_id", 180),
     ("best_part", 244),
@@ -256,7 +266,7 @@ _check(GraspResponse, 27112, 8, [
 
 
 class Health(ctypes.Structure):
-    """`partdex::Health.v3`: 272 bytes, alignment 8."""
+    """`partdex::Health.v4`: 272 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -279,7 +289,7 @@ class Health(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::Health.v3"
+        return "partdex::Health.v4"
 
 
 _check(Health, 272, 8, [
@@ -302,7 +312,7 @@ _check(Health, 272, 8, [
 
 
 class AdminRequest(ctypes.Structure):
-    """`partdex::AdminRequest.v3`: 8 bytes, alignment 4."""
+    """`partdex::AdminRequest.v4`: 8 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -312,7 +322,7 @@ class AdminRequest(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminRequest.v3"
+        return "partdex::AdminRequest.v4"
 
 
 _check(AdminRequest, 8, 4, [
@@ -322,7 +332,7 @@ _check(AdminRequest, 8, 4, [
 
 
 class AdminResponse(ctypes.Structure):
-    """`partdex::AdminResponse.v3`: 200 bytes, alignment 4."""
+    """`partdex::AdminResponse.v4`: 200 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -334,7 +344,7 @@ class AdminResponse(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminResponse.v3"
+        return "partdex::AdminResponse.v4"
 
 
 _check(AdminResponse, 200, 4, [

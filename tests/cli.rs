@@ -194,7 +194,7 @@ fn bench_prints_a_table_and_json() {
     let obj = common::scratch_dir("bench").join("mug.ply");
     std::fs::write(&obj, ply).unwrap();
     let fx = root().join("tests/fixtures");
-    let base = |json: bool| {
+    let base_with = |json: bool, extra: &[&str]| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_partdex-infer"));
         c.current_dir(root())
             .args([
@@ -218,12 +218,14 @@ fn bench_prints_a_table_and_json() {
             .arg(fx.join("tiny-bank.safetensors"))
             .arg("--hand")
             .arg(fx.join("hand-test.safetensors"))
-            .env("PARTDEX_LOG", "error");
+            .env("PARTDEX_LOG", "error")
+            .args(extra);
         if json {
             c.arg("--json");
         }
         c.output().unwrap()
     };
+    let base = |json: bool| base_with(json, &[]);
     let o = base(false);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let t = String::from_utf8_lossy(&o.stdout);
@@ -236,7 +238,11 @@ fn bench_prints_a_table_and_json() {
     );
     // threads × sweep × refinement, the refinement settings of a configuration side by side
     assert_eq!(t.lines().filter(|l| l.starts_with("| 1 |") || l.starts_with("| 2 |")).count(), 8);
-    assert!(t.contains("| 1 | 1 | 1 | 1 | off |") && t.contains("| 1 | 1 | 1 | 1 | 2:1 |"), "{t}");
+    assert!(
+        t.contains("| 1 | 1 | 1 | 1 | ddpm 100 | off |")
+            && t.contains("| 1 | 1 | 1 | 1 | ddpm 100 | 2:1 |"),
+        "{t}"
+    );
     let j = base(true);
     assert!(j.status.success());
     let v: serde_json::Value = serde_json::from_slice(&j.stdout).unwrap();
@@ -252,6 +258,20 @@ fn bench_prints_a_table_and_json() {
         (&serde_json::json!(1), &serde_json::json!(3))
     );
     assert_eq!(v["machine"]["model"], "tiny-synth-s1");
+    // sampler steps are rows too (docs/MODEL.md, "Samplers"), outside the refinement settings
+    let j = base_with(true, &["--steps", "0,5", "--sampler", "ddim"]);
+    assert!(j.status.success(), "{}", String::from_utf8_lossy(&j.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&j.stdout).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 16);
+    let steps: Vec<_> =
+        rows[..4].iter().map(|r| (r["steps"].clone(), r["refine"].clone())).collect();
+    let s = |n: u64, r: &str| (serde_json::json!(n), serde_json::json!(r));
+    assert_eq!(steps, [s(100, "off"), s(100, "2:1"), s(5, "off"), s(5, "2:1")]);
+    assert!(rows.iter().all(|r| r["sampler"] == "ddim"));
+    let bad = base_with(false, &["--steps", "101"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("sampler steps 101 exceed"));
 }
 
 fn eval_cmd(args: &[&str]) -> std::process::Output {

@@ -53,6 +53,7 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
             points: &pc.points,
             part_mask: &mask,
             refine: RefineOptions::DEFAULT, // what refine = 0 means over IPC
+            sampler: partdex::engine::SamplerOptions::PAPER, // what sampler = steps = 0 mean
         };
         eng.infer(&req, &mut resp).unwrap();
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -486,7 +487,7 @@ fn sampler_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
             .unwrap_or_else(|e| panic!("{o:?}: {e}"));
         assert_eq!((reply.sampler, reply.steps), (code, steps), "{o:?}");
         let mut q = req.request();
-        (q.seed, q.refine, q.sampler) = (4, RefineOptions::OFF, o);
+        (q.seed, q.samples_per_part, q.refine, q.sampler) = (4, 1, RefineOptions::OFF, o);
         q.lambda = partdex::engine::request::DEFAULT_LAMBDA;
         eng.infer(&q, &mut resp).unwrap();
         let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

@@ -284,8 +284,14 @@ mod tests {
             }
             assert!(ts.windows(2).all(|w| w[0] < w[1]), "S = {s}: {ts:?}");
         }
-        assert_eq!((0..100).map(|i| timestep(i, 100, 100)).collect::<Vec<_>>(), (0..100).collect::<Vec<_>>());
-        assert_eq!((0..5).map(|i| timestep(i, 5, 100)).collect::<Vec<_>>(), vec![0, 25, 50, 74, 99]);
+        assert_eq!(
+            (0..100).map(|i| timestep(i, 100, 100)).collect::<Vec<_>>(),
+            (0..100).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            (0..5).map(|i| timestep(i, 5, 100)).collect::<Vec<_>>(),
+            vec![0, 25, 50, 74, 99]
+        );
     }
 
     #[test]
@@ -329,7 +335,9 @@ mod tests {
             let t0 = p.steps()[0].t;
             let ab = sc.alphas_cumprod[t0];
             let mut x: Vec<f32> = (0..3)
-                .map(|i| (ab.sqrt() * f64::from(x0[i]) + (1.0 - ab).sqrt() * f64::from(eps[i])) as f32)
+                .map(|i| {
+                    (ab.sqrt() * f64::from(x0[i]) + (1.0 - ab).sqrt() * f64::from(eps[i])) as f32
+                })
                 .collect();
             for st in p.steps() {
                 st.apply(&mut x, &eps, &[0.0; 3]);

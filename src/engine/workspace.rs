@@ -4,11 +4,11 @@
 use partdex_kernels::neighbors::RadiusGrid;
 
 use super::Capacities;
+use crate::diffusion::StepPlan;
 use crate::hand::lbs::{HandLbs, HandWorkspace};
 use crate::model::denoiser::{DenoiserWorkspace, KvCache};
 use crate::model::encoder::EncoderWorkspace;
 use crate::model::{ConditionWorkspace, Model};
-use crate::diffusion::StepPlan;
 use crate::refine::{Measures, RefineWorkspace};
 use crate::rng::NormalStream;
 

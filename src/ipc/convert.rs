@@ -201,7 +201,9 @@ pub fn status_of(e: &InferError) -> Status {
         NoParts | TooManyParts { .. } | BadSamples { .. } | TooManyCandidates { .. } => {
             Status::BadCounts
         }
-        BadLambda { .. } | BadMinPartPoints | BadRefine { .. } | BadSampler(_) => Status::BadParameter,
+        BadLambda { .. } | BadMinPartPoints | BadRefine { .. } | BadSampler(_) => {
+            Status::BadParameter
+        }
         BadLabel { .. } => Status::BadField,
         UnknownCategory(_) | UnknownTask { .. } | NoUsablePart { .. } => Status::UnknownLabel,
         NonFiniteOutput { .. } => Status::NonFiniteOutput,

@@ -308,7 +308,14 @@ pub fn command(a: &BenchArgs, engine: &EngineArgs) -> Result<(), String> {
             for &sampler in &opts.samplers {
                 for refine in &opts.refine {
                     let setting = (refine, sampler);
-                    rows.push(measure(&mut eng, &req, &mut mask, (p.min(n_labels), k), setting, &opts)?);
+                    rows.push(measure(
+                        &mut eng,
+                        &req,
+                        &mut mask,
+                        (p.min(n_labels), k),
+                        setting,
+                        &opts,
+                    )?);
                 }
             }
         }

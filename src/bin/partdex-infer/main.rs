@@ -68,7 +68,8 @@ fn eval(
 ) -> Result<(), String> {
     let mut reports = Vec::new();
     for &s in steps {
-        let o = eval::EvalOptions { sampler: SamplerOptions { steps: s, ..o.sampler }, ..o.clone() };
+        let o =
+            eval::EvalOptions { sampler: SamplerOptions { steps: s, ..o.sampler }, ..o.clone() };
         let rep = eval::run(eng, &o, |l| eprintln!("{l}"))?;
         println!("{}", eval::markdown(&rep));
         reports.push(rep);

@@ -723,7 +723,8 @@ pub fn steps_summary(reports: &[Report]) -> String {
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in reports {
         for w in r.rows.iter().filter(|w| {
-            w.split != "all" && [MODES[CONSISTENCY], MODES[REFINED_PEN]].contains(&w.selection.as_str())
+            w.split != "all"
+                && [MODES[CONSISTENCY], MODES[REFINED_PEN]].contains(&w.selection.as_str())
         }) {
             let _ = writeln!(
                 s,
