@@ -1,6 +1,9 @@
 //! Kernels at the paper configuration's real shapes; throughput in FLOP (GEMM, attention) or
 //! elements. `hot` runs on cache-resident data; the GEMM `cold` case cycles through enough
-//! weight copies (≥ 256 MB) that each call streams its weights from memory.
+//! weight copies (≥ 256 MB) that each call streams its weights from memory. `faer` rows run
+//! `faer::linalg::matmul::matmul` (single-threaded, as each of the engine's GEMM calls is) on
+//! the same shapes and f32 data beside the own GEMM: the numbers behind docs/DECISIONS.md's
+//! "faer not used" for the model's products.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use partdex_kernels::attention::attend;
@@ -43,6 +46,20 @@ fn gemm(c: &mut Criterion) {
                 |b, _| b.iter(|| lin.forward(v, &x, k, m, &mut out, n, Epilogue::None)),
             );
         }
+        // faer on the same product: x (m × k, row-major) · Wᵀ (W n × k row-major = Wᵀ k × n
+        // column-major), into out (m × n, row-major), without the bias (faer has no epilogue;
+        // the own kernel adds it in the same pass)
+        let (w, x) = (vals(n * k, 3), vals(m * k, 5));
+        let mut out = vec![0f32; m * n];
+        g.throughput(Throughput::Elements((2 * m * k * n) as u64));
+        g.bench_with_input(BenchmarkId::new(format!("{label} hot"), "faer F32"), &(), |b, _| {
+            b.iter(|| {
+                let lhs = faer::MatRef::from_row_major_slice(&x, m, k);
+                let rhs = faer::MatRef::from_column_major_slice(&w, k, n);
+                let dst = faer::MatMut::from_row_major_slice_mut(&mut out, m, n);
+                faer::linalg::matmul::matmul(dst, faer::Accum::Replace, lhs, rhs, 1.0, faer::Par::Seq);
+            })
+        });
     }
     // cold: stream weights from memory
     let (m, k, n) = (5, 512, 512);

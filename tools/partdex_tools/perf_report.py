@@ -4,6 +4,11 @@ plot from `partdex-infer bench --json` output.
   tools/.venv/bin/python tools/perf_report.py --config paper-minilm --cat-tokens 40 --parts 5
   target/release/partdex-infer bench --json --sweep 1x1,1x2,1x4,1x8,2x8,4x8 > /tmp/b.json
   tools/.venv/bin/python tools/perf_report.py --plot /tmp/b.json --out docs/scaling.png
+
+and the quality-against-steps plot from `partdex-infer eval --steps … --json` (docs/RESULTS.md):
+
+  target/release/partdex-infer eval --steps 100,50,20,10,5 --sampler ddim --json /tmp/steps.json
+  tools/.venv/bin/python tools/perf_report.py --steps-plot /tmp/steps.json --out docs/steps.png
 """
 
 from __future__ import annotations
@@ -48,6 +53,40 @@ def stage_costs(cfg, cat_tokens=40, part_tokens=20, parts=5, samples=1, steps=10
     return rows, step_w
 
 
+def plot_steps(path: Path, baseline, out: Path):
+    """Part accuracy and request time of the held-out objects against the sampler's steps."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    reports = sorted(json.loads(path.read_text()), key=lambda r: r["steps"])
+    def rows(rep, sel):
+        return next(r for r in rep["rows"] if r["split"] == "held-out object" and r["selection"] == sel)
+    steps = [r["steps"] for r in reports]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for sel, style in (("consistency", "o--"), ("refined, E − pen.", "o-")):
+        ax.plot(steps, [100 * rows(r, sel)["part_accuracy"] for r in reports], style, label=f"{reports[0]['sampler'].split()[0]}, {sel}")
+        bx.plot(steps, [rows(r, sel)["request_ms"] for r in reports], style, label=sel)
+    if baseline:
+        base = json.loads(baseline.read_text())
+        for sel in ("consistency", "refined, E − pen."):
+            row = next(r for r in base["rows"] if r["split"] == "held-out object" and r["selection"] == sel)
+            ax.axhline(100 * row["part_accuracy"], color="grey", lw=0.8, ls=":" if sel == "consistency" else "-")
+        ax.text(steps[0], 100 * row["part_accuracy"] + 0.5, f"DDPM, {base['steps']} steps", fontsize=7, color="grey")
+    ax.set_xscale("log")
+    bx.set_xscale("log")
+    ax.set_xlabel("sampler steps")
+    bx.set_xlabel("sampler steps")
+    ax.set_ylabel("part accuracy, held-out objects (%)")
+    bx.set_ylabel("mean request time in eval (ms)")
+    for a in (ax, bx):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(f"few-step sampling — {reports[0]['model_id']}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="paper-minilm")
@@ -55,8 +94,13 @@ def main(argv=None):
     ap.add_argument("--parts", type=int, default=5)
     ap.add_argument("--samples", type=int, default=1)
     ap.add_argument("--plot", type=Path, help="bench JSON to plot latency vs candidates")
+    ap.add_argument("--steps-plot", type=Path, help="eval JSON (several steps) to plot quality and latency vs steps")
+    ap.add_argument("--baseline", type=Path, help="with --steps-plot: an eval JSON of the paper's sampler, drawn as a reference")
     ap.add_argument("--out", type=Path, default=Path("docs/scaling.png"))
     args = ap.parse_args(argv)
+    if args.steps_plot:
+        plot_steps(args.steps_plot, args.baseline, args.out)
+        return
     if args.plot:
         import matplotlib
         matplotlib.use("Agg")
