@@ -57,7 +57,14 @@ fn gemm(c: &mut Criterion) {
                 let lhs = faer::MatRef::from_row_major_slice(&x, m, k);
                 let rhs = faer::MatRef::from_column_major_slice(&w, k, n);
                 let dst = faer::MatMut::from_row_major_slice_mut(&mut out, m, n);
-                faer::linalg::matmul::matmul(dst, faer::Accum::Replace, lhs, rhs, 1.0, faer::Par::Seq);
+                faer::linalg::matmul::matmul(
+                    dst,
+                    faer::Accum::Replace,
+                    lhs,
+                    rhs,
+                    1.0,
+                    faer::Par::Seq,
+                );
             })
         });
     }

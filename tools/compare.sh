@@ -2,9 +2,10 @@
 # Side-by-side speed of partdex and the PyTorch baselines on this machine, in one go (docs/PERFORMANCE.md).
 # Runs the Rust bench and both baselines alternately for the same requests and prints the ratios.
 #   bash tools/compare.sh [SWEEP] [REPS]          e.g. bash tools/compare.sh 5x1,3x4 5
-# Against an earlier partdex instead: builds REV (a git worktree in a temporary folder, its own
-# target directory) and the working tree, runs their benches alternately (f32 and bf16, the
-# paper's pipeline: no refinement, 100 DDPM steps) and prints the ratios.
+# Against an earlier partdex instead: builds REV (a git worktree in a temporary folder, sharing
+# this checkout's target directory so that dependencies are reused; its binary is copied aside)
+# and the working tree, runs their benches alternately (f32 and bf16, the paper's pipeline: no
+# refinement, 100 DDPM steps) and prints the ratios.
 #   bash tools/compare.sh --against REV [SWEEP] [REPS]    e.g. bash tools/compare.sh --against 3520589 5x1 5
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -15,10 +16,12 @@ if [ "${1:-}" = "--against" ]; then
   out=$(mktemp -d)
   git worktree add --detach -q "$out/rev" "$rev"
   trap 'git worktree remove --force "$out/rev"; rm -rf "$out"' EXIT
-  (cd "$out/rev" && CARGO_TARGET_DIR="$out/target" cargo build --release --quiet --bin partdex-infer)
+  target="${CARGO_TARGET_DIR:-$PWD/target}"
+  (cd "$out/rev" && CARGO_TARGET_DIR="$target" cargo build --release --quiet --bin partdex-infer)
+  cp "$target/release/partdex-infer" "$out/partdex-infer-rev"
   cargo build --release --quiet --bin partdex-infer
-  old="$out/target/release/partdex-infer"
-  new=target/release/partdex-infer
+  old="$out/partdex-infer-rev"
+  new="$target/release/partdex-infer"
   for round in 1 2 3; do
     for storage in f32 bf16; do
       for side in old new; do

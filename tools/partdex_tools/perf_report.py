@@ -65,7 +65,8 @@ def plot_steps(path: Path, baseline, out: Path):
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(9, 3.6))
     for sel, style in (("consistency", "o--"), ("refined, E − pen.", "o-")):
         ax.plot(steps, [100 * rows(r, sel)["part_accuracy"] for r in reports], style, label=f"{reports[0]['sampler'].split()[0]}, {sel}")
-        bx.plot(steps, [rows(r, sel)["request_ms"] for r in reports], style, label=sel)
+        timed = [(r["steps"], rows(r, sel)["request_ms"]) for r in reports if "request_ms" in rows(r, sel)]
+        bx.plot([t[0] for t in timed], [t[1] for t in timed], style, label=sel)
     if baseline:
         base = json.loads(baseline.read_text())
         for sel in ("consistency", "refined, E − pen."):
