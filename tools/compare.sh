@@ -30,7 +30,7 @@ if [ "${1:-}" = "--against" ]; then
         flags=()
         if "$bin" bench --help | grep -q -- '--refine'; then flags+=(--refine off); fi
         PARTDEX_LOG=error "$bin" bench --weights synth:paper-minilm:0 --storage $storage --sweep "$sweep" \
-          "${flags[@]}" --reps "$reps" --warmup 1 --json > "$out/$side-$storage-$round.json"
+          ${flags[@]+"${flags[@]}"} --reps "$reps" --warmup 1 --json > "$out/$side-$storage-$round.json"
       done
     done
   done

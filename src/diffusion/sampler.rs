@@ -66,11 +66,6 @@ pub struct SamplerOptions {
 impl SamplerOptions {
     /// The paper's sampler: ancestral DDPM over every timestep.
     pub const PAPER: Self = Self { kind: SamplerKind::Ddpm, steps: 0, eta: 0.0 };
-
-    /// Whether these options are the paper's sampler for a schedule of `t` steps.
-    pub fn is_paper(&self, t: usize) -> bool {
-        self.kind == SamplerKind::Ddpm && (self.steps == 0 || self.steps == t)
-    }
 }
 
 impl Default for SamplerOptions {
@@ -306,6 +301,27 @@ mod tests {
             sc.step(st.t, &mut x1, &eps, &z);
             st.apply(&mut x2, &eps, &z);
             assert_eq!(x1, x2, "t = {}", st.t);
+        }
+    }
+
+    #[test]
+    fn every_ddpm_step_keeps_the_posterior_mean_adjacent_or_strided() {
+        // with x_t = √ᾱ_t·x0 (ε = 0) the posterior mean of x_s is √ᾱ_s·x0: c1 + c2·√ᾱ_t = √ᾱ_s
+        // for every step of plans that mix adjacent steps (the schedule's coefficients) and
+        // jumps (the strided formula): S = T − 1 has one jump of 2, S = 60 many of 1 and 2
+        let sc = sched();
+        let mut p = StepPlan::with_capacity(sc.t);
+        for s in [99, 60, 2] {
+            p.build(&sc, &SamplerOptions { kind: SamplerKind::Ddpm, steps: s, eta: 0.0 }).unwrap();
+            let steps = p.steps();
+            assert_eq!(steps.len(), s);
+            for (k, st) in steps.iter().enumerate() {
+                let ab_s = steps.get(k + 1).map_or(1.0, |n| sc.alphas_cumprod[n.t]);
+                let ab_t = sc.alphas_cumprod[st.t];
+                let mean = f64::from(st.c1) + f64::from(st.c2) * ab_t.sqrt();
+                assert!((mean - ab_s.sqrt()).abs() < 2e-6, "S = {s}, t = {}: {mean}", st.t);
+                assert_eq!(st.draws, k + 1 < s);
+            }
         }
     }
 

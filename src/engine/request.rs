@@ -250,6 +250,7 @@ impl Response {
         self.best_vertices.clear();
         self.parts.clear();
         self.warnings = 0;
+        self.sampler = SamplerOptions::PAPER;
     }
 
     /// An empty response with room for `max_candidates` candidates and `n_verts` vertices.

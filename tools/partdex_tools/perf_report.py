@@ -58,7 +58,9 @@ def plot_steps(path: Path, baseline, out: Path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    reports = sorted(json.loads(path.read_text()), key=lambda r: r["steps"])
+    data = json.loads(path.read_text())
+    # eval --json writes one report for one --steps entry, an array for several
+    reports = sorted(data if isinstance(data, list) else [data], key=lambda r: r["steps"])
     def rows(rep, sel):
         return next(r for r in rep["rows"] if r["split"] == "held-out object" and r["selection"] == sel)
     steps = [r["steps"] for r in reports]
