@@ -42,10 +42,17 @@ fn bench(c: &mut Criterion) {
                 b.iter(|| m.eps_model.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch))
             });
         }
-        let mut kv = m.eps_model.kv_cache(1, m.max_context());
-        let ctx = vec![0.01f32; m.max_context() * 512];
+        // one context slot per part, as a request of 5 parts has (the B = 5 "5 parts" row);
+        // the other rows attend to slot 0 alone
+        let parts = 5;
+        let mut kv = m.eps_model.kv_cache(parts, m.max_context());
         let mut scratch = vec![0f32; m.eps_model.kv_scratch_len(m.max_context())];
-        m.eps_model.fill_kv(v, &ctx, 72, 0, &mut kv, &mut scratch);
+        for slot in 0..parts {
+            let ctx: Vec<f32> = (0..m.max_context() * 512)
+                .map(|i| 0.01 * ((i + slot) as f32 * 0.37).sin())
+                .collect();
+            m.eps_model.fill_kv(v, &ctx, 72, slot, &mut kv, &mut scratch);
+        }
         let pool = Pool::new(2, Duration::from_micros(200)).unwrap();
         for bsz in [1usize, 5, 16, 32] {
             let x = vec![0.5f32; bsz * 61];
@@ -63,6 +70,21 @@ fn bench(c: &mut Criterion) {
                 },
             );
         }
+        // the request's case: 5 candidates, each attending to its own part's context, the
+        // timestep advancing as in the loop
+        let bsz = parts;
+        let x = vec![0.5f32; bsz * 61];
+        let mut eps = vec![0f32; bsz * 61];
+        let slots: Vec<usize> = (0..bsz).collect();
+        let mut dws = m.eps_model.workspace(bsz, m.max_context(), 2);
+        let mut t = 0usize;
+        g.throughput(Throughput::Elements((2 * m.eps_model.step_macs() * bsz) as u64));
+        g.bench_function(format!("denoiser step {storage:?}/5 parts"), |b| {
+            b.iter(|| {
+                t = (t + 1) % m.steps();
+                m.eps_model.forward(v, &pool, &x, bsz, t, &slots, &kv, &mut dws, &mut eps)
+            })
+        });
     }
     g.finish();
 }

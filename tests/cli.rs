@@ -348,6 +348,35 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     assert_eq!(a, b);
 }
 
+#[test]
+fn eval_first_seed_runs_the_seeds_it_names() {
+    let dir = common::scratch_dir("eval-first-seed");
+    let json = dir.join("eval.json");
+    let o = eval_cmd(&[
+        "--only",
+        "test-mug-00",
+        "--first-seed",
+        "5",
+        "--seeds",
+        "1",
+        "--samples",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(table.contains("seeds 5..6,"), "{table}");
+    let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!((rep["first_seed"].as_u64(), rep["seeds"].as_u64()), (Some(5), Some(1)));
+    let rows = rep["rows"].as_array().unwrap();
+    let answered = rows
+        .iter()
+        .find(|r| r["split"] == "held-out object" && r["selection"] == "consistency")
+        .unwrap();
+    assert_eq!(answered["requests"], 3, "one seed × 3 tasks");
+}
+
 /// `table` (eval's Markdown) without its timing columns, the ones whose header names "(ms)":
 /// wall times differ from run to run, everything else must not.
 fn without_times(table: &str) -> String {

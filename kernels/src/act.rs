@@ -26,6 +26,17 @@ multiversion! {
     }
 }
 
+multiversion! {
+    /// GEGLU of one row's column range given as separate slices:
+    /// `out[j] = value[j] · gelu(gate[j])` for `j < out.len()` (the same arithmetic as
+    /// [`geglu`], element by element).
+    pub fn geglu_split(value: &[f32], gate: &[f32], out: &mut [f32]) {
+        for ((o, a), g) in out.iter_mut().zip(value).zip(gate) {
+            *o = *a * gelu(*g);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,6 +56,15 @@ mod tests {
             let mut s = vec![0f32; h.len()];
             silu_into(v, &h, &mut s);
             assert_eq!(s, s0, "{v}");
+        }
+        // the split form is the same arithmetic, element by element
+        for v in supported() {
+            let mut out = vec![0f32; 3 * 37];
+            for r in 0..3 {
+                let row = &h[r * 74..(r + 1) * 74];
+                geglu_split(v, &row[..37], &row[37..], &mut out[r * 37..(r + 1) * 37]);
+            }
+            assert_eq!(out, want, "{v} split");
         }
         // value first, gate second
         assert_eq!(want[0], h[0] * crate::math::gelu(h[37]));

@@ -8,20 +8,98 @@
 use crate::math::exp;
 use crate::multiversion;
 
+/// Keys (for the scores) or output channels (for the weighted sum) per register-sized chunk.
+const L: usize = 16;
+/// Chunks kept in registers at once (independent accumulation chains).
+const CHUNKS: usize = 4;
+
+/// `s[j] = Σ_d q[d]·kh[d·ld + j]` (d ascending, from 0) for `j < s.len()`: up to [`CHUNKS`]
+/// chunks of [`L`] keys accumulate in registers together, then single chunks, then the tail.
+#[inline(always)]
+fn scores_into(q: &[f32], kh: &[f32], ld: usize, s: &mut [f32]) {
+    let m = s.len();
+    let mut j0 = 0;
+    while j0 + CHUNKS * L <= m {
+        let mut acc = [[0f32; L]; CHUNKS];
+        for (d, qd) in q.iter().enumerate() {
+            let row = &kh[d * ld + j0..d * ld + j0 + CHUNKS * L];
+            for (a, k) in acc.iter_mut().zip(row.chunks_exact(L)) {
+                for (ae, ke) in a.iter_mut().zip(k) {
+                    *ae += *qd * *ke;
+                }
+            }
+        }
+        for (dst, a) in s[j0..j0 + CHUNKS * L].chunks_exact_mut(L).zip(&acc) {
+            dst.copy_from_slice(a);
+        }
+        j0 += CHUNKS * L;
+    }
+    while j0 + L <= m {
+        let mut acc = [0f32; L];
+        for (d, qd) in q.iter().enumerate() {
+            for (ae, ke) in acc.iter_mut().zip(&kh[d * ld + j0..d * ld + j0 + L]) {
+                *ae += *qd * *ke;
+            }
+        }
+        s[j0..j0 + L].copy_from_slice(&acc);
+        j0 += L;
+    }
+    // the tail (< L keys): still one chain per key, all advancing together over d
+    let rem = m - j0;
+    if rem > 0 {
+        let mut acc = [0f32; L];
+        for (d, qd) in q.iter().enumerate() {
+            for (ae, ke) in acc[..rem].iter_mut().zip(&kh[d * ld + j0..d * ld + m]) {
+                *ae += *qd * *ke;
+            }
+        }
+        s[j0..].copy_from_slice(&acc[..rem]);
+    }
+}
+
+/// `o[e] = Σ_j (s[j]·inv)·vh[j·D + e]` (j ascending, from 0), `D = o.len()`: up to
+/// [`CHUNKS`] chunks of [`L`] channels accumulate in registers together, then the tail.
+#[inline(always)]
+fn weighted_sum_into(s: &[f32], inv: f32, vh: &[f32], o: &mut [f32]) {
+    let dh = o.len();
+    let mut e0 = 0;
+    while e0 + CHUNKS * L <= dh {
+        let mut acc = [[0f32; L]; CHUNKS];
+        for (j, sj) in s.iter().enumerate() {
+            let p = *sj * inv;
+            let row = &vh[j * dh + e0..j * dh + e0 + CHUNKS * L];
+            for (a, v) in acc.iter_mut().zip(row.chunks_exact(L)) {
+                for (ae, ve) in a.iter_mut().zip(v) {
+                    *ae += p * *ve;
+                }
+            }
+        }
+        for (dst, a) in o[e0..e0 + CHUNKS * L].chunks_exact_mut(L).zip(&acc) {
+            dst.copy_from_slice(a);
+        }
+        e0 += CHUNKS * L;
+    }
+    while e0 < dh {
+        let width = (dh - e0).min(L);
+        let mut acc = [0f32; L];
+        for (j, sj) in s.iter().enumerate() {
+            let p = *sj * inv;
+            for (ae, ve) in acc[..width].iter_mut().zip(&vh[j * dh + e0..j * dh + e0 + width]) {
+                *ae += p * *ve;
+            }
+        }
+        o[e0..e0 + width].copy_from_slice(&acc[..width]);
+        e0 += width;
+    }
+}
+
 multiversion! {
     /// One query (`heads·dim_head`) against `m` cached keys. `scores` is scratch of ≥ `ld`.
     pub fn attend(q: &[f32], kt: &[f32], v: &[f32], heads: usize, dim_head: usize, m: usize, ld: usize, scale: f32, scores: &mut [f32], out: &mut [f32]) {
         let s = &mut scores[..m];
         for h in 0..heads {
-            s.fill(0.0);
             let kh = &kt[h * dim_head * ld..(h + 1) * dim_head * ld];
-            for d in 0..dim_head {
-                let qd = q[h * dim_head + d];
-                let row = &kh[d * ld..d * ld + m];
-                for (sj, kj) in s.iter_mut().zip(row) {
-                    *sj += qd * *kj;
-                }
-            }
+            scores_into(&q[h * dim_head..(h + 1) * dim_head], kh, ld, s);
             let mut mx = f32::NEG_INFINITY;
             for sj in s.iter_mut() {
                 *sj *= scale;
@@ -35,15 +113,8 @@ multiversion! {
                 sum += *sj;
             }
             let inv = 1.0 / sum;
-            let oh = &mut out[h * dim_head..(h + 1) * dim_head];
-            oh.fill(0.0);
             let vh = &v[h * ld * dim_head..(h + 1) * ld * dim_head];
-            for (j, sj) in s.iter().enumerate() {
-                let p = *sj * inv;
-                for (o, vv) in oh.iter_mut().zip(&vh[j * dim_head..(j + 1) * dim_head]) {
-                    *o += p * *vv;
-                }
-            }
+            weighted_sum_into(s, inv, vh, &mut out[h * dim_head..(h + 1) * dim_head]);
         }
     }
 }
@@ -117,6 +188,74 @@ mod tests {
             let mut out = vec![0f32; heads * d];
             attend(var, &q, &kt, &v, heads, d, m, ld, scale, &mut sc, &mut out);
             assert_eq!(out, want, "{var}");
+        }
+    }
+
+    /// The loops as first written (scores and outputs accumulated through memory): the
+    /// register-blocked kernel must give the same bits.
+    fn attend_plain(
+        q: &[f32],
+        kt: &[f32],
+        v: &[f32],
+        heads: usize,
+        dh: usize,
+        m: usize,
+        ld: usize,
+        scale: f32,
+    ) -> Vec<f32> {
+        let mut out = vec![0f32; heads * dh];
+        let mut s = vec![0f32; m];
+        for h in 0..heads {
+            s.fill(0.0);
+            for d in 0..dh {
+                let qd = q[h * dh + d];
+                for j in 0..m {
+                    s[j] += qd * kt[(h * dh + d) * ld + j];
+                }
+            }
+            let mut mx = f32::NEG_INFINITY;
+            for sj in s.iter_mut() {
+                *sj *= scale;
+                mx = mx.max(*sj);
+            }
+            for sj in s.iter_mut() {
+                *sj = exp(*sj - mx);
+            }
+            let sum = s.iter().fold(0f32, |a, b| a + b);
+            let inv = 1.0 / sum;
+            for j in 0..m {
+                let p = s[j] * inv;
+                for e in 0..dh {
+                    out[h * dh + e] += p * v[(h * ld + j) * dh + e];
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn register_blocking_keeps_the_bits_of_the_plain_loops() {
+        for (heads, dh, m, ld) in [
+            (8usize, 64usize, 72usize, 72usize),
+            (2, 48, 70, 80),
+            (3, 8, 11, 13),
+            (1, 80, 130, 130),
+            (2, 16, 16, 20),
+        ] {
+            let q: Vec<f32> = (0..heads * dh).map(|i| (i as f32 * 0.31).sin()).collect();
+            let kt: Vec<f32> = (0..heads * dh * ld).map(|i| (i as f32 * 0.13).cos()).collect();
+            let v: Vec<f32> = (0..heads * ld * dh).map(|i| (i as f32 * 0.07).sin()).collect();
+            let scale = 1.0 / (dh as f32).sqrt();
+            let want = attend_plain(&q, &kt, &v, heads, dh, m, ld, scale);
+            for var in supported() {
+                let mut sc = vec![0f32; ld];
+                let mut out = vec![f32::NAN; heads * dh];
+                attend(var, &q, &kt, &v, heads, dh, m, ld, scale, &mut sc, &mut out);
+                assert!(
+                    out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{var} {heads} {dh} {m}"
+                );
+            }
         }
     }
 

@@ -7,10 +7,10 @@
 //! so their outputs are tabulated for all T steps at load. Linear layers split their column
 //! panels over the pool's threads; attention splits candidates.
 
-use partdex_kernels::act::geglu;
+use partdex_kernels::act::{geglu, geglu_split};
 use partdex_kernels::attention::attend;
 use partdex_kernels::cpu::Isa;
-use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
+use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage, PANEL};
 use partdex_kernels::norm::{group_norm, layer_norm};
 
 use super::{Loader, ModelError};
@@ -231,6 +231,60 @@ fn par_linear(
         let (p0, p1) = share(panels, t, threads);
         // SAFETY: buffers checked above; threads write disjoint panel ranges of `out`.
         unsafe { lin.forward_panels_raw(isa, xp.get(), k, m, op.get(), n, epi, p0, p1) };
+    });
+}
+
+/// `out = GEGLU(lin(x))` in one phase (docs/ENGINE.md, "Stages and the split over threads"):
+/// `lin` has `2·ff` outputs (value, then gate); thread t takes a share of the value panels and
+/// the matching gate panels, writes both into `f` (`m × 2ff`) and applies GEGLU to its columns
+/// of `out` (`m × ff`). Each element is the same arithmetic as the two-phase form (the product,
+/// then [`geglu`]), so the bits do not change. Falls back to two phases when `ff` is not a
+/// whole number of panels.
+#[allow(clippy::too_many_arguments)]
+fn par_linear_geglu(
+    par: &dyn Parallel,
+    isa: Isa,
+    lin: &PackedLinear,
+    x: &[f32],
+    m: usize,
+    f: &mut [f32],
+    out: &mut [f32],
+    ff: usize,
+) {
+    let (k, n) = (lin.k(), lin.n());
+    assert!(n == 2 * ff && x.len() >= m * k && f.len() >= m * n && out.len() >= m * ff, "geglu");
+    if !ff.is_multiple_of(PANEL) {
+        par_linear(par, isa, lin, x, m, f, Epilogue::None);
+        return par_rows(par, m, ff, out, &|r0, r1, o| {
+            geglu(isa, &f[r0 * n..r1 * n], o, r1 - r0, ff)
+        });
+    }
+    let half = ff / PANEL;
+    let xp = SyncPtr(x.as_ptr() as *mut f32);
+    let fp = SyncPtr(f.as_mut_ptr());
+    let op = SyncPtr(out.as_mut_ptr());
+    let threads = par.threads().min(half).max(1);
+    par.run(&|t| {
+        if t >= threads {
+            return;
+        }
+        let (p0, p1) = share(half, t, threads);
+        let (c0, c1) = (p0 * PANEL, p1 * PANEL);
+        // SAFETY: buffers checked above; thread t alone writes value panels p0..p1 and gate
+        // panels half+p0..half+p1 of `f`, then reads exactly those and writes columns c0..c1
+        // of each row of `out`: the threads' regions are disjoint.
+        unsafe {
+            lin.forward_panels_raw(isa, xp.get(), k, m, fp.get(), n, Epilogue::None, p0, p1);
+            let (g0, g1) = (half + p0, half + p1);
+            lin.forward_panels_raw(isa, xp.get(), k, m, fp.get(), n, Epilogue::None, g0, g1);
+            for r in 0..m {
+                let row = fp.get().add(r * n) as *const f32;
+                let value = std::slice::from_raw_parts(row.add(c0), c1 - c0);
+                let gate = std::slice::from_raw_parts(row.add(ff + c0), c1 - c0);
+                let o = std::slice::from_raw_parts_mut(op.get().add(r * ff + c0), c1 - c0);
+                geglu_split(isa, value, gate, o);
+            }
+        }
     });
 }
 
@@ -524,19 +578,102 @@ impl EpsModel {
             ln(&*z, &mut *u, &s.ln1);
             par_linear(par, isa, &s.attn1, u, b, z, Epilogue::Accumulate);
             ln(&*z, &mut *u, &s.ln2);
-            par_linear(par, isa, &s.to_q, u, b, q, Epilogue::None);
-            self.attend_all(isa, par, q, b, i, slot_of, kv, scores, a);
+            self.query_attend(isa, par, &s.to_q, u, b, i, slot_of, kv, q, scores, a);
             par_linear(par, isa, &s.to_out, a, b, z, Epilogue::Accumulate);
             ln(&*z, &mut *u, &s.ln3);
-            par_linear(par, isa, &s.ff1, u, b, f, Epilogue::None);
-            par_rows(par, b, ff, g, &|r0, r1, o| {
-                geglu(isa, &f[r0 * 2 * ff..r1 * 2 * ff], o, r1 - r0, ff)
-            });
+            par_linear_geglu(par, isa, &s.ff1, u, b, f, g, ff);
             par_linear(par, isa, &s.ff2, g, b, z, Epilogue::Accumulate);
             par_linear(par, isa, &s.proj_out, z, b, h, Epilogue::Accumulate);
         }
         gn(&*h, &mut *t1, &self.out_gn, 1e-5, true);
         par_linear(par, isa, &self.out_layer, t1, b, eps, Epilogue::None);
+    }
+
+    /// `attn2`'s query projection and attention of block `block` in one phase, split by heads:
+    /// thread t computes the query columns of its share of the heads (`to_q`'s panels of those
+    /// heads) for every candidate, then attends with those heads for every candidate (candidate
+    /// c to slot `slot_of[c]`), writing its heads' columns of `out`. Per (candidate, head) this
+    /// is the arithmetic of the two-phase form ([`EpsModel::attend_all`] after the whole
+    /// product), so the bits do not change; when a head is not a whole number of panels it
+    /// falls back to that form.
+    #[allow(clippy::too_many_arguments)]
+    fn query_attend(
+        &self,
+        isa: Isa,
+        par: &dyn Parallel,
+        to_q: &PackedLinear,
+        u: &[f32],
+        b: usize,
+        block: usize,
+        slot_of: &[usize],
+        kv: &KvCache,
+        q: &mut [f32],
+        scores: &mut [Vec<f32>],
+        out: &mut [f32],
+    ) {
+        let (inner, heads, dh) = (self.inner, self.heads, self.dim_head);
+        if !dh.is_multiple_of(PANEL) || to_q.n() != inner {
+            par_linear(par, isa, to_q, u, b, q, Epilogue::None);
+            return self.attend_all(isa, par, q, b, block, slot_of, kv, scores, out);
+        }
+        assert!(
+            u.len() >= b * to_q.k() && q.len() >= b * inner && out.len() >= b * inner,
+            "query_attend buffers"
+        );
+        assert!(slot_of[..b].iter().all(|s| *s < kv.slots.len()), "query_attend slots");
+        let scale = 1.0 / (dh as f32).sqrt();
+        let per_head = dh / PANEL;
+        let threads = par.threads().min(heads).min(scores.len()).max(1);
+        let up = SyncPtr(u.as_ptr() as *mut f32);
+        let qp = SyncPtr(q.as_mut_ptr());
+        let sp = SyncPtr(scores.as_mut_ptr());
+        let op = SyncPtr(out.as_mut_ptr());
+        par.run(&|t| {
+            if t >= threads {
+                return;
+            }
+            let (h0, h1) = share(heads, t, threads);
+            let (c0, c1) = (h0 * dh, h1 * dh);
+            // SAFETY: buffers and slots checked above; thread t < threads ≤ scores.len() alone
+            // uses scores[t], writes (then reads) q's columns c0..c1 (to_q's panels of heads
+            // h0..h1) and writes out's columns c0..c1 of each row: disjoint across threads.
+            unsafe {
+                let k = to_q.k();
+                let (p0, p1) = (h0 * per_head, h1 * per_head);
+                to_q.forward_panels_raw(
+                    isa,
+                    up.get(),
+                    k,
+                    b,
+                    qp.get(),
+                    inner,
+                    Epilogue::None,
+                    p0,
+                    p1,
+                );
+                let sc = &mut *sp.get().add(t);
+                for c in 0..b {
+                    let slot = &kv.slots[slot_of[c]];
+                    let off = block * slot.per;
+                    let (k0, k1) = (off + h0 * dh * slot.ld, off + h1 * dh * slot.ld);
+                    let qc = std::slice::from_raw_parts(qp.get().add(c * inner + c0), c1 - c0);
+                    let oc = std::slice::from_raw_parts_mut(op.get().add(c * inner + c0), c1 - c0);
+                    attend(
+                        isa,
+                        qc,
+                        &slot.kt[k0..k1],
+                        &slot.vv[k0..k1],
+                        h1 - h0,
+                        dh,
+                        slot.m,
+                        slot.ld,
+                        scale,
+                        sc,
+                        oc,
+                    );
+                }
+            }
+        });
     }
 
     /// `attn2` of block `block` for every candidate: candidate c's query row attends to the

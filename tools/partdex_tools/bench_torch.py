@@ -70,6 +70,58 @@ def ball_query_torch(xyz, centres, radius, nsample):
     return torch.where(idx == n, torch.zeros_like(idx), idx).numpy()
 
 
+def ball_query_topk(xyz, centres, radius, nsample):
+    """ball_query_torch with the first hits found by ``topk`` of the hit indices (k = nsample)
+    instead of a full sort of every centre's N distances; same semantics and output."""
+    xyz, centres = torch.as_tensor(xyz), torch.as_tensor(centres)
+    d = centres[:, :, None, :] - xyz[:, None, :, :]
+    d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+    n = xyz.shape[1]
+    r2 = torch.tensor(radius, dtype=torch.float32) ** 2
+    idx = torch.where(d2 < r2, torch.arange(n), n)
+    idx = torch.topk(idx, min(nsample, n), dim=-1, largest=False, sorted=True).values
+    first = idx[..., :1]
+    idx = torch.where(idx == n, first, idx)
+    return torch.where(idx == n, torch.zeros_like(idx), idx)
+
+
+class FastEncoder:
+    """A PointNet++ encoder at its best in PyTorch: BatchNorm folded into each 1×1 convolution
+    (exact in eval mode up to rounding), channels-last ``F.linear`` on the grouped points instead
+    of NCHW ``Conv2d``, the vectorised ``topk`` ball query, and numpy FPS (a batched torch loop
+    was slower here); every cloud of a request that shares the encoder runs as one batch."""
+
+    def __init__(self, enc):
+        self.layers = []
+        for sa in enc.sa:
+            mlp = []
+            for cb in sa.mlp:
+                bn = cb.bn
+                scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+                w = cb.conv.weight[:, :, 0, 0] * scale[:, None]
+                b = bn.bias - bn.running_mean * scale
+                mlp.append((w.contiguous(), b.contiguous()))
+            self.layers.append((sa.npoint, sa.nsample, mlp))
+
+    def __call__(self, xyz, radii):
+        import partdex_ref.model as pm
+        feats = None
+        for (npoint, nsample, mlp), r in zip(self.layers, radii):
+            fidx = torch.from_numpy(pm.fps(xyz.numpy(), npoint))
+            rows = torch.arange(xyz.shape[0])[:, None]
+            new_xyz = xyz[rows, fidx]
+            gidx = ball_query_topk(xyz, new_xyz, r, nsample)
+            r3 = rows[:, :, None]
+            h = xyz[r3, gidx] - new_xyz[:, :, None, :]  # [B, m, s, 3]
+            if feats is not None:
+                h = torch.cat([h, feats[r3, gidx]], dim=-1)
+            for w, b in mlp:
+                h = F.relu(F.linear(h, w, b))
+            feats = h.amax(dim=2)
+            xyz = new_xyz
+        return feats
+
+
 def lin(conv):
     """A 1×1 Conv1d as (weight [out, in], bias) for F.linear."""
     return conv.weight[:, :, 0], conv.bias
@@ -141,13 +193,12 @@ def run(model, sched, hand, bank, obj, parts, samples, seed, mode, step_fn=None)
         xyzs.append(torch.from_numpy(resample(pts, avail, rng.stream_seed(seed, rng.TAG_RESAMPLE_PART, n), cfg["n_points"])[1]))
     t1 = time.perf_counter()
     if mode == "best":
-        import partdex_ref.model as pm
-        orig = pm.fps, pm.ball_query
-        pm.ball_query = ball_query_torch  # (numpy FPS measured faster than a torch loop here)
-    obj_geo = model.encode_object(xyzs[0][None])
-    part_geo = [model.encode_part(x[None]) for x in xyzs[1:]]
-    if mode == "best":
-        pm.fps, pm.ball_query = orig
+        # the parts share one encoder: one batch of every part (and one of the object)
+        obj_geo = step_fn.obj_enc(xyzs[0][None], cfg["sa_radius"])
+        part_geo = list(step_fn.part_enc(torch.stack(xyzs[1:]), cfg["sa_radius_part"])[:, None])
+    else:
+        obj_geo = model.encode_object(xyzs[0][None])
+        part_geo = [model.encode_part(x[None]) for x in xyzs[1:]]
     t2 = time.perf_counter()
     var = seed % 3
     f_cat, cat_valid = pad_tokens(bank[f"cat/{cat}/use/{var}"], cfg["text_len"])
@@ -214,6 +265,9 @@ def main(argv=None):
     _, bank = read_bank(ROOT / "weights/descriptions-minilm.safetensors")
     obj = read_ply(args.object)
     step = FastEps(model.eps_model, sched.T) if args.mode == "best" else None
+    if step is not None:
+        step.obj_enc = FastEncoder(model.obj_encoder)
+        step.part_enc = FastEncoder(model.part_encoder or model.obj_encoder)
     if step is not None and args.compile:
         step.forward = torch.compile(step.__call__)
     rows = []

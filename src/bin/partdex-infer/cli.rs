@@ -157,9 +157,13 @@ pub enum Command {
         /// The set folder (PLY objects + ground-truth.safetensors, from tools/make_dataset.py).
         #[arg(long, default_value = crate::eval::DEFAULT_SET)]
         set: PathBuf,
-        /// Seeds per object and task (0..n).
+        /// Seeds per object and task (first-seed..first-seed + n).
         #[arg(long, default_value_t = 4)]
         seeds: u64,
+        /// The first seed: `--first-seed 4 --seeds 4` evaluates seeds 4..8, a fresh noise
+        /// realisation to check a number chosen on seeds 0..4.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
         /// Samples per part.
         #[arg(long, default_value_t = 4)]
         samples: usize,

@@ -101,6 +101,7 @@ fn run(command: Command) -> ExitCode {
         Command::Eval {
             set,
             seeds,
+            first_seed,
             samples,
             lambda,
             only,
@@ -120,6 +121,7 @@ fn run(command: Command) -> ExitCode {
             let o = eval::EvalOptions {
                 set,
                 seeds,
+                first_seed,
                 samples,
                 lambda,
                 filter: only,

@@ -78,8 +78,10 @@ pub struct SetObject {
 pub struct EvalOptions {
     /// The set folder.
     pub set: PathBuf,
-    /// Seeds per object × task (seeds 0..n).
+    /// Seeds per object × task (seeds `first_seed..first_seed + seeds`).
     pub seeds: u64,
+    /// The first seed of the run.
+    pub first_seed: u64,
     /// Samples per part.
     pub samples: usize,
     /// λ of the consistency measure (m).
@@ -179,6 +181,8 @@ pub struct Report {
     pub trained_on: String,
     /// Seeds per object × task.
     pub seeds: u64,
+    /// The first seed (seeds `first_seed..first_seed + seeds`).
+    pub first_seed: u64,
     /// Samples per part.
     pub samples: usize,
     /// Objects evaluated.
@@ -274,6 +278,7 @@ pub fn run(
         model_id: model.model_id.clone(),
         trained_on: model.trained_on.clone(),
         seeds: o.seeds,
+        first_seed: o.first_seed,
         samples: o.samples,
         objects: n_objects,
         displacement_free_fall_cm: physics::free_fall_m() * 1e2,
@@ -353,7 +358,7 @@ impl Evaluation<'_> {
         let pair_key = fnv1a(&format!("{}/{task}", obj.name));
         let mut picked: [Vec<[f32; 61]>; 4] = Default::default();
         let mut ok = [0usize; 4];
-        for seed in 0..self.o.seeds {
+        for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
             let params = RequestParams {
                 seed,
                 samples_per_part: self.o.samples,
@@ -670,12 +675,13 @@ pub fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "model `{}` ({}); {} objects, seeds 0..{}, {} samples per part, sampler {}; Grasp \
+        "model `{}` ({}); {} objects, seeds {}..{}, {} samples per part, sampler {}; Grasp \
          Displace over {:.2} s (free fall {:.1} cm)\n",
         r.model_id,
         r.trained_on,
         r.objects,
-        r.seeds,
+        r.first_seed,
+        r.first_seed + r.seeds,
         r.samples,
         r.sampler,
         physics::STEPS as f64 * physics::STEP_S as f64,
