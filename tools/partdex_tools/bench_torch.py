@@ -70,26 +70,68 @@ def ball_query_torch(xyz, centres, radius, nsample):
     return torch.where(idx == n, torch.zeros_like(idx), idx).numpy()
 
 
-def ball_query_topk(xyz, centres, radius, nsample):
-    """ball_query_torch with the first hits found by ``topk`` of the hit indices (k = nsample)
-    instead of a full sort of every centre's N distances; same semantics and output."""
+def ball_query_topk(xyz, centres, radius, nsample, chunk=64):
+    """The reference's ball query (first ``nsample`` hits by index, strict <, unfilled slots
+    repeat the first hit, index 0 when none) vectorised: squared distances per coordinate with
+    in-place products, a chunk of centres at a time (the temporaries stay in cache), and the
+    first hits found by ``topk`` of the hit indices instead of a sort. Same arithmetic for d²
+    as the reference, (dx² + dy²) + dz², so the same hits. Measured for 5 × 1024 centres of 2048
+    points: the first vectorised form (whole [B, m, N, 3] difference, full sort) 340 ms, this 87 ms."""
     xyz, centres = torch.as_tensor(xyz), torch.as_tensor(centres)
-    d = centres[:, :, None, :] - xyz[:, None, :, :]
-    d2 = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
     n = xyz.shape[1]
     r2 = torch.tensor(radius, dtype=torch.float32) ** 2
-    idx = torch.where(d2 < r2, torch.arange(n), n)
-    idx = torch.topk(idx, min(nsample, n), dim=-1, largest=False, sorted=True).values
+    ar = torch.arange(n, dtype=torch.int32)
+    coords = [xyz[:, None, :, k] for k in range(3)]
+    outs = []
+    for c0 in range(0, centres.shape[1], chunk):
+        c = centres[:, c0:c0 + chunk]
+        d2 = c[:, :, None, 0] - coords[0]
+        d2.mul_(d2)
+        dy = c[:, :, None, 1] - coords[1]
+        d2.add_(dy.mul_(dy))
+        dz = c[:, :, None, 2] - coords[2]
+        d2.add_(dz.mul_(dz))
+        idx = torch.where(d2 < r2, ar, n)
+        outs.append(torch.topk(idx, min(nsample, n), dim=-1, largest=False, sorted=True).values)
+    idx = torch.cat(outs, 1).long()
     first = idx[..., :1]
     idx = torch.where(idx == n, first, idx)
     return torch.where(idx == n, torch.zeros_like(idx), idx)
 
 
+def fps_fast(xyz, m):
+    """The reference's farthest point sampling (start 0, running minimum from 1e10, first index
+    on ties) with the coordinates split once and every per-step array written in place: the
+    same arithmetic, (dx² + dy²) + dz², so the same indices. 5 × 2048 points → 1024: reference
+    loop 223 ms, this 60 ms (a torch loop was slower than either)."""
+    xyz = np.asarray(xyz, dtype=np.float32)
+    b, n, _ = xyz.shape
+    X, Y, Z = (np.ascontiguousarray(xyz[..., k]) for k in range(3))
+    idx = np.zeros((b, m), dtype=np.int64)
+    dist = np.full((b, n), np.float32(1e10), dtype=np.float32)
+    rows = np.arange(b)
+    last = np.zeros(b, dtype=np.int64)
+    dx, dy, dz = (np.empty((b, n), np.float32) for _ in range(3))
+    for j in range(1, m):
+        np.subtract(X, X[rows, last][:, None], out=dx)
+        np.multiply(dx, dx, out=dx)
+        np.subtract(Y, Y[rows, last][:, None], out=dy)
+        np.multiply(dy, dy, out=dy)
+        np.subtract(Z, Z[rows, last][:, None], out=dz)
+        np.multiply(dz, dz, out=dz)
+        np.add(dx, dy, out=dx)
+        np.add(dx, dz, out=dx)
+        np.minimum(dist, dx, out=dist)
+        last = dist.argmax(axis=1)
+        idx[:, j] = last
+    return idx
+
+
 class FastEncoder:
     """A PointNet++ encoder at its best in PyTorch: BatchNorm folded into each 1×1 convolution
     (exact in eval mode up to rounding), channels-last ``F.linear`` on the grouped points instead
-    of NCHW ``Conv2d``, the vectorised ``topk`` ball query, and numpy FPS (a batched torch loop
-    was slower here); every cloud of a request that shares the encoder runs as one batch."""
+    of NCHW ``Conv2d``, the chunked ``topk`` ball query and the in-place numpy FPS (a batched
+    torch loop was slower); every cloud of a request that shares the encoder runs as one batch."""
 
     def __init__(self, enc):
         self.layers = []
@@ -102,12 +144,16 @@ class FastEncoder:
                 b = bn.bias - bn.running_mean * scale
                 mlp.append((w.contiguous(), b.contiguous()))
             self.layers.append((sa.npoint, sa.nsample, mlp))
+        self.mlp = _shared_mlp
+
+    def compile(self):
+        """torch.compile the shared MLPs (fuses bias, ReLU and the max: SA1 110 → 91 ms here)."""
+        self.mlp = torch.compile(_shared_mlp, dynamic=False)
 
     def __call__(self, xyz, radii):
-        import partdex_ref.model as pm
         feats = None
         for (npoint, nsample, mlp), r in zip(self.layers, radii):
-            fidx = torch.from_numpy(pm.fps(xyz.numpy(), npoint))
+            fidx = torch.from_numpy(fps_fast(xyz.numpy(), npoint))
             rows = torch.arange(xyz.shape[0])[:, None]
             new_xyz = xyz[rows, fidx]
             gidx = ball_query_topk(xyz, new_xyz, r, nsample)
@@ -115,11 +161,16 @@ class FastEncoder:
             h = xyz[r3, gidx] - new_xyz[:, :, None, :]  # [B, m, s, 3]
             if feats is not None:
                 h = torch.cat([h, feats[r3, gidx]], dim=-1)
-            for w, b in mlp:
-                h = F.relu(F.linear(h, w, b))
-            feats = h.amax(dim=2)
+            feats = self.mlp(h, mlp)
             xyz = new_xyz
         return feats
+
+
+def _shared_mlp(h, mlp):
+    """One SA layer's shared MLP on grouped points [B, m, s, C] and the max over s."""
+    for w, b in mlp:
+        h = F.relu(F.linear(h, w, b))
+    return h.amax(dim=2)
 
 
 def lin(conv):
@@ -251,7 +302,7 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--warmup", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--compile", action="store_true", help="torch.compile the best-mode step")
+    ap.add_argument("--compile", action="store_true", help="torch.compile the best-mode step and encoder MLPs")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -270,6 +321,8 @@ def main(argv=None):
         step.part_enc = FastEncoder(model.part_encoder or model.obj_encoder)
     if step is not None and args.compile:
         step.forward = torch.compile(step.__call__)
+        step.obj_enc.compile()
+        step.part_enc.compile()
     rows = []
     ctx = torch.inference_mode() if args.mode == "best" else torch.no_grad()
     with ctx:

@@ -7,9 +7,9 @@ import torch
 
 from partdex_ref.config import SCHEDULE, get_config
 from partdex_ref.diffusion import Schedule
-from partdex_ref.model import PartDexTOG, ball_query, load_weights
+from partdex_ref.model import PartDexTOG, ball_query, fps, load_weights
 from partdex_ref.synth import synthesize
-from partdex_tools.bench_torch import FastEncoder, FastEps, ball_query_topk
+from partdex_tools.bench_torch import FastEncoder, FastEps, ball_query_topk, fps_fast
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +26,16 @@ def test_topk_ball_query_equals_the_reference():
     centres = xyz[:, :40]
     for r, ns in [(0.01, 8), (0.03, 16), (0.2, 32), (1e-4, 4)]:
         want = ball_query(xyz, centres, r, ns)
-        got = ball_query_topk(torch.from_numpy(xyz), torch.from_numpy(centres), r, ns).numpy()
-        assert (got == want).all(), (r, ns)
+        for chunk in (7, 64):  # chunks that do and do not divide the 40 centres
+            got = ball_query_topk(torch.from_numpy(xyz), torch.from_numpy(centres), r, ns, chunk).numpy()
+            assert (got == want).all(), (r, ns, chunk)
+
+
+def test_fast_fps_equals_the_reference():
+    g = np.random.default_rng(4)
+    xyz = (g.random((3, 500, 3)) * 0.1).astype(np.float32)
+    xyz[1, 7] = xyz[1, 3]  # a tie
+    assert (fps_fast(xyz, 100) == fps(xyz, 100)).all()
 
 
 def test_fast_encoder_equals_the_reference_batched(tiny):
