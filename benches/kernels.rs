@@ -7,6 +7,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use partdex_kernels::attention::attend;
+use partdex_kernels::ball_query::ball_query;
 use partdex_kernels::cpu::detect;
 use partdex_kernels::fps::fps;
 use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
@@ -108,6 +109,12 @@ fn others(c: &mut Criterion) {
     let mut idx = vec![0u32; 1024];
     g.throughput(Throughput::Elements(2048 * 1024));
     g.bench_function("fps 2048 -> 1024", |b| b.iter(|| fps(v, &px, &py, &pz, &mut dist, &mut idx)));
+    // the first 1024 points as centres; r² = 0.1 in the [-1, 1)³ cloud holds ≈ 32 points
+    let mut nbr = vec![0u32; 1024 * 32];
+    let (cx, cy, cz) = (&px[..1024], &py[..1024], &pz[..1024]);
+    g.bench_function("ball query 2048 points, 1024 centres x 32", |b| {
+        b.iter(|| ball_query(v, &px, &py, &pz, cx, cy, cz, 0.1, 32, &mut nbr))
+    });
     g.finish();
 }
 

@@ -15,16 +15,17 @@ multiversion! {
             let mut start = 0usize;
             while start < n && cnt < nsample {
                 let end = (start + 16).min(n);
-                let mut hit = [false; 16];
+                // the chunk's hits as a bit mask; most chunks have none, and the set bits are
+                // visited in index order
+                let mut mask = 0u32;
                 for i in start..end {
                     let (dx, dy, dz) = (x[i] - px, y[i] - py, z[i] - pz);
-                    hit[i - start] = (dx * dx + dy * dy) + dz * dz < r2;
+                    mask |= (((dx * dx + dy * dy) + dz * dz < r2) as u32) << (i - start);
                 }
-                for (j, h) in hit.iter().enumerate().take(end - start) {
-                    if *h && cnt < nsample {
-                        slots[cnt] = (start + j) as u32;
-                        cnt += 1;
-                    }
+                while mask != 0 && cnt < nsample {
+                    slots[cnt] = start as u32 + mask.trailing_zeros();
+                    cnt += 1;
+                    mask &= mask - 1;
                 }
                 start = end;
             }
@@ -44,7 +45,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn matches_reference(pts in proptest::collection::vec((-20i32..20, -20i32..20, -5i32..5), 1..120), r in 0.01f32..0.15, ns in 1usize..12) {
+        fn matches_reference(pts in proptest::collection::vec((-20i32..20, -20i32..20, -5i32..5), 1..300), r in 0.01f32..0.15, ns in 1usize..12) {
             let p: Vec<[f32; 3]> = pts.iter().map(|(a, b, c)| [*a as f32 * 0.01, *b as f32 * 0.01, *c as f32 * 0.01]).collect();
             let centres: Vec<[f32; 3]> = p.iter().step_by(3).copied().chain([[5.0, 5.0, 5.0]]).collect();
             let r2 = r * r;

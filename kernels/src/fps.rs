@@ -18,20 +18,27 @@ multiversion! {
         out[0] = 0;
         for slot in out.iter_mut().skip(1) {
             let (px, py, pz) = (x[last], y[last], z[last]);
-            // update and lane-wise maximum (max is exact, so the lane order does not matter)
+            // one pass: update, and per lane the maximum and the first index holding it (a
+            // later equal value does not replace it); the first index of the global maximum is
+            // then the smallest lane index among the lanes that hold it
             let mut lanes = [f32::NEG_INFINITY; 16];
+            let mut first = [0u32; 16];
             let chunks = n / 16;
-            for c in 0..chunks {
+            let body = x.chunks_exact(16).zip(y.chunks_exact(16)).zip(z.chunks_exact(16));
+            let mut base = 0u32;
+            for (((xs, ys), zs), ds) in body.zip(dist.chunks_exact_mut(16)) {
                 for l in 0..16 {
-                    let i = c * 16 + l;
-                    let (dx, dy, dz) = (x[i] - px, y[i] - py, z[i] - pz);
+                    let (dx, dy, dz) = (xs[l] - px, ys[l] - py, zs[l] - pz);
                     let d = (dx * dx + dy * dy) + dz * dz;
-                    let nd = if d < dist[i] { d } else { dist[i] };
-                    dist[i] = nd;
-                    lanes[l] = if nd > lanes[l] { nd } else { lanes[l] };
+                    let nd = if d < ds[l] { d } else { ds[l] };
+                    ds[l] = nd;
+                    let gt = nd > lanes[l];
+                    lanes[l] = if gt { nd } else { lanes[l] };
+                    first[l] = if gt { base + l as u32 } else { first[l] };
                 }
+                base += 16;
             }
-            let mut best = f32::NEG_INFINITY;
+            let (mut best, mut at) = (f32::NEG_INFINITY, 0u32);
             for i in chunks * 16..n {
                 let (dx, dy, dz) = (x[i] - px, y[i] - py, z[i] - pz);
                 let d = (dx * dx + dy * dy) + dz * dz;
@@ -40,16 +47,18 @@ multiversion! {
                 }
                 if dist[i] > best {
                     best = dist[i];
+                    at = i as u32;
                 }
             }
-            for l in lanes {
-                if l > best {
-                    best = l;
+            // every lane index is below every tail index
+            for (v, i) in lanes.iter().zip(&first) {
+                if *v > best || (*v == best && *i < at) {
+                    best = *v;
+                    at = *i;
                 }
             }
-            let first = dist.iter().position(|d| *d == best).unwrap_or(0);
-            *slot = first as u32;
-            last = first;
+            *slot = at;
+            last = at as usize;
         }
     }
 }
@@ -83,7 +92,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn matches_reference(pts in proptest::collection::vec((-10i32..10, -10i32..10, -10i32..10), 1..90), frac in 0.1f64..1.0) {
+        fn matches_reference(pts in proptest::collection::vec((-10i32..10, -10i32..10, -10i32..10), 1..200), frac in 0.1f64..1.0) {
             // integer grid → many exact ties, exercising first-index tie-breaking
             let p: Vec<[f32; 3]> = pts.iter().map(|(a, b, c)| [*a as f32 * 0.01, *b as f32 * 0.01, *c as f32 * 0.01]).collect();
             let m = ((p.len() as f64 * frac).ceil() as usize).max(1);

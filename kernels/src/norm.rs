@@ -32,6 +32,28 @@ const MAX_INTERLEAVED: usize = 64;
 /// LayerNorm rows whose statistics advance together.
 pub const LN_ROWS: usize = 8;
 
+/// Means and `1/√(var + eps)` of the 32 groups of 16 channels of `xr` (512 values): each sum in
+/// index order, the 32 sums advancing together.
+#[inline(always)]
+fn group_stats_32x16(xr: &[f32], eps: f32) -> ([f32; 32], [f32; 32]) {
+    let xr = &xr[..512];
+    let mut mean = [0f32; 32];
+    for j in 0..16 {
+        for (gi, s) in mean.iter_mut().enumerate() {
+            *s += xr[gi * 16 + j];
+        }
+    }
+    let mean = mean.map(|s| s / 16.0);
+    let mut q = [0f32; 32];
+    for j in 0..16 {
+        for (gi, s) in q.iter_mut().enumerate() {
+            let d = xr[gi * 16 + j] - mean[gi];
+            *s += d * d;
+        }
+    }
+    (mean, q.map(|s| 1.0 / (s / 16.0 + eps).sqrt()))
+}
+
 multiversion! {
     /// GroupNorm over each row of `x` (`rows × c`, groups of `c/groups` channels), written to
     /// `out`; `silu` applies SiLU after the affine transform. `c` must be a multiple of `groups`.
@@ -40,7 +62,19 @@ multiversion! {
         for r in 0..rows {
             let xr = &x[r * c..(r + 1) * c];
             let or = &mut out[r * c..(r + 1) * c];
-            if groups <= MAX_INTERLEAVED {
+            if groups == 32 && g == 16 {
+                // the model's shape (d_model 512): fixed sizes, so the compiler keeps the 32
+                // sums in registers and the affine pass runs one 16-wide vector per group
+                let (mean, inv) = group_stats_32x16(xr, eps);
+                let chunks = or.chunks_exact_mut(16).zip(xr.chunks_exact(16));
+                let params = gamma.chunks_exact(16).zip(beta.chunks_exact(16));
+                for (gi, ((o, xv), (ga, be))) in chunks.zip(params).enumerate() {
+                    let (m, s) = (mean[gi], inv[gi]);
+                    for e in 0..16 {
+                        o[e] = (xv[e] - m) * s * ga[e] + be[e];
+                    }
+                }
+            } else if groups <= MAX_INTERLEAVED {
                 // every group's sums advance together (one add per group per channel index),
                 // so the groups' dependent chains overlap; each sum is still in index order
                 let (mut mean, mut q) = ([0f32; MAX_INTERLEAVED], [0f32; MAX_INTERLEAVED]);
@@ -126,8 +160,8 @@ mod tests {
 
     #[test]
     fn interleaved_group_statistics_equal_group_by_group() {
-        // 32 groups of 16 (the model's GroupNorm) and 70 groups (the group-by-group path)
-        for (groups, g) in [(32usize, 16usize), (70, 3)] {
+        // 32 groups of 16 (the model's shape), 8 groups of 5 (interleaved), 70 groups (group by group)
+        for (groups, g) in [(32usize, 16usize), (8, 5), (70, 3)] {
             let c = groups * g;
             let x: Vec<f32> = (0..2 * c).map(|i| ((i * 7919) % 1013) as f32 / 97.0 - 5.0).collect();
             let gamma: Vec<f32> = (0..c).map(|i| 1.0 + i as f32 * 0.001).collect();
