@@ -2,22 +2,12 @@
 answered something else would not be a baseline)."""
 
 import numpy as np
-import pytest
 import torch
 
-from partdex_ref.config import SCHEDULE, get_config
+from partdex_ref.config import SCHEDULE
 from partdex_ref.diffusion import Schedule
-from partdex_ref.model import PartDexTOG, ball_query, fps, load_weights
-from partdex_ref.synth import synthesize
+from partdex_ref.model import ball_query, fps
 from partdex_tools.bench_torch import FastEncoder, FastEps, ball_query_topk, fps_fast
-
-
-@pytest.fixture(scope="module")
-def tiny():
-    cfg = get_config("tiny")
-    m = PartDexTOG(cfg)
-    load_weights(m, synthesize(cfg, 1))
-    return m.eval()
 
 
 def test_topk_ball_query_equals_the_reference():

@@ -9,16 +9,8 @@ import torch
 from partdex_ref import rng
 from partdex_ref.config import REGISTRY, get_config, param_count, tensor_specs
 from partdex_ref.diffusion import Schedule, antithetic_t, apply_step, plan, sample, timestep, training_loss
-from partdex_ref.model import PartDexTOG, ball_query, fps, load_weights, pad_tokens, timestep_embedding
+from partdex_ref.model import PartDexTOG, ball_query, fps, pad_tokens, timestep_embedding
 from partdex_ref.synth import fnv1a64, synthesize
-
-
-@pytest.fixture(scope="module")
-def tiny():
-    cfg = get_config("tiny")
-    m = PartDexTOG(cfg)
-    load_weights(m, synthesize(cfg, 1))
-    return m.eval()
 
 
 def test_module_tree_equals_tensor_list():
