@@ -130,3 +130,50 @@ fn answers_do_not_depend_on_earlier_requests() {
         assert_eq!(a, b, "seed {s}: history-dependent answer");
     }
 }
+
+/// Shapes the fused denoiser phases do not cover — a head of 5 or 8 channels (not a whole
+/// 16-column panel), a feed-forward width of 20 — take the two-phase paths, which must give the
+/// same bits for every thread count and for a candidate alone or in a batch.
+#[test]
+fn denoiser_shapes_outside_the_fused_phases_stay_deterministic() {
+    use partdex::config::ModelConfig;
+    use partdex::model::{Model, WeightStorage};
+    use partdex::par::{Pool, Serial};
+    use partdex::ModelWeights;
+    let isa = partdex_kernels::cpu::detect();
+    // (heads, dim_head): 2 × 5 → inner 10, ff 20 (both phases fall back); 2 × 8 → inner 16,
+    // ff 32 (attention falls back, GEGLU stays fused)
+    for (heads, dim_head) in [(2usize, 5usize), (2, 8)] {
+        let cfg = ModelConfig { heads, dim_head, ..ModelConfig::tiny() };
+        let w = ModelWeights::synthesize(&cfg, 3, "odd-shapes").unwrap();
+        let m = Model::new(&w, WeightStorage::F32, isa).unwrap();
+        let (parts, tokens, b) = (3, 20, 5);
+        let mut kv = m.eps_model.kv_cache(parts, m.max_context());
+        let mut scratch = vec![0f32; m.eps_model.kv_scratch_len(m.max_context())];
+        for slot in 0..parts {
+            let ctx: Vec<f32> = (0..tokens * cfg.context_dim)
+                .map(|i| ((i * 7 + slot * 13) as f32 * 0.011).sin())
+                .collect();
+            m.eps_model.fill_kv(isa, &ctx, tokens, slot, &mut kv, &mut scratch);
+        }
+        let d_x = m.d_x();
+        let x: Vec<f32> = (0..b * d_x).map(|i| (i as f32 * 0.37).cos()).collect();
+        let slots = [0usize, 1, 2, 1, 0];
+        let run = |par: &dyn partdex::par::Parallel, rows: usize, first: usize| {
+            let mut ws = m.eps_model.workspace(b, m.max_context(), 3);
+            let mut eps = vec![0f32; rows * d_x];
+            let xs = &x[first * d_x..(first + rows) * d_x];
+            let sl = &slots[first..first + rows];
+            m.eps_model.forward(isa, par, xs, rows, 7, sl, &kv, &mut ws, &mut eps);
+            eps
+        };
+        let serial = run(&Serial, b, 0);
+        assert!(serial.iter().all(|v| v.is_finite()), "{heads}x{dim_head}");
+        for threads in [2, 3] {
+            let pool = Pool::new(threads, std::time::Duration::from_micros(100)).unwrap();
+            assert_eq!(run(&pool, b, 0), serial, "{heads}x{dim_head}, {threads} threads");
+        }
+        // candidate 3 alone equals candidate 3 in the batch
+        assert_eq!(run(&Serial, 1, 3), serial[3 * d_x..4 * d_x].to_vec(), "{heads}x{dim_head}");
+    }
+}

@@ -5,7 +5,9 @@
 //! one fused matrix; the keys/values of `attn2` over a part's context are computed once per
 //! request ([`KvCache`]); `time_embed` and every ResBlock's `emb_layers` depend only on the step,
 //! so their outputs are tabulated for all T steps at load. Linear layers split their column
-//! panels over the pool's threads; attention splits candidates.
+//! panels over the pool's threads; `attn2`'s query and attention run as one phase split by heads,
+//! `ff1` and GEGLU as one phase split by value/gate panels (docs/ENGINE.md, "Stages and the
+//! split over threads"); shapes those do not cover fall back to one phase per operation.
 
 use partdex_kernels::act::{geglu, geglu_split};
 use partdex_kernels::attention::attend;
@@ -621,9 +623,10 @@ impl EpsModel {
             "query_attend buffers"
         );
         assert!(slot_of[..b].iter().all(|s| *s < kv.slots.len()), "query_attend slots");
+        assert!(!scores.is_empty(), "query_attend: no scores scratch");
         let scale = 1.0 / (dh as f32).sqrt();
         let per_head = dh / PANEL;
-        let threads = par.threads().min(heads).min(scores.len()).max(1);
+        let threads = par.threads().min(heads).min(scores.len()); // ≥ 1: each bound is
         let up = SyncPtr(u.as_ptr() as *mut f32);
         let qp = SyncPtr(q.as_mut_ptr());
         let sp = SyncPtr(scores.as_mut_ptr());

@@ -92,7 +92,9 @@ def ball_query_topk(xyz, centres, radius, nsample, chunk=64):
         dz = c[:, :, None, 2] - coords[2]
         d2.add_(dz.mul_(dz))
         idx = torch.where(d2 < r2, ar, n)
-        outs.append(torch.topk(idx, min(nsample, n), dim=-1, largest=False, sorted=True).values)
+        if nsample > n:  # more slots than points: the extra slots are misses
+            idx = torch.cat([idx, torch.full((*idx.shape[:2], nsample - n), n, dtype=idx.dtype)], -1)
+        outs.append(torch.topk(idx, nsample, dim=-1, largest=False, sorted=True).values)
     idx = torch.cat(outs, 1).long()
     first = idx[..., :1]
     idx = torch.where(idx == n, first, idx)
@@ -246,7 +248,7 @@ def run(model, sched, hand, bank, obj, parts, samples, seed, mode, step_fn=None)
     if mode == "best":
         # the parts share one encoder: one batch of every part (and one of the object)
         obj_geo = step_fn.obj_enc(xyzs[0][None], cfg["sa_radius"])
-        part_geo = list(step_fn.part_enc(torch.stack(xyzs[1:]), cfg["sa_radius_part"])[:, None])
+        part_geo = list(step_fn.part_enc(torch.stack(xyzs[1:]), cfg["sa_radius_part"])[:, None]) if used else []
     else:
         obj_geo = model.encode_object(xyzs[0][None])
         part_geo = [model.encode_part(x[None]) for x in xyzs[1:]]

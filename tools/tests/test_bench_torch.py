@@ -14,7 +14,7 @@ def test_topk_ball_query_equals_the_reference():
     g = np.random.default_rng(3)
     xyz = (g.random((2, 300, 3)) * 0.1).astype(np.float32)
     centres = xyz[:, :40]
-    for r, ns in [(0.01, 8), (0.03, 16), (0.2, 32), (1e-4, 4)]:
+    for r, ns in [(0.01, 8), (0.03, 16), (0.2, 32), (1e-4, 4), (1.0, 400)]:  # 400 > 300 points
         want = ball_query(xyz, centres, r, ns)
         for chunk in (7, 64):  # chunks that do and do not divide the 40 centres
             got = ball_query_topk(torch.from_numpy(xyz), torch.from_numpy(centres), r, ns, chunk).numpy()

@@ -118,6 +118,9 @@ fn run(command: Command) -> ExitCode {
                 ..Default::default()
             };
             let steps = bench::parse_steps(&steps)?;
+            if first_seed.checked_add(seeds).is_none() {
+                return Err(format!("--first-seed {first_seed} + --seeds {seeds} overflows u64"));
+            }
             let o = eval::EvalOptions {
                 set,
                 seeds,
