@@ -3,8 +3,9 @@
 //! Rows are independent (one candidate each). Statistics in f32: mean = Σx/n, var = Σ(x−mean)²/n
 //! (biased, as PyTorch), each sum in index order; `y = (x − mean)·(1/√(var+eps))·γ + β`.
 //! A sum in index order is a chain of dependent adds (512 long for a LayerNorm row), so the
-//! kernels advance several independent sums together — all groups of a GroupNorm row, up to
-//! [`LN_ROWS`] rows of a LayerNorm — which keeps every sum's order, and so its bits.
+//! kernels advance several independent sums together — the 32 groups of a GroupNorm row at the
+//! model's width (other shapes go group by group), up to [`LN_ROWS`] rows of a LayerNorm —
+//! which keeps every sum's order, and so its bits.
 
 use crate::math::silu;
 use crate::multiversion;
@@ -24,10 +25,6 @@ fn stats(xs: &[f32], eps: f32) -> (f32, f32) {
     }
     (mean, 1.0 / (q / xs.len() as f32 + eps).sqrt())
 }
-
-/// Up to this many groups, GroupNorm computes all groups' statistics in one interleaved pass
-/// (the same bits as group by group).
-const MAX_INTERLEAVED: usize = 64;
 
 /// LayerNorm rows whose statistics advance together.
 pub const LN_ROWS: usize = 8;
@@ -72,31 +69,6 @@ multiversion! {
                     let (m, s) = (mean[gi], inv[gi]);
                     for e in 0..16 {
                         o[e] = (xv[e] - m) * s * ga[e] + be[e];
-                    }
-                }
-            } else if groups <= MAX_INTERLEAVED {
-                // every group's sums advance together (one add per group per channel index),
-                // so the groups' dependent chains overlap; each sum is still in index order
-                let (mut mean, mut q) = ([0f32; MAX_INTERLEAVED], [0f32; MAX_INTERLEAVED]);
-                let (mean, q) = (&mut mean[..groups], &mut q[..groups]);
-                for j in 0..g {
-                    for (gi, s) in mean.iter_mut().enumerate() {
-                        *s += xr[gi * g + j];
-                    }
-                }
-                for m in mean.iter_mut() {
-                    *m /= g as f32;
-                }
-                for j in 0..g {
-                    for (gi, s) in q.iter_mut().enumerate() {
-                        let d = xr[gi * g + j] - mean[gi];
-                        *s += d * d;
-                    }
-                }
-                for gi in 0..groups {
-                    let inv = 1.0 / (q[gi] / g as f32 + eps).sqrt();
-                    for j in gi * g..(gi + 1) * g {
-                        or[j] = (xr[j] - mean[gi]) * inv * gamma[j] + beta[j];
                     }
                 }
             } else {
@@ -160,7 +132,7 @@ mod tests {
 
     #[test]
     fn interleaved_group_statistics_equal_group_by_group() {
-        // 32 groups of 16 (the model's shape), 8 groups of 5 (interleaved), 70 groups (group by group)
+        // 32 groups of 16 (the model's shape, fixed sizes); other shapes go group by group
         for (groups, g) in [(32usize, 16usize), (8, 5), (70, 3)] {
             let c = groups * g;
             let x: Vec<f32> = (0..2 * c).map(|i| ((i * 7919) % 1013) as f32 / 97.0 - 5.0).collect();

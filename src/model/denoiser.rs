@@ -17,7 +17,7 @@ use partdex_kernels::norm::{group_norm, layer_norm};
 
 use super::{Loader, ModelError};
 use crate::config::{ModelConfig, GN_GROUPS};
-use crate::par::{for_each_chunk, for_each_share, share, Parallel, SyncPtr};
+use crate::par::{for_each_chunk, share, Parallel, SyncPtr};
 
 #[derive(Debug)]
 struct Norm {
@@ -591,13 +591,14 @@ impl EpsModel {
         par_linear(par, isa, &self.out_layer, t1, b, eps, Epilogue::None);
     }
 
-    /// `attn2`'s query projection and attention of block `block` in one phase, split by heads:
-    /// thread t computes the query columns of its share of the heads (`to_q`'s panels of those
-    /// heads) for every candidate, then attends with those heads for every candidate (candidate
-    /// c to slot `slot_of[c]`), writing its heads' columns of `out`. Per (candidate, head) this
-    /// is the arithmetic of the two-phase form ([`EpsModel::attend_all`] after the whole
-    /// product), so the bits do not change; when a head is not a whole number of panels it
-    /// falls back to that form.
+    /// `attn2`'s query projection and attention of block `block`, split by heads: thread t
+    /// attends with its share of the heads for every candidate (candidate c to slot
+    /// `slot_of[c]`) and writes those heads' columns of `out`. When a head is a whole number of
+    /// 16-column panels, the thread first computes its heads' query columns itself (`to_q`'s
+    /// panels of those heads), so projection and attention are one phase; otherwise the whole
+    /// projection runs first, as a phase of its own. Per (candidate, head) the arithmetic is
+    /// the same either way, and the same as attending whole candidates, so the bits do not
+    /// depend on the split.
     #[allow(clippy::too_many_arguments)]
     fn query_attend(
         &self,
@@ -614,9 +615,9 @@ impl EpsModel {
         out: &mut [f32],
     ) {
         let (inner, heads, dh) = (self.inner, self.heads, self.dim_head);
-        if !dh.is_multiple_of(PANEL) || to_q.n() != inner {
+        let fused = dh.is_multiple_of(PANEL) && to_q.n() == inner;
+        if !fused {
             par_linear(par, isa, to_q, u, b, q, Epilogue::None);
-            return self.attend_all(isa, par, q, b, block, slot_of, kv, scores, out);
         }
         assert!(
             u.len() >= b * to_q.k() && q.len() >= b * inner && out.len() >= b * inner,
@@ -625,8 +626,8 @@ impl EpsModel {
         assert!(slot_of[..b].iter().all(|s| *s < kv.slots.len()), "query_attend slots");
         assert!(!scores.is_empty(), "query_attend: no scores scratch");
         let scale = 1.0 / (dh as f32).sqrt();
-        let per_head = dh / PANEL;
-        let threads = par.threads().min(heads).min(scores.len()); // ≥ 1: each bound is
+        // ≥ 1: threads, heads and (asserted) scores each are
+        let threads = par.threads().min(heads).min(scores.len());
         let up = SyncPtr(u.as_ptr() as *mut f32);
         let qp = SyncPtr(q.as_mut_ptr());
         let sp = SyncPtr(scores.as_mut_ptr());
@@ -638,22 +639,15 @@ impl EpsModel {
             let (h0, h1) = share(heads, t, threads);
             let (c0, c1) = (h0 * dh, h1 * dh);
             // SAFETY: buffers and slots checked above; thread t < threads ≤ scores.len() alone
-            // uses scores[t], writes (then reads) q's columns c0..c1 (to_q's panels of heads
-            // h0..h1) and writes out's columns c0..c1 of each row: disjoint across threads.
+            // uses scores[t], reads q's columns c0..c1 (written before this phase, or by this
+            // thread alone: to_q's panels of heads h0..h1) and writes out's columns c0..c1 of
+            // each row: disjoint across threads.
             unsafe {
-                let k = to_q.k();
-                let (p0, p1) = (h0 * per_head, h1 * per_head);
-                to_q.forward_panels_raw(
-                    isa,
-                    up.get(),
-                    k,
-                    b,
-                    qp.get(),
-                    inner,
-                    Epilogue::None,
-                    p0,
-                    p1,
-                );
+                if fused {
+                    let (p0, p1) = (c0 / PANEL, c1 / PANEL);
+                    let (k, e) = (to_q.k(), Epilogue::None);
+                    to_q.forward_panels_raw(isa, up.get(), k, b, qp.get(), inner, e, p0, p1);
+                }
                 let sc = &mut *sp.get().add(t);
                 for c in 0..b {
                     let slot = &kv.slots[slot_of[c]];
@@ -675,45 +669,6 @@ impl EpsModel {
                         oc,
                     );
                 }
-            }
-        });
-    }
-
-    /// `attn2` of block `block` for every candidate: candidate c's query row attends to the
-    /// keys/values of slot `slot_of[c]`. Whole candidates per thread, each with its own scores.
-    #[allow(clippy::too_many_arguments)]
-    fn attend_all(
-        &self,
-        isa: Isa,
-        par: &dyn Parallel,
-        q: &[f32],
-        b: usize,
-        block: usize,
-        slot_of: &[usize],
-        kv: &KvCache,
-        scores: &mut [Vec<f32>],
-        out: &mut [f32],
-    ) {
-        let inner = self.inner;
-        let scale = 1.0 / (self.dim_head as f32).sqrt();
-        for_each_share(par, scores, &mut out[..b * inner], inner, &|sc, c0, rows| {
-            for (i, o) in rows.chunks_exact_mut(inner).enumerate() {
-                let c = c0 + i;
-                let slot = &kv.slots[slot_of[c]];
-                let off = block * slot.per;
-                attend(
-                    isa,
-                    &q[c * inner..(c + 1) * inner],
-                    &slot.kt[off..off + slot.per],
-                    &slot.vv[off..off + slot.per],
-                    self.heads,
-                    self.dim_head,
-                    slot.m,
-                    slot.ld,
-                    scale,
-                    sc,
-                    o,
-                );
             }
         });
     }
