@@ -377,6 +377,16 @@ fn eval_first_seed_runs_the_seeds_it_names() {
     assert_eq!(answered["requests"], 3, "one seed × 3 tasks");
 }
 
+#[test]
+fn eval_refuses_a_seed_range_past_u64() {
+    // before the check this wrapped in release builds and evaluated no seed at all
+    let first = u64::MAX.to_string();
+    let o = eval_cmd(&["--only", "test-mug-00", "--first-seed", &first, "--seeds", "2"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("overflows"), "{err}");
+}
+
 /// `table` (eval's Markdown) without its timing columns, the ones whose header names "(ms)":
 /// wall times differ from run to run, everything else must not.
 fn without_times(table: &str) -> String {
