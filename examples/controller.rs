@@ -17,7 +17,7 @@
 use std::time::{Duration, Instant};
 
 use partdex::engine::{RefineOptions, SamplerKind, SamplerOptions, Score};
-use partdex::ipc::types::{read_str, timing, GraspRequest, GraspResponse};
+use partdex::ipc::types::{read_str, task_part, timing, GraspRequest, GraspResponse};
 use partdex::ipc::Client;
 
 /// The refinement a request asks for: `off`, else the explicit options if any were given,
@@ -147,6 +147,7 @@ fn json(seed: u64, r: &GraspResponse) -> serde_json::Value {
         "warnings": r.warnings,
         "refine": [r.refine_iters, r.refine_top, r.score],
         "sampler": [r.sampler, r.steps],
+        "task_part": [r.task_part_status, r.task_part, r.task_part_points],
         "candidates": r.candidates[..n]
             .iter()
             .map(|c| {
@@ -208,6 +209,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             reply.timings_us[timing::REFINE],
             rtt.as_micros()
         );
+        if reply.task_part_status == task_part::TOO_FEW_POINTS
+            || reply.task_part_status == task_part::NOT_LISTED
+        {
+            let label = obj.part_labels.get(reply.task_part as usize).copied();
+            println!(
+                "seed {seed}: warning: the task's part {} is not seen ({} points): the grasp is on another part; view the object from another side",
+                label.map_or("(not listed)".to_string(), |l| format!("`{l}`")),
+                reply.task_part_points
+            );
+        }
     }
     Ok(())
 }

@@ -10,7 +10,7 @@ structure's size, alignment and field offsets are checked against the Rust value
 import ctypes
 import enum
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 MAX_POINTS = 8192
 MAX_PARTS = 16
 MAX_SAMPLES = 8
@@ -86,6 +86,19 @@ class PartStatus(enum.IntEnum):
     UNKNOWN_LABEL = 3
 
 
+class TaskPart(enum.IntEnum):
+    """`GraspResponse.task_part_status` codes (docs/IPC.md, "Task part")."""
+
+    UNCHECKED = 0
+    VISIBLE = 1
+    TOO_FEW_POINTS = 2
+    NOT_LISTED = 3
+
+
+# `GraspResponse.task_part` when no target part is listed.
+TASK_PART_NONE = 255
+
+
 # `GraspResponse.warnings` bits (docs/ENGINE.md, "Plausibility warnings").
 WARNINGS = {
     1: "extent_too_small",
@@ -93,6 +106,7 @@ WARNINGS = {
     4: "off_centre",
     8: "no_contact",
     16: "grasp_far",
+    32: "task_part_missing",
 }
 
 
@@ -104,7 +118,7 @@ def _check(cls, size, align, offsets):
 
 
 class GraspRequest(ctypes.Structure):
-    """`partdex::GraspRequest.v4`: 115328 bytes, alignment 8."""
+    """`partdex::GraspRequest.v5`: 115328 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -134,7 +148,7 @@ class GraspRequest(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspRequest.v4"
+        return "partdex::GraspRequest.v5"
 
 
 _check(GraspRequest, 115328, 8, [
@@ -164,7 +178,7 @@ _check(GraspRequest, 115328, 8, [
 
 
 class CandidateEntry(ctypes.Structure):
-    """`partdex::CandidateEntry.v4`: 264 bytes, alignment 4."""
+    """`partdex::CandidateEntry.v5`: 264 bytes, alignment 4."""
 
     _fields_ = [
         ("part", ctypes.c_uint16),  # offset 0
@@ -179,7 +193,7 @@ class CandidateEntry(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::CandidateEntry.v4"
+        return "partdex::CandidateEntry.v5"
 
 
 _check(CandidateEntry, 264, 4, [
@@ -194,7 +208,7 @@ _check(CandidateEntry, 264, 4, [
 
 
 class GraspResponse(ctypes.Structure):
-    """`partdex::GraspResponse.v4`: 27112 bytes, alignment 8."""
+    """`partdex::GraspResponse.v5`: 27120 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -210,30 +224,34 @@ class GraspResponse(ctypes.Structure):
         ("score", ctypes.c_uint8),  # offset 48
         ("sampler", ctypes.c_uint8),  # offset 49
         ("steps", ctypes.c_uint16),  # offset 50
-        ("error", ctypes.c_uint8 * 128),  # offset 52
-        ("model_id", ctypes.c_uint8 * 64),  # offset 180
-        ("best_part", ctypes.c_uint32),  # offset 244
-        ("best_sample", ctypes.c_uint32),  # offset 248
-        ("best_e", ctypes.c_float),  # offset 252
-        ("n_candidates", ctypes.c_uint32),  # offset 256
-        ("best_grasp", ctypes.c_float * 61),  # offset 260
-        ("variant", ctypes.c_uint32),  # offset 504
-        ("best_joints", ctypes.c_float * 3 * 21),  # offset 508
-        ("best_vertices", ctypes.c_float * 3 * 778),  # offset 760
-        ("candidates", CandidateEntry * 64),  # offset 10096
-        ("n_parts", ctypes.c_uint32),  # offset 26992
-        ("part_status", ctypes.c_uint8 * 16),  # offset 26996
-        ("part_points", ctypes.c_uint32 * 16),  # offset 27012
-        ("timings_us", ctypes.c_uint32 * 9),  # offset 27076
+        ("task_part_status", ctypes.c_uint8),  # offset 52
+        ("task_part", ctypes.c_uint8),  # offset 53
+        ("reserved", ctypes.c_uint8 * 2),  # offset 54
+        ("task_part_points", ctypes.c_uint32),  # offset 56
+        ("error", ctypes.c_uint8 * 128),  # offset 60
+        ("model_id", ctypes.c_uint8 * 64),  # offset 188
+        ("best_part", ctypes.c_uint32),  # offset 252
+        ("best_sample", ctypes.c_uint32),  # offset 256
+        ("best_e", ctypes.c_float),  # offset 260
+        ("n_candidates", ctypes.c_uint32),  # offset 264
+        ("best_grasp", ctypes.c_float * 61),  # offset 268
+        ("variant", ctypes.c_uint32),  # offset 512
+        ("best_joints", ctypes.c_float * 3 * 21),  # offset 516
+        ("best_vertices", ctypes.c_float * 3 * 778),  # offset 768
+        ("candidates", CandidateEntry * 64),  # offset 10104
+        ("n_parts", ctypes.c_uint32),  # offset 27000
+        ("part_status", ctypes.c_uint8 * 16),  # offset 27004
+        ("part_points", ctypes.c_uint32 * 16),  # offset 27020
+        ("timings_us", ctypes.c_uint32 * 9),  # offset 27084
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspResponse.v4"
+        return "partdex::GraspResponse.v5"
 
 
-_check(GraspResponse, 27112, 8, [
+_check(GraspResponse, 27120, 8, [
     ("schema_version", 0),
     ("status", 4),
     ("client_id", 8),
@@ -247,26 +265,30 @@ _check(GraspResponse, 27112, 8, [
     ("score", 48),
     ("sampler", 49),
     ("steps", 50),
-    ("error", 52),
-    ("model_id", 180),
-    ("best_part", 244),
-    ("best_sample", 248),
-    ("best_e", 252),
-    ("n_candidates", 256),
-    ("best_grasp", 260),
-    ("variant", 504),
-    ("best_joints", 508),
-    ("best_vertices", 760),
-    ("candidates", 10096),
-    ("n_parts", 26992),
-    ("part_status", 26996),
-    ("part_points", 27012),
-    ("timings_us", 27076),
+    ("task_part_status", 52),
+    ("task_part", 53),
+    ("reserved", 54),
+    ("task_part_points", 56),
+    ("error", 60),
+    ("model_id", 188),
+    ("best_part", 252),
+    ("best_sample", 256),
+    ("best_e", 260),
+    ("n_candidates", 264),
+    ("best_grasp", 268),
+    ("variant", 512),
+    ("best_joints", 516),
+    ("best_vertices", 768),
+    ("candidates", 10104),
+    ("n_parts", 27000),
+    ("part_status", 27004),
+    ("part_points", 27020),
+    ("timings_us", 27084),
 ])
 
 
 class Health(ctypes.Structure):
-    """`partdex::Health.v4`: 272 bytes, alignment 8."""
+    """`partdex::Health.v5`: 272 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -289,7 +311,7 @@ class Health(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::Health.v4"
+        return "partdex::Health.v5"
 
 
 _check(Health, 272, 8, [
@@ -312,7 +334,7 @@ _check(Health, 272, 8, [
 
 
 class AdminRequest(ctypes.Structure):
-    """`partdex::AdminRequest.v4`: 8 bytes, alignment 4."""
+    """`partdex::AdminRequest.v5`: 8 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -322,7 +344,7 @@ class AdminRequest(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminRequest.v4"
+        return "partdex::AdminRequest.v5"
 
 
 _check(AdminRequest, 8, 4, [
@@ -332,7 +354,7 @@ _check(AdminRequest, 8, 4, [
 
 
 class AdminResponse(ctypes.Structure):
-    """`partdex::AdminResponse.v4`: 200 bytes, alignment 4."""
+    """`partdex::AdminResponse.v5`: 200 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -344,7 +366,7 @@ class AdminResponse(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminResponse.v4"
+        return "partdex::AdminResponse.v5"
 
 
 _check(AdminResponse, 200, 4, [

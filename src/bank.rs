@@ -76,6 +76,34 @@ pub struct Bank {
     cats: Table,
     parts: Table,
     texts: BTreeMap<String, String>,
+    targets: BTreeMap<String, BTreeMap<String, Vec<String>>>,
+}
+
+/// Every target of the metadata `targets` must be a task the bank describes and name at least
+/// one part label it describes for that category.
+fn check_targets(
+    targets: &BTreeMap<String, BTreeMap<String, Vec<String>>>,
+    cats: &Table,
+    parts: &Table,
+) -> Result<(), String> {
+    for (cat, tasks) in targets {
+        for (task, labels) in tasks {
+            if !cats.get(cat).is_some_and(|t| t.contains_key(task)) {
+                return Err(format!("names task `{task}` of `{cat}`, which has no description"));
+            }
+            if labels.is_empty() {
+                return Err(format!("task `{task}` of `{cat}` lists no part"));
+            }
+            if let Some(l) =
+                labels.iter().find(|l| !parts.get(cat).is_some_and(|p| p.contains_key(*l)))
+            {
+                return Err(format!(
+                    "task `{task}` of `{cat}` names part `{l}`, which has no description"
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The variant a request uses: `seed mod n_variants` (0 when `n_variants` is 0).
@@ -165,7 +193,26 @@ impl Bank {
             let table = if is_cat { &mut cats } else { &mut parts };
             table.entry(cat).or_default().insert(sub, vars.into_values().collect());
         }
-        Ok(Self { text_encoder: f.meta("text_encoder")?.to_string(), text_dim, cats, parts, texts })
+        let targets = match f.metadata.get("targets") {
+            Some(t) => serde_json::from_str(t).map_err(|e| meta_err("targets", e.to_string()))?,
+            None => BTreeMap::new(),
+        };
+        check_targets(&targets, &cats, &parts).map_err(|reason| meta_err("targets", reason))?;
+        Ok(Self {
+            text_encoder: f.meta("text_encoder")?.to_string(),
+            text_dim,
+            cats,
+            parts,
+            texts,
+            targets,
+        })
+    }
+
+    /// The part labels the (category, task) calls for, from the metadata `targets`
+    /// (docs/FORMATS.md, "Description bank"), in the file's order; empty when the bank names
+    /// none (a bank written before the field existed). No allocation.
+    pub fn task_targets(&self, category: &str, task: &str) -> &[String] {
+        self.targets.get(category).and_then(|m| m.get(task)).map_or(&[], Vec::as_slice)
     }
 
     /// Number of variants of the (category, task) description (0 if absent).

@@ -59,6 +59,48 @@ fn lookups_name_what_is_missing() {
 }
 
 #[test]
+fn shipped_bank_names_each_task_s_part() {
+    let b = Bank::load(&shipped()).unwrap();
+    assert_eq!(b.task_targets("mug", "use"), ["handle"]);
+    assert_eq!(b.task_targets("mug", "hold"), ["body"]);
+    assert_eq!(b.task_targets("bottle", "liftup"), ["body surface"]);
+    assert_eq!(b.task_targets("scissors", "use"), ["finger loop"]);
+    for cat in b.categories() {
+        for task in b.tasks(cat) {
+            let t = b.task_targets(cat, task);
+            assert!(!t.is_empty(), "{cat}/{task} names no part");
+            assert!(t.iter().all(|l| b.find_part(cat, l, 0).is_some()), "{cat}/{task}: {t:?}");
+        }
+    }
+    assert!(b.task_targets("mug", "juggle").is_empty());
+    assert!(b.task_targets("teapot", "use").is_empty());
+}
+
+#[test]
+fn bank_targets_must_name_described_tasks_and_parts() {
+    let ok = edited("bank-targets", |p| {
+        p.meta.insert("targets".into(), r#"{"mug": {"use": ["logo"]}}"#.into());
+    })
+    .unwrap();
+    assert_eq!(ok.task_targets("mug", "use"), ["logo"]);
+    assert!(edited("bank-no-targets", |_| {}).unwrap().task_targets("mug", "use").is_empty());
+    for (name, targets, says) in [
+        ("bank-target-part", r#"{"mug": {"use": ["spout"]}}"#, "part `spout`"),
+        ("bank-target-task", r#"{"mug": {"juggle": ["logo"]}}"#, "task `juggle`"),
+        ("bank-target-cat", r#"{"teapot": {"use": ["logo"]}}"#, "`teapot`"),
+        ("bank-target-empty", r#"{"mug": {"use": []}}"#, "lists no part"),
+        ("bank-target-json", r#"{"mug": {"use": "logo"}}"#, "invalid type"),
+    ] {
+        let e = edited(name, |p| {
+            p.meta.insert("targets".into(), targets.into());
+        })
+        .unwrap_err();
+        assert!(matches!(&e, LoadError::Metadata { key, .. } if key == "targets"), "{name}: {e}");
+        assert!(e.to_string().contains(says), "{name}: {e}");
+    }
+}
+
+#[test]
 fn variant_from_seed() {
     assert_eq!(variant_for_seed(0, 3), 0);
     assert_eq!(variant_for_seed(7, 2), 1);

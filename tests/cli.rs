@@ -100,6 +100,13 @@ fn once_on_a_shipped_object_prints_json_and_writes_meshes_and_picture() {
     assert_eq!(v["best"]["joints"].as_array().unwrap().len(), 21);
     assert!(v["parts"].as_array().unwrap().iter().all(|p| p["status"] == "used"));
     assert_eq!(v["warnings"], serde_json::json!([])); // docs/ENGINE.md, "Plausibility warnings"
+    let tp = &v["task_part"]; // docs/ENGINE.md, "Task part"
+    assert_eq!(
+        (&tp["status"], &tp["label"], &tp["part"]),
+        (&"visible".into(), &"handle".into(), &1.into())
+    );
+    assert_eq!(tp["targets"], serde_json::json!(["handle"]));
+    assert!(tp["points"].as_u64().unwrap() >= 64, "{tp}");
     let png = std::fs::read(out.join("grasp.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let obj = std::fs::read_to_string(out.join("hand.obj")).unwrap();

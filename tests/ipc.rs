@@ -365,6 +365,72 @@ fn plausibility_warnings_reach_the_controller() {
     assert_ne!(w & warning::NO_CONTACT, 0, "warnings {w:#x}");
 }
 
+#[test]
+fn the_task_part_s_presence_reaches_the_controller() {
+    use partdex::engine::request::warning;
+    use partdex::ipc::types::task_part;
+    let _serial = serial();
+    let files = default_files();
+    let p = prefix("task-part");
+    let _d = spawn(&p, &files);
+    let client = Client::connect(&p, T).unwrap();
+    let pc =
+        partdex::ply::read_ply(&common::daemon::root().join("weights/objects/mug.ply")).unwrap();
+    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+    let handle = labels.iter().position(|&l| l == "handle").unwrap();
+    let full = pc.part_mask.clone().unwrap();
+    let n_handle = full.iter().filter(|&&m| m >> handle & 1 == 1).count() as u32;
+    // the handle seen by `keep` points (the rest of it hidden), as a single view can give
+    let ask = |keep: usize, labels: &[&str]| {
+        let (mut pts, mut mask, mut kept) = (Vec::new(), Vec::new(), 0);
+        for (q, &m) in pc.points.iter().zip(&full) {
+            if m >> handle & 1 == 1 {
+                if kept == keep {
+                    continue;
+                }
+                kept += 1;
+            }
+            pts.push(*q);
+            mask.push(m);
+        }
+        client
+            .call(T, |r| {
+                assert!(Client::fill_cloud(r, "mug", "use", labels, &pts, &mask));
+                r.seed = 3;
+                r.samples_per_part = 1;
+                r.set_sampler(partdex::engine::SamplerOptions {
+                    steps: 10,
+                    ..partdex::engine::SamplerOptions::PAPER
+                });
+            })
+            .unwrap()
+    };
+    let seen = |r: &partdex::ipc::types::GraspResponse| {
+        (
+            r.status,
+            r.task_part_status,
+            r.task_part,
+            r.task_part_points,
+            r.warnings & warning::TASK_PART_MISSING,
+        )
+    };
+    let r = ask(usize::MAX, &labels);
+    assert_eq!(seen(&r), (0, task_part::VISIBLE, handle as u8, n_handle, 0));
+    let r = ask(12, &labels);
+    let missing = warning::TASK_PART_MISSING;
+    assert_eq!(seen(&r), (0, task_part::TOO_FEW_POINTS, handle as u8, 12, missing));
+    assert_ne!(r.best_part as usize, handle);
+    let r = ask(0, &labels);
+    assert_eq!(seen(&r), (0, task_part::TOO_FEW_POINTS, handle as u8, 0, missing));
+    let mut renamed = labels.clone();
+    renamed[handle] = "loop";
+    let r = ask(usize::MAX, &renamed);
+    assert_eq!(seen(&r), (0, task_part::NOT_LISTED, task_part::NONE, 0, missing));
+    // nothing of a flagged answer stays with the next one
+    let r = ask(usize::MAX, &labels);
+    assert_eq!(seen(&r), (0, task_part::VISIBLE, handle as u8, n_handle, 0));
+}
+
 /// The daemon's answer to the tiny request (seed 4, 2 samples per part) with `set` applied,
 /// checked against the in-process engine given `want`: the same candidates bit for bit (their
 /// refinement counts and measures included), and `want` echoed as the options in force.

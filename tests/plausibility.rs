@@ -133,9 +133,16 @@ fn names(bits: u32) -> Vec<&'static str> {
 fn names_and_descriptions_follow_the_bits_and_state_the_thresholds() {
     assert_eq!(
         names(warning::ALL),
-        ["extent_too_small", "extent_too_large", "off_centre", "no_contact", "grasp_far"]
+        [
+            "extent_too_small",
+            "extent_too_large",
+            "off_centre",
+            "no_contact",
+            "grasp_far",
+            "task_part_missing"
+        ]
     );
-    assert_eq!(warning::describe(warning::ALL).count(), 5);
+    assert_eq!(warning::describe(warning::ALL).count(), 6);
     assert_eq!(names(0), Vec::<&str>::new());
     assert_eq!(names(!warning::ALL), Vec::<&str>::new(), "unknown bits are skipped");
     assert_eq!(names(warning::OFF_CENTRE | warning::GRASP_FAR), ["off_centre", "grasp_far"]);
@@ -144,6 +151,7 @@ fn names_and_descriptions_follow_the_bits_and_state_the_thresholds() {
     assert!(text(warning::EXTENT_TOO_LARGE).contains("1 m"));
     assert!(text(warning::OFF_CENTRE).contains(&format!("{} m", warning::MAX_CENTRE_DISTANCE)));
     assert!(text(warning::GRASP_FAR).contains(&format!("{} m", warning::MAX_HAND_DISTANCE)));
+    assert!(text(warning::TASK_PART_MISSING).contains("min_part_points"));
     assert_eq!((warning::MIN_EXTENT, warning::MAX_EXTENT), (0.02, 1.0));
 }
 

@@ -23,7 +23,7 @@ pub use crate::limits::{
 };
 pub use request::{
     warning, Candidate, InferError, LabelField, PartStatus, RefineOptions, Request, Response,
-    SamplerKind, SamplerOptions, Score, Timings,
+    SamplerKind, SamplerOptions, Score, TaskPart, Timings,
 };
 
 use crate::bank::Bank;
@@ -150,6 +150,11 @@ impl Engine {
     /// The model.
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// The description bank.
+    pub fn bank(&self) -> &Bank {
+        &self.bank
     }
 
     /// The hand.

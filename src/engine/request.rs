@@ -153,6 +153,108 @@ pub enum PartStatus {
     UnknownLabel,
 }
 
+/// Whether the part the task calls for is in the request (docs/ENGINE.md, "Task part"). The
+/// bank names each task's target part(s) ([`crate::bank::Bank::task_targets`]); the engine looks
+/// for them among the request's part labels and counts their points. On a single-view cloud a
+/// target part that faces away from the camera has few or no points: it cannot be encoded, the
+/// grasp is then on another part, and the response says so here and in
+/// [`warning::TASK_PART_MISSING`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TaskPart {
+    /// The bank names no target part for this category and task (a bank without `targets`):
+    /// nothing was checked.
+    #[default]
+    Unchecked,
+    /// The target part is listed as `part_labels[part]` with at least `min_part_points`
+    /// points: it was encoded and sampled, so the answer can be on it.
+    Visible {
+        /// Index in `part_labels`.
+        part: u16,
+        /// Points of the part in the request.
+        points: u32,
+    },
+    /// The target part is listed as `part_labels[part]` but has fewer than `min_part_points`
+    /// points (0 included): not seen well enough to be grasped; the answer is on another part.
+    TooFewPoints {
+        /// Index in `part_labels`.
+        part: u16,
+        /// Points of the part in the request.
+        points: u32,
+    },
+    /// No listed part label is a target part of the task.
+    NotListed,
+}
+
+impl TaskPart {
+    /// Whether the answer can be on the task's part: `false` for [`TaskPart::TooFewPoints`]
+    /// and [`TaskPart::NotListed`] (those set [`warning::TASK_PART_MISSING`]).
+    pub fn present(&self) -> bool {
+        matches!(self, Self::Visible { .. } | Self::Unchecked)
+    }
+
+    /// Short snake-case name (for JSON and logs): `unchecked`, `visible`, `too_few_points`,
+    /// `not_listed`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Unchecked => "unchecked",
+            Self::Visible { .. } => "visible",
+            Self::TooFewPoints { .. } => "too_few_points",
+            Self::NotListed => "not_listed",
+        }
+    }
+
+    /// The part index in `part_labels`, when the target is listed.
+    pub fn part(&self) -> Option<u16> {
+        match self {
+            Self::Visible { part, .. } | Self::TooFewPoints { part, .. } => Some(*part),
+            Self::Unchecked | Self::NotListed => None,
+        }
+    }
+
+    /// Points of the target part in the request (0 when not listed or unchecked).
+    pub fn points(&self) -> u32 {
+        match self {
+            Self::Visible { points, .. } | Self::TooFewPoints { points, .. } => *points,
+            Self::Unchecked | Self::NotListed => 0,
+        }
+    }
+
+    /// The status of a request: among the listed parts whose label is one of `targets`, the
+    /// best seen one (enough points first, then the most points, then the lowest index).
+    /// `points(n)` gives part n's point count.
+    pub fn of(
+        targets: &[String],
+        part_labels: &[&str],
+        min_part_points: usize,
+        points: impl Fn(usize) -> u32,
+    ) -> Self {
+        if targets.is_empty() {
+            return Self::Unchecked;
+        }
+        let mut best = Self::NotListed;
+        for (n, l) in part_labels.iter().enumerate() {
+            if !targets.iter().any(|t| t == l) {
+                continue;
+            }
+            let (part, pts) = (n as u16, points(n));
+            let this = if pts as usize >= min_part_points {
+                Self::Visible { part, points: pts }
+            } else {
+                Self::TooFewPoints { part, points: pts }
+            };
+            let rank = |t: &Self| match t {
+                Self::Visible { points, .. } => (2, *points),
+                Self::TooFewPoints { points, .. } => (1, *points),
+                _ => (0, 0),
+            };
+            if rank(&this) > rank(&best) {
+                best = this;
+            }
+        }
+        best
+    }
+}
+
 /// One candidate grasp.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
@@ -241,6 +343,9 @@ pub struct Response {
     /// The sampler that ran: the request's, with `steps` resolved (the model's T for a
     /// request's 0).
     pub sampler: SamplerOptions,
+    /// Whether the task's part is in the request with enough points to be grasped
+    /// (docs/ENGINE.md, "Task part").
+    pub task_part: TaskPart,
 }
 
 impl Response {
@@ -251,6 +356,7 @@ impl Response {
         self.parts.clear();
         self.warnings = 0;
         self.sampler = SamplerOptions::PAPER;
+        self.task_part = TaskPart::Unchecked;
     }
 
     /// An empty response with room for `max_candidates` candidates and `n_verts` vertices.
@@ -265,6 +371,7 @@ impl Response {
             variant: 0,
             warnings: 0,
             sampler: SamplerOptions::PAPER,
+            task_part: TaskPart::Unchecked,
         }
     }
 
@@ -442,8 +549,18 @@ pub mod warning {
     /// The selected hand's vertex centroid is farther than [`MAX_HAND_DISTANCE`] from the
     /// object's bounding box: the hand is not at the object.
     pub const GRASP_FAR: u32 = 1 << 4;
+    /// The part the task calls for (the bank's `targets`) is not in the request with at least
+    /// `min_part_points` points: listed with too few (e.g. it faces away from the camera) or
+    /// not listed at all. The grasp returned is on another part; [`super::Response::task_part`]
+    /// says which case. Hint: view the object from another side (docs/ENGINE.md, "Task part").
+    pub const TASK_PART_MISSING: u32 = 1 << 5;
     /// Every defined bit.
-    pub const ALL: u32 = EXTENT_TOO_SMALL | EXTENT_TOO_LARGE | OFF_CENTRE | NO_CONTACT | GRASP_FAR;
+    pub const ALL: u32 = EXTENT_TOO_SMALL
+        | EXTENT_TOO_LARGE
+        | OFF_CENTRE
+        | NO_CONTACT
+        | GRASP_FAR
+        | TASK_PART_MISSING;
 
     /// Smallest plausible bounding-box diagonal (m): 2 cm, below anything a hand grasps
     /// (shipped objects and the test split: 0.115–0.318 m; `docs/ENGINE.md`).
@@ -462,7 +579,7 @@ pub mod warning {
     pub const MAX_HAND_DISTANCE: f32 = 0.1;
 
     /// (bit, name, description), in bit order.
-    const TABLE: [(u32, &str, &str); 5] = [
+    const TABLE: [(u32, &str, &str); 6] = [
         (
             EXTENT_TOO_SMALL,
             "extent_too_small",
@@ -485,6 +602,13 @@ pub mod warning {
             GRASP_FAR,
             "grasp_far",
             "selected hand's vertex centroid more than 0.1 m from the object's bounding box",
+        ),
+        (
+            TASK_PART_MISSING,
+            "task_part_missing",
+            "the part the task calls for is not in the request with min_part_points points \
+             (not seen or not listed): the grasp is on another part; view the object from \
+             another side",
         ),
     ];
 

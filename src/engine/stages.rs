@@ -5,7 +5,7 @@
 //! depends on the thread count.
 
 use super::request::{
-    warning, Candidate, InferError, PartStatus, Request, Response, SamplerOptions, Score,
+    warning, Candidate, InferError, PartStatus, Request, Response, SamplerOptions, Score, TaskPart,
 };
 use super::validate::TextInputs;
 use super::workspace::{CandidateId, Workspace};
@@ -57,6 +57,9 @@ pub(super) fn split_parts(
         };
         let _ = resp.parts.push(status);
     }
+    resp.task_part = TaskPart::of(text.targets, req.part_labels, req.min_part_points, |n| {
+        ws.part_idx[n].len() as u32
+    });
     if used.is_empty() {
         return Err(InferError::NoUsablePart { min: req.min_part_points });
     }
@@ -367,6 +370,9 @@ pub(super) fn fill_response(
     if let Some(bounds) = warning::Bounds::of(req.points) {
         resp.warnings = warning::object_bits(&bounds)
             | warning::grasp_bits(&bounds, ws.e[best], &resp.best_vertices);
+    }
+    if !resp.task_part.present() {
+        resp.warnings |= warning::TASK_PART_MISSING;
     }
 }
 

@@ -13,6 +13,8 @@ pub(super) struct TextInputs<'b> {
     pub category: Embedding<'b>,
     pub variant: usize,
     pub parts: [Option<Embedding<'b>>; MAX_PARTS],
+    /// The part labels the task calls for (empty: the bank names none).
+    pub targets: &'b [String],
 }
 
 /// Check `req` against `caps` and the bounds of [`crate::limits`], then look up its
@@ -111,5 +113,6 @@ fn descriptions<'b>(bank: &'b Bank, req: &Request<'_>) -> Result<TextInputs<'b>,
         let n_var = bank.n_part_variants(req.category, l);
         parts[n] = bank.find_part(req.category, l, variant_for_seed(req.seed, n_var));
     }
-    Ok(TextInputs { category, variant, parts })
+    let targets = bank.task_targets(req.category, req.task);
+    Ok(TextInputs { category, variant, parts, targets })
 }

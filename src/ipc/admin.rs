@@ -36,7 +36,7 @@ pub mod outcome {
 
 /// An admin request.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("partdex::AdminRequest.v4")]
+#[type_name("partdex::AdminRequest.v5")]
 #[repr(C)]
 pub struct AdminRequest {
     /// [`SCHEMA_VERSION`].
@@ -47,7 +47,7 @@ pub struct AdminRequest {
 
 /// The daemon's answer to an [`AdminRequest`].
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("partdex::AdminResponse.v4")]
+#[type_name("partdex::AdminResponse.v5")]
 #[repr(C)]
 pub struct AdminResponse {
     /// [`SCHEMA_VERSION`].

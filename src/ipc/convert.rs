@@ -225,6 +225,10 @@ pub fn begin(out: &mut GraspResponse, client_id: u64, request_id: u64, model_id:
     out.score = 0;
     out.sampler = 0;
     out.steps = 0;
+    out.task_part_status = task_part::UNCHECKED;
+    out.task_part = task_part::NONE;
+    out.reserved = [0; 2];
+    out.task_part_points = 0;
     write_str(&mut out.model_id, model_id);
     out.error.fill(0);
     out.status = Status::Ok.code();
@@ -290,6 +294,9 @@ pub fn succeed(out: &mut GraspResponse, refine: &RefineOptions, resp: &Response)
     out.score = score_code(refine.score);
     out.sampler = sampler_code(resp.sampler.kind);
     out.steps = u16::try_from(resp.sampler.steps).unwrap_or(u16::MAX);
+    out.task_part_status = task_part_code(&resp.task_part);
+    out.task_part = resp.task_part.part().map_or(task_part::NONE, |p| p as u8);
+    out.task_part_points = resp.task_part.points();
     let n = resp.candidates.len().min(MAX_CANDIDATES);
     out.n_candidates = n as u32;
     for (o, c) in out.candidates.iter_mut().zip(&resp.candidates[..n]) {

@@ -10,8 +10,8 @@ use crate::limits;
 /// Version of these layouts; a request with another version is answered with
 /// [`Status::SchemaMismatch`]. Version 3 added the refinement options and measures
 /// (docs/IPC.md, "Refinement options"); version 4 the sampler options (docs/IPC.md, "Sampler
-/// options").
-pub const SCHEMA_VERSION: u32 = 4;
+/// options"); version 5 the task part's presence (docs/IPC.md, "Task part").
+pub const SCHEMA_VERSION: u32 = 5;
 /// Points per request ([`limits::LAYOUT_POINTS`]).
 pub const MAX_POINTS: usize = limits::LAYOUT_POINTS;
 /// Parts per request ([`limits::MAX_PARTS`]).
@@ -136,7 +136,7 @@ pub mod timing {
 
 /// A grasp request, written by the controller directly into shared memory.
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspRequest.v4")]
+#[type_name("partdex::GraspRequest.v5")]
 #[repr(C)]
 pub struct GraspRequest {
     /// Must equal [`SCHEMA_VERSION`].
@@ -296,9 +296,36 @@ pub mod part_status {
     pub const UNKNOWN_LABEL: u8 = 3;
 }
 
+/// Codes of [`GraspResponse::task_part_status`] (the engine's [`crate::engine::TaskPart`]).
+pub mod task_part {
+    /// The bank names no target part for the task: nothing checked (also every non-`Ok`
+    /// answer).
+    pub const UNCHECKED: u8 = 0;
+    /// Listed with at least `min_part_points` points.
+    pub const VISIBLE: u8 = 1;
+    /// Listed with fewer than `min_part_points` points (0 included): warning
+    /// `TASK_PART_MISSING`.
+    pub const TOO_FEW_POINTS: u8 = 2;
+    /// No listed part is a target of the task: warning `TASK_PART_MISSING`.
+    pub const NOT_LISTED: u8 = 3;
+    /// [`super::GraspResponse::task_part`] when no target part is listed.
+    pub const NONE: u8 = u8::MAX;
+}
+
+/// The code of an engine task-part status.
+pub fn task_part_code(t: &crate::engine::TaskPart) -> u8 {
+    use crate::engine::TaskPart;
+    match t {
+        TaskPart::Unchecked => task_part::UNCHECKED,
+        TaskPart::Visible { .. } => task_part::VISIBLE,
+        TaskPart::TooFewPoints { .. } => task_part::TOO_FEW_POINTS,
+        TaskPart::NotListed => task_part::NOT_LISTED,
+    }
+}
+
 /// One candidate of a response.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::CandidateEntry.v4")]
+#[type_name("partdex::CandidateEntry.v5")]
 #[repr(C)]
 pub struct CandidateEntry {
     /// Part index n.
@@ -323,7 +350,7 @@ pub struct CandidateEntry {
 
 /// A grasp response (also published on the results service).
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspResponse.v4")]
+#[type_name("partdex::GraspResponse.v5")]
 #[repr(C)]
 pub struct GraspResponse {
     /// [`SCHEMA_VERSION`].
@@ -357,6 +384,16 @@ pub struct GraspResponse {
     /// With status `Ok`: the sampler steps that ran (the model's T for a request's 0); 0
     /// otherwise.
     pub steps: u16,
+    /// With status `Ok`: whether the part the task calls for is in the request
+    /// ([`task_part`] codes; docs/IPC.md, "Task part"); 0 otherwise.
+    pub task_part_status: u8,
+    /// With status `Ok` and a listed target: its index in `part_labels`; [`task_part::NONE`]
+    /// otherwise.
+    pub task_part: u8,
+    /// Zero.
+    pub reserved: [u8; 2],
+    /// With status `Ok`: the target part's points in the request (0 when not listed).
+    pub task_part_points: u32,
     /// Error text (empty on success), UTF-8, NUL-terminated.
     pub error: [u8; ERROR_BYTES],
     /// Model identifier, UTF-8, NUL-terminated.
@@ -405,7 +442,7 @@ impl GraspResponse {
 
 /// Heartbeat of the daemon.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::Health.v4")]
+#[type_name("partdex::Health.v5")]
 #[repr(C)]
 pub struct Health {
     /// [`SCHEMA_VERSION`].

@@ -69,8 +69,11 @@ def read_model(path):
     return json.loads(meta["config"]), json.loads(meta["schedule"]), meta, tensors
 
 
-def write_bank(path, entries: dict, texts: dict, *, text_encoder: str, text_dim: int):
-    """Write a description bank: entries key -> [T_i, T_d] float array (stored f16)."""
+def write_bank(path, entries: dict, texts: dict, *, text_encoder: str, text_dim: int, targets: dict = None):
+    """Write a description bank: entries key -> [T_i, T_d] float array (stored f16).
+
+    ``targets`` (optional): category -> task -> list of the part labels the task calls for,
+    stored as the metadata ``targets`` (docs/FORMATS.md, "Description bank")."""
     out = {}
     for key, arr in entries.items():
         if key != key.lower():
@@ -81,6 +84,8 @@ def write_bank(path, entries: dict, texts: dict, *, text_encoder: str, text_dim:
         out[key] = torch.from_numpy(a).to(torch.float16).contiguous()
     meta = {"format": BANK_FORMAT, "text_encoder": text_encoder, "text_dim": str(text_dim),
             "texts": json.dumps(texts, sort_keys=True, ensure_ascii=False)}
+    if targets is not None:
+        meta["targets"] = json.dumps(targets, sort_keys=True, ensure_ascii=False)
     save_file(out, str(path), metadata=meta)
 
 

@@ -90,6 +90,7 @@ def as_json(seed, r):
         "best_vertices": _bits(r.best_vertices), "variant": r.variant, "warnings": r.warnings,
         "refine": [r.refine_iters, r.refine_top, r.score],
         "sampler": [r.sampler, r.steps],
+        "task_part": [r.task_part_status, r.task_part, r.task_part_points],
         "candidates": [[c.part, c.sample, f32_bits(c.e), _bits(c.grasp), c.refined,
                         f32_bits(c.penetration), f32_bits(c.contact)]
                        for c in r.candidates[:n]],

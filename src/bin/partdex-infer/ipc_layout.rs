@@ -15,8 +15,8 @@ use partdex::engine::request::{self, warning};
 use partdex::engine::RefineOptions;
 use partdex::ipc::admin::{self, AdminRequest, AdminResponse};
 use partdex::ipc::types::{
-    self, part_status, refine_mode, score, score_code, timing, CandidateEntry, GraspRequest,
-    GraspResponse, Health,
+    self, part_status, refine_mode, score, score_code, task_part, timing, CandidateEntry,
+    GraspRequest, GraspResponse, Health,
 };
 use partdex::ipc::{ServiceNames, Status, DEFAULT_PREFIX};
 
@@ -123,6 +123,10 @@ fn layouts() -> Vec<Layout> {
             score,
             sampler,
             steps,
+            task_part_status,
+            task_part,
+            reserved,
+            task_part_points,
             error,
             model_id,
             best_part,
@@ -278,6 +282,21 @@ fn codes(out: &mut String) {
     ] {
         let _ = writeln!(out, "    {name} = {c}");
     }
+    let _ = writeln!(out, "\n\nclass TaskPart(enum.IntEnum):");
+    let _ = writeln!(
+        out,
+        "    \"\"\"`GraspResponse.task_part_status` codes (docs/IPC.md, \"Task part\").\"\"\"\n"
+    );
+    for (name, c) in [
+        ("UNCHECKED", task_part::UNCHECKED),
+        ("VISIBLE", task_part::VISIBLE),
+        ("TOO_FEW_POINTS", task_part::TOO_FEW_POINTS),
+        ("NOT_LISTED", task_part::NOT_LISTED),
+    ] {
+        let _ = writeln!(out, "    {name} = {c}");
+    }
+    let _ = writeln!(out, "\n\n# `GraspResponse.task_part` when no target part is listed.");
+    let _ = writeln!(out, "TASK_PART_NONE = {}", task_part::NONE);
     let _ = writeln!(
         out,
         "\n\n# `GraspResponse.warnings` bits (docs/ENGINE.md, \"Plausibility warnings\")."

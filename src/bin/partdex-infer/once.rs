@@ -239,6 +239,13 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
             PartStatus::TooFewPoints { points } => json!({"label": req.part_labels[n], "status": "too_few_points", "points": points}),
             PartStatus::UnknownLabel => json!({"label": req.part_labels[n], "status": "unknown_label"}),
         }).collect::<Vec<_>>(),
+        "task_part": json!({
+            "status": resp.task_part.name(),
+            "targets": engine.bank().task_targets(req.category, req.task),
+            "part": resp.task_part.part(),
+            "label": resp.task_part.part().map(label),
+            "points": resp.task_part.points(),
+        }),
         "timings_us": {
             "validate": resp.timings.validate_us, "resample": resp.timings.resample_us, "encode": resp.timings.encode_us,
             "context": resp.timings.context_us, "denoise": resp.timings.denoise_us, "select": resp.timings.select_us,
