@@ -330,6 +330,26 @@ def _one_object(spec):
     return obj, grasps, stats, f"{name:<24} {time.time() - t0:5.1f}s  " + ", ".join(lines)
 
 
+def _specs(rng, cats, n, split, base):
+    out = []
+    for ci, cat in enumerate(cats):
+        for i in range(n):
+            k = rng.uniform(0.78, 1.25, 3)
+            out.append((f"{split}-{cat}-{i:02d}", cat, k, base + 1000 * ci + i))
+    return out
+
+
+def split_specs(seed=7, train_per_cat=30, test_per_cat=4, held_out_objects=6):
+    """The (name, category, k, object seed) of every training and test object, as ``main``
+    draws them from ``seed``: (train, test). ``tools/make_partial_split.py`` replays it to
+    render views of the test objects."""
+    rng = np.random.default_rng(seed)
+    train = _specs(rng, TRAIN_CATEGORIES, train_per_cat, "train", 100000)
+    test = _specs(rng, TRAIN_CATEGORIES, test_per_cat, "test", 200000)
+    test += _specs(rng, [HELD_OUT_CATEGORY], held_out_objects, "novel", 300000)
+    return train, test
+
+
 def make_split(hand_path, specs, run_seed, workers, log):
     """specs: list of (name, category, k, seed). Returns objects, grasps and statistics."""
     import multiprocessing as mp
@@ -381,28 +401,19 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2, help="processes (results do not depend on it)")
     ap.add_argument("--only", default=None, help="debug: one category, a few objects, nothing written")
     args = ap.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
     targets = load_targets()
     t0 = time.time()
     log = lambda s: print(f"[{time.time() - t0:7.1f}s] {s}", flush=True)  # noqa: E731
 
-    def specs(cats, n, split, base):
-        out = []
-        for ci, cat in enumerate(cats):
-            for i in range(n):
-                k = rng.uniform(0.78, 1.25, 3)
-                out.append((f"{split}-{cat}-{i:02d}", cat, k, base + 1000 * ci + i))
-        return out
-
     hand = Hand(args.hand)
     log(f"thumb curl axes {hand.thumb_axes.tolist()}, palm anchors {hand.anchors}")
     if args.only:
-        _, _, stats = make_split(args.hand, specs([args.only], 2, "dbg", 90000), args.seed, args.workers, log)
+        rng = np.random.default_rng(args.seed)
+        specs = _specs(rng, [args.only], 2, "dbg", 90000)
+        _, _, stats = make_split(args.hand, specs, args.seed, args.workers, log)
         print(summarise(stats, "debug"))
         return 0
-    train = specs(TRAIN_CATEGORIES, args.train_per_cat, "train", 100000)
-    test = specs(TRAIN_CATEGORIES, args.test_per_cat, "test", 200000)
-    test += specs([HELD_OUT_CATEGORY], args.held_out_objects, "novel", 300000)
+    train, test = split_specs(args.seed, args.train_per_cat, args.test_per_cat, args.held_out_objects)
     log(f"train: {len(train)} objects")
     tr_objs, tr_grasps, tr_stats = make_split(args.hand, train, args.seed, args.workers, log)
     log(f"test: {len(test)} objects")

@@ -7,6 +7,11 @@ with a multi-scale part mask: bit n of ``part_mask`` marks membership of part n,
 (a mug's rim, a bottle's body surface, a knife's edge) overlap the coarse ones they belong to.
 Base objects are ASCII PLY, variants binary little-endian, so both readers are exercised.
 
+Sample single-view partial clouds of the base objects go to ``{out}/views/`` (``VIEWS``: two per
+category, binary; ``partial_view.render`` on a dense surface sample; docs/DATASET.md, "Partial
+views"): the mug's with its handle towards and away from the camera, the others from two fixed
+cameras.
+
   tools/.venv/bin/python tools/make_objects.py [--out weights/objects] [--points 6000]
 """
 
@@ -248,9 +253,10 @@ def make_object_k(category: str, k, seed: int, n_points: int):
     return pts.astype(np.float32), mask, labels
 
 
-def write_ply(path: Path, pts, mask, category, labels, binary: bool):
+def write_ply(path: Path, pts, mask, category, labels, binary: bool, comments=()):
     head = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
-            "comment partdex object v1 (tools/make_objects.py)", f"comment category {category}"]
+            "comment partdex object v1 (tools/make_objects.py)", *[f"comment {c}" for c in comments],
+            f"comment category {category}"]
     head += [f"comment part {n} {lab}" for n, lab in enumerate(labels)]
     head += [f"element vertex {len(pts)}", "property float x", "property float y", "property float z",
              "property ushort part_mask", "end_header"]
@@ -263,6 +269,38 @@ def write_ply(path: Path, pts, mask, category, labels, binary: bool):
         else:
             for p, m in zip(pts, mask):
                 f.write(f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {int(m)}\n".encode())
+
+
+# (category, view name, azimuth°, elevation°, distance m) of the shipped sample views
+VIEWS = [
+    ("mug", "handle-front", 0.0, 30.0, 0.5), ("mug", "handle-back", 180.0, 30.0, 0.5),
+    ("bottle", "a", 40.0, 25.0, 0.5), ("bottle", "b", 200.0, 50.0, 0.6),
+    ("knife", "a", 250.0, 40.0, 0.45), ("knife", "b", 100.0, 20.0, 0.6),
+    ("trigger_sprayer", "trigger-front", 0.0, 25.0, 0.55), ("trigger_sprayer", "trigger-back", 180.0, 25.0, 0.55),
+    ("pen", "a", 80.0, 40.0, 0.4), ("pen", "b", 300.0, 30.0, 0.55),
+    ("scissors", "a", 20.0, 45.0, 0.45), ("scissors", "b", 200.0, 30.0, 0.5),
+]
+DENSE_POINTS = 300_000
+
+
+def write_views(out: Path):
+    """The sample partial views (``VIEWS``) into ``out``."""
+    from .partial_view import render
+
+    out.mkdir(parents=True, exist_ok=True)
+    dense = {}
+    for i, (cat, view, az, el, dist) in enumerate(VIEWS):
+        if cat not in dense:
+            dense[cat] = make_object(cat, 0, DENSE_POINTS)
+        pts, mask, labels = dense[cat]
+        rng = np.random.default_rng(5000 + i)
+        vp, vm, info = render(pts, mask, azimuth=math.radians(az), elevation=math.radians(el), distance=dist,
+                              rng=rng)
+        name = f"{cat}-{view}.ply"
+        write_ply(out / name, vp, vm, cat, labels, binary=True,
+                  comments=[f"view azimuth {az} deg elevation {el} deg distance {dist} m (tools/make_objects.py)"])
+        counts = [int(((vm >> n) & 1).sum()) for n in range(len(labels))]
+        print(f"views/{name:<30} {info['points']} pts  parts " + ", ".join(f"{lab}={c}" for lab, c in zip(labels, counts)))
 
 
 def main(argv=None):
@@ -280,6 +318,7 @@ def main(argv=None):
             ext = pts.max(0) - pts.min(0)
             print(f"{name:<24} {len(pts)} pts  extent {np.round(ext * 100, 1).tolist()} cm  parts "
                   + ", ".join(f"{lab}={c}" for lab, c in zip(labels, counts)))
+    write_views(args.out / "views")
     return 0
 
 

@@ -15,6 +15,10 @@ def test_generator_reproduces_committed_files(tmp_path):
     assert names == sorted(p.name for p in OBJ.glob("*.ply")) and len(names) == 18
     for n in names:
         assert (tmp_path / n).read_bytes() == (OBJ / n).read_bytes(), n
+    views = sorted(p.name for p in (tmp_path / "views").glob("*.ply"))
+    assert views == sorted(p.name for p in (OBJ / "views").glob("*.ply")) and len(views) == 12
+    for n in views:
+        assert (tmp_path / "views" / n).read_bytes() == (OBJ / "views" / n).read_bytes(), n
 
 
 def test_fine_parts_are_inside_coarse_parts():
