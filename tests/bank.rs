@@ -18,7 +18,30 @@ fn shipped_bank_has_every_sample_category() {
     assert_eq!(b.text_encoder, "all-MiniLM-L6-v2");
     assert_eq!(b.text_dim, 384);
     let cats: Vec<&str> = b.categories().collect();
-    assert_eq!(cats, ["bottle", "knife", "mug", "pen", "scissors", "trigger_sprayer"]);
+    // the six of the shipped model and the twelve of the wider world (docs/DATASET.md)
+    assert_eq!(
+        cats,
+        [
+            "bottle",
+            "cup",
+            "flashlight",
+            "hammer",
+            "jar",
+            "kettle",
+            "knife",
+            "marker",
+            "mug",
+            "pan",
+            "pen",
+            "pliers",
+            "scissors",
+            "screwdriver",
+            "spatula",
+            "teapot",
+            "toothbrush",
+            "trigger_sprayer"
+        ]
+    );
     for cat in &cats {
         for task in ["hold", "liftup", "use"] {
             assert!(b.n_category_variants(cat, task) >= 3, "{cat}/{task}");
@@ -26,7 +49,7 @@ fn shipped_bank_has_every_sample_category() {
             assert!(e.tokens >= 5 && e.data.len() == e.tokens * 384);
             assert!(e.data.iter().all(|v| v.is_finite()));
         }
-        assert!(b.part_labels(cat).count() >= 4);
+        assert!(b.part_labels(cat).count() >= 3);
         for label in b.part_labels(cat) {
             assert!(b.n_part_variants(cat, label) >= 3);
         }

@@ -30,8 +30,10 @@ def synth_source_sha256(cfg: dict, seed: int) -> str:
 
 
 def write_model(path, cfg: dict, tensors: dict, *, dtype: str = "f32", text_encoder: str,
-                trained_on: str, source_sha256: str, model_id: str, extra: dict = None):
-    """Write a model file; returns the list of (name, dtype, shape) rows written."""
+                trained_on: str, source_sha256: str, model_id: str, extra: dict = None,
+                schedule: dict = None):
+    """Write a model file; returns the list of (name, dtype, shape) rows written. ``schedule``:
+    the metadata ``schedule`` (default the paper's ``SCHEDULE``)."""
     validate_config(cfg)
     target = DTYPES[dtype]
     out, rows = {}, []
@@ -48,7 +50,7 @@ def write_model(path, cfg: dict, tensors: dict, *, dtype: str = "f32", text_enco
     meta = {
         "format": MODEL_FORMAT,
         "config": config_json(cfg),
-        "schedule": json.dumps(SCHEDULE, separators=(",", ":")),
+        "schedule": json.dumps(SCHEDULE if schedule is None else schedule, separators=(",", ":")),
         "text_encoder": text_encoder,
         "trained_on": trained_on,
         "source_sha256": source_sha256,

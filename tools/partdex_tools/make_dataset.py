@@ -47,7 +47,7 @@ from partdex_ref.hand import HandModel
 from partdex_ref.io import read_hand
 from partdex_ref.st import save as save_st
 
-from .make_objects import make_object_k, write_ply
+from .make_objects import WORLD_HELD_OUT, WORLD_TRAIN, make_object_k, write_ply
 from .paths import ROOT, TOOLS
 
 TRAIN_CATEGORIES = ["mug", "knife", "trigger_sprayer", "pen", "scissors"]
@@ -309,7 +309,7 @@ def _one_object(spec):
     t0 = time.time()
     pts, mask, labels = make_object_k(cat, k, seed, N_POINTS)
     obj = {"name": name, "category": cat, "points": pts, "mask": mask, "labels": labels,
-           "k": list(map(float, k))}
+           "k": list(map(float, k)), "seed": int(seed)}
     grasps, stats, lines = {}, [], []
     for task, part in targets[cat].items():
         bit = labels.index(part)
@@ -339,14 +339,26 @@ def _specs(rng, cats, n, split, base):
     return out
 
 
-def split_specs(seed=7, train_per_cat=30, test_per_cat=4, held_out_objects=6):
+def world_categories(world: str):
+    """(training categories, held-out categories) of a world: ``six`` — the shipped model's five
+    training categories and the held-out bottle; ``wide`` — the 14 + 4 categories of
+    docs/DATASET.md, "The wider world"."""
+    if world == "six":
+        return TRAIN_CATEGORIES, [HELD_OUT_CATEGORY]
+    if world == "wide":
+        return WORLD_TRAIN, WORLD_HELD_OUT
+    raise ValueError(f"unknown world {world!r} (six or wide)")
+
+
+def split_specs(seed=7, train_per_cat=30, test_per_cat=4, held_out_objects=6, world="six"):
     """The (name, category, k, object seed) of every training and test object, as ``main``
     draws them from ``seed``: (train, test). ``tools/make_partial_split.py`` replays it to
     render views of the test objects."""
+    train_cats, held_cats = world_categories(world)
     rng = np.random.default_rng(seed)
-    train = _specs(rng, TRAIN_CATEGORIES, train_per_cat, "train", 100000)
-    test = _specs(rng, TRAIN_CATEGORIES, test_per_cat, "test", 200000)
-    test += _specs(rng, [HELD_OUT_CATEGORY], held_out_objects, "novel", 300000)
+    train = _specs(rng, train_cats, train_per_cat, "train", 100000)
+    test = _specs(rng, train_cats, test_per_cat, "test", 200000)
+    test += _specs(rng, held_cats, held_out_objects, "novel", 300000)
     return train, test
 
 
@@ -397,6 +409,8 @@ def main(argv=None):
     ap.add_argument("--test-per-cat", type=int, default=4)
     ap.add_argument("--held-out-objects", type=int, default=6)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--world", choices=["six", "wide"], default="six",
+                    help="six: the shipped model's categories; wide: the 18 of docs/DATASET.md, \"The wider world\"")
     ap.add_argument("--stats-md", type=Path, default=None)
     ap.add_argument("--workers", type=int, default=2, help="processes (results do not depend on it)")
     ap.add_argument("--only", default=None, help="debug: one category, a few objects, nothing written")
@@ -413,7 +427,8 @@ def main(argv=None):
         _, _, stats = make_split(args.hand, specs, args.seed, args.workers, log)
         print(summarise(stats, "debug"))
         return 0
-    train, test = split_specs(args.seed, args.train_per_cat, args.test_per_cat, args.held_out_objects)
+    train, test = split_specs(args.seed, args.train_per_cat, args.test_per_cat, args.held_out_objects, args.world)
+    held_cats = set(world_categories(args.world)[1])
     log(f"train: {len(train)} objects")
     tr_objs, tr_grasps, tr_stats = make_split(args.hand, train, args.seed, args.workers, log)
     log(f"test: {len(test)} objects")
@@ -432,7 +447,7 @@ def main(argv=None):
                     arrays[f"{o['name']}/grasps/{task}"] = g.astype(np.float32)
                     tasks[task] = targets[o["category"]][task]
             index.append({"name": o["name"], "category": o["category"], "labels": o["labels"],
-                          "tasks": tasks, "split": split, "k": o["k"]})
+                          "tasks": tasks, "split": split, "k": o["k"], "seed": o["seed"]})
     np.savez_compressed(args.out / "dataset.npz", **arrays)
     (args.out / "index.json").write_text(json.dumps(index, indent=1))
 
@@ -447,7 +462,7 @@ def main(argv=None):
             tasks[task] = targets[o["category"]][task]
             if len(g):
                 gt[f"{o['name']}/{task}"] = torch.from_numpy(g.astype(np.float32))
-        split = "held-out category" if o["category"] == HELD_OUT_CATEGORY else "held-out object"
+        split = "held-out category" if o["category"] in held_cats else "held-out object"
         meta_objs.append({"name": o["name"], "file": fname, "category": o["category"], "split": split,
                           "tasks": tasks})
     save_st(gt, str(args.eval_out / "ground-truth.safetensors"),

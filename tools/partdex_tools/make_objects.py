@@ -73,13 +73,16 @@ class Sampler:
             return _axis(cx + rr * _cos(t), cy + rr * _sin(t), np.full(n, z), axis)
         self.add(np.pi * (r1 * r1 - r0 * r0), fn, label)
 
-    def cone(self, r0, r1, z0, z1, label, axis="z"):
+    def cone(self, r0, r1, z0, z1, label, axis="z", cx=0.0, cy=0.0):
         def fn(n):
             t, s = self.u(n, 0, 2 * np.pi), self.u(n)
             # area-uniform along the frustum
             s = (_sqrt(r0 * r0 + s * (r1 * r1 - r0 * r0)) - r0) / (r1 - r0) if r1 != r0 else s
             r = r0 + s * (r1 - r0)
-            return _axis(r * _cos(t), r * _sin(t), z0 + s * (z1 - z0), axis)
+            a, b = r * _cos(t), r * _sin(t)
+            if cx or cy:  # (the shipped objects' cones are on the axis: their bits stay)
+                a, b = cx + a, cy + b
+            return _axis(a, b, z0 + s * (z1 - z0), axis)
         slant = math.hypot(r1 - r0, z1 - z0)
         self.add(np.pi * (r0 + r1) * slant, fn, label)
 
@@ -220,8 +223,168 @@ def scissors(s, k):
     return labels, fine
 
 
+# The wider world (docs/DATASET.md, "The wider world"): twelve more categories in shape families
+# that share part words with the six above. Lying objects have their axis along x at the height
+# of their radius; standing ones rest on z = 0 with the axis on z.
+
+
+def cup(s, k):
+    r, h = 0.038 * k[0], 0.075 * k[1]
+    s.cylinder(r, 0, h, "body")
+    s.cylinder(r - 0.003, 0.005, h, "body")  # inner wall
+    s.disc(0, r, 0, "body")
+    s.disc(0, r - 0.003, 0.005, "body")  # inner floor
+    s.disc(r - 0.003, r, h, "body")  # lip
+    s.torus_arc(0.020 * k[2], 0.004, -np.pi / 2, np.pi / 2, (r - 0.003, 0, h * 0.5), "handle")
+    labels = ["body", "handle", "rim", "base"]
+    fine = {"rim": lambda p, c: (c == "body") & (p[:, 2] > h - 0.007),
+            "base": lambda p, c: (c == "body") & (p[:, 2] < 0.006) & (np.hypot(p[:, 0], p[:, 1]) > r - 0.0035)}
+    return labels, fine
+
+
+def teapot(s, k):
+    r, h = 0.065 * k[0], 0.100 * k[1]
+    rt, ht = 0.035, 0.020  # shoulder up to the lid opening
+    s.cylinder(r, 0, h, "body")
+    s.disc(0, r, 0, "body")
+    s.cone(r, rt, h, h + ht, "body")
+    s.disc(0, rt, h + ht, "lid")
+    s.cylinder(0.008, h + ht, h + ht + 0.015, "lid")  # knob
+    s.disc(0, 0.008, h + ht + 0.015, "lid")
+    s.cone(0.012, 0.005, r - 0.002, r + 0.070 * k[2], "spout", axis="x", cx=0.0, cy=0.35 * h)
+    s.torus_arc(0.040, 0.007, np.pi / 2, 3 * np.pi / 2, (-r + 0.004, 0, 0.55 * h), "handle")
+    return ["body", "handle", "spout", "lid"], {}
+
+
+def kettle(s, k):
+    r, h = 0.075 * k[0], 0.160 * k[1]
+    s.cylinder(r, 0, h, "body")
+    s.disc(0, r, 0, "body")
+    s.disc(0.040, r, h, "body")  # top ring around the lid
+    s.disc(0, 0.040, h, "lid")
+    s.cylinder(0.010, h, h + 0.015, "lid")  # knob
+    s.disc(0, 0.010, h + 0.015, "lid")
+    s.cone(0.016, 0.007, r - 0.002, r + 0.060, "spout", axis="x", cx=0.0, cy=0.30 * h)
+    s.torus_arc(0.060 * k[2], 0.008, 0, np.pi, (0, 0, h), "handle")  # arching over the top, front to back
+    return ["body", "handle", "spout", "lid"], {}
+
+
+def pan(s, k):
+    r, h = 0.100 * k[0], 0.045 * k[1]
+    s.cylinder(r, 0, h, "body")
+    s.cylinder(r - 0.003, 0.004, h, "body")  # inner wall
+    s.disc(0, r, 0, "body")
+    s.disc(0, r - 0.003, 0.004, "body")  # inner floor
+    s.disc(r - 0.003, r, h, "body")
+    s.box((-r - 0.180 * k[2], -0.015, h - 0.020), (-r + 0.002, 0.015, h), "handle")
+    labels = ["body", "handle", "rim"]
+    return labels, {"rim": lambda p, c: (c == "body") & (p[:, 2] > h - 0.006)}
+
+
+def spatula(s, k):
+    lh, rh = 0.160 * k[0], 0.011
+    s.cylinder(rh, -lh, 0, "handle", cx=0.0, cy=rh, axis="x")
+    s.disc(0, rh, -lh, "handle", cx=0.0, cy=rh, axis="x")
+    lb, wb = 0.090 * k[1], 0.035 * k[2]
+    s.box((0, -wb, 0), (lb, wb, 0.003), "blade")
+    labels = ["handle", "blade", "edge"]
+    return labels, {"edge": lambda p, c: (c == "blade") & (p[:, 0] > lb - 0.010)}
+
+
+def screwdriver(s, k):
+    lh, rh = 0.100 * k[0], 0.015 * k[2]
+    s.cylinder(rh, -lh, 0, "handle", cx=0.0, cy=rh, axis="x")
+    s.disc(0, rh, -lh, "handle", cx=0.0, cy=rh, axis="x")
+    s.disc(0.003, rh, 0, "handle", cx=0.0, cy=rh, axis="x")
+    ls = 0.100 * k[1]
+    s.cylinder(0.003, 0, ls, "shaft", cx=0.0, cy=rh, axis="x")
+    s.disc(0, 0.003, ls, "shaft", cx=0.0, cy=rh, axis="x")
+    labels = ["handle", "shaft", "tip"]
+    return labels, {"tip": lambda p, c: (c == "shaft") & (p[:, 0] > ls - 0.010)}
+
+
+def toothbrush(s, k):
+    lh, w = 0.150 * k[0], 0.007 * k[2]
+    s.box((-lh, -w, 0), (0, w, 0.009), "handle")
+    lhd = 0.030 * k[1]
+    s.box((0, -0.0065, 0), (lhd, 0.0065, 0.006), "head")
+    s.box((0.002, -0.005, 0.006), (lhd - 0.002, 0.005, 0.016), "bristles")
+    return ["handle", "head", "bristles"], {}
+
+
+def hammer(s, k):
+    lh = 0.260 * k[0]
+    s.box((0, -0.012, 0), (lh, 0.012, 0.028), "handle")
+    hw, t = 0.055 * k[1], 0.030 * k[2]
+    s.box((lh, -hw, 0), (lh + t, hw, 0.030), "head")
+    labels = ["handle", "head", "face", "claw"]
+    fine = {"face": lambda p, c: (c == "head") & (p[:, 1] > hw - 0.015),
+            "claw": lambda p, c: (c == "head") & (p[:, 1] < -hw + 0.025)}
+    return labels, fine
+
+
+def jar(s, k):
+    r, h = 0.045 * k[0], 0.100 * k[1]
+    rn = 0.036 * k[0]
+    s.cylinder(r, 0, h, "body")
+    s.disc(0, r, 0, "body")
+    s.disc(rn, r, h, "body")  # shoulder
+    s.cylinder(rn, h, h + 0.006, "neck")
+    rl, hl = rn + 0.003, 0.020 * k[2]
+    s.cylinder(rl, h + 0.004, h + 0.004 + hl, "lid")
+    s.disc(0, rl, h + 0.004 + hl, "lid")
+    s.disc(rn, rl, h + 0.004, "lid")
+    return ["body", "neck", "lid"], {}
+
+
+def pliers(s, k):
+    lh, lj = 0.120 * k[0], 0.050 * k[2]
+    for side in (1, -1):
+        n = 8
+        for i in range(n):  # the handles spread apart from the pivot
+            x0, x1 = -0.010 - lh * (i + 1) / n, -0.010 - lh * i / n
+            yc = side * (0.006 + 0.014 * k[1] * (i + 0.5) / n)
+            s.box((x0, yc - 0.006, 0), (x1, yc + 0.006, 0.010), "handle")
+        nj = 6
+        z0 = 0.0 if side > 0 else 0.005
+        for i in range(nj):  # the jaws taper towards the tip
+            x0, x1 = 0.008 + lj * i / nj, 0.008 + lj * (i + 1) / nj
+            w = 0.012 * (1 - (i + 0.5) / nj * 0.65)
+            s.box((x0, -w / 2, z0), (x1, w / 2, z0 + 0.005), "jaws")
+    s.cylinder(0.008, 0, 0.012, "pivot")
+    s.disc(0, 0.008, 0.012, "pivot")
+    return ["handle", "jaws", "pivot"], {}
+
+
+def marker(s, k):
+    lb, r = 0.120 * k[0], 0.0085 * k[1]
+    s.cylinder(r, 0, lb, "barrel", cx=0.0, cy=r, axis="x")
+    s.cone(r, 0.002, lb, lb + 0.015, "tip", axis="x", cx=0.0, cy=r)
+    lc = 0.044 * k[2]
+    s.cylinder(r + 0.0005, -0.004, lc - 0.004, "cap", cx=0.0, cy=r, axis="x")  # posted on the back
+    s.disc(0, r + 0.0005, -0.004, "cap", cx=0.0, cy=r, axis="x")
+    return ["barrel", "cap", "tip"], {}
+
+
+def flashlight(s, k):
+    lb, r, rh = 0.150 * k[0], 0.013 * k[1], 0.021 * k[2]
+    s.cylinder(r, 0, lb, "barrel", cx=0.0, cy=rh, axis="x")
+    s.disc(0, r, 0, "barrel", cx=0.0, cy=rh, axis="x")
+    s.cone(r, rh, lb, lb + 0.010, "head", axis="x", cx=0.0, cy=rh)
+    s.cylinder(rh, lb + 0.010, lb + 0.040, "head", cx=0.0, cy=rh, axis="x")
+    s.disc(0, rh, lb + 0.040, "head", cx=0.0, cy=rh, axis="x")  # lens
+    s.box((0.030, -0.005, rh + r - 0.001), (0.045, 0.005, rh + r + 0.004), "button")
+    return ["barrel", "head", "button"], {}
+
+
 BUILDERS = {"bottle": bottle, "mug": mug, "knife": knife, "trigger_sprayer": trigger_sprayer, "pen": pen,
-            "scissors": scissors}
+            "scissors": scissors, "cup": cup, "teapot": teapot, "kettle": kettle, "pan": pan, "spatula": spatula,
+            "screwdriver": screwdriver, "toothbrush": toothbrush, "hammer": hammer, "jar": jar, "pliers": pliers,
+            "marker": marker, "flashlight": flashlight}
+# The categories of the wider world, training then held out (docs/DATASET.md, "The wider world").
+WORLD_TRAIN = ["mug", "cup", "teapot", "pan", "knife", "spatula", "screwdriver", "toothbrush", "bottle",
+               "trigger_sprayer", "jar", "scissors", "pen", "flashlight"]
+WORLD_HELD_OUT = ["kettle", "hammer", "pliers", "marker"]
 VARIANTS = [(1.0, 1.0, 1.0), (0.85, 1.15, 1.1), (1.15, 0.85, 0.9)]
 
 

@@ -14,7 +14,9 @@ SHIPPED = ROOT / "weights" / "descriptions-minilm.safetensors"
 
 def test_descriptions_schema():
     files = sorted((ROOT / "tools" / "descriptions").glob("*.json"))
-    assert {f.stem for f in files} == {"bottle", "mug", "knife", "trigger_sprayer", "pen", "scissors"}
+    from partdex_tools import make_objects
+
+    assert {f.stem for f in files} == set(make_objects.BUILDERS) and len(files) == 18
     for f in files:
         d = json.loads(f.read_text())
         assert {"hold", "liftup", "use"} <= set(d["tasks"]), f

@@ -121,3 +121,85 @@ def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
             e = [consistency(min_distances(pts[((mask >> b) & 1) == 1], surf), 0.005)
                  for b in range(len(labels))]
             assert bool(flag) == (select(e) == labels.index(part))
+
+
+def _tiny_dataset(tmp_path):
+    """One training mug (two tasks, random grasps) as make_dataset writes it."""
+    import json
+
+    pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), 4243, 3000)
+    rng = np.random.default_rng(1)
+    tasks = {"hold": "body", "use": "handle"}
+    g = {t: rng.standard_normal((5, 61)).astype(np.float32) for t in tasks}
+    name = "train-mug-00"
+    (tmp_path / "index.json").write_text(json.dumps([{"name": name, "category": "mug", "labels": labels,
+                                                      "tasks": tasks, "split": "train", "k": [1.0, 1.0, 1.0],
+                                                      "seed": 4243}]))
+    np.savez(tmp_path / "dataset.npz", **{f"{name}/points": pts, f"{name}/mask": mask.astype(np.int32),
+                                          **{f"{name}/grasps/{t}": v for t, v in g.items()}})
+
+
+class _Texts:
+    def draw(self, base, gen):
+        gen.integers(3)
+        return base
+
+
+def test_partial_views_are_drawn_only_when_asked_and_show_the_task_part(tmp_path):
+    cfg = dict(get_config("tiny"))
+    _tiny_dataset(tmp_path)
+    plain = data.prepare(tmp_path, "tiny", cfg, 1, lambda s: None)
+    viewed = data.prepare(tmp_path, "tiny", cfg, 1, lambda s: None, views=4)
+    assert plain[0].views is None and len(viewed[0].views) == 4
+    again = data.prepare(tmp_path, "tiny", cfg, 1, lambda s: None, views=4)  # from the cache
+    for a, b in zip(viewed[0].views, again[0].views):
+        assert torch.equal(a.object_cloud.xyz, b.object_cloud.xyz) and a.part_clouds.keys() == b.part_clouds.keys()
+    fresh = data.prepare_views(0, viewed[0].entry, cfg, 4)  # rendered again: the same bits
+    assert all(torch.equal(a.object_cloud.xyz, b.object_cloud.xyz) for a, b in zip(fresh, viewed[0].views))
+    refs = data.grasp_refs(viewed, True)
+    # share 0: the very draws of a run without views (no extra random numbers)
+    a = data.make_batch(plain, _Texts(), refs, np.random.default_rng(5), 32, 4)
+    b = data.make_batch(viewed, _Texts(), refs, np.random.default_rng(5), 32, 4, 0.0)
+    assert [(torch.equal(x.grasps, y.grasps), torch.equal(x.obj.xyz, y.obj.xyz)) for x, y in zip(a, b)] \
+        == [(True, True)] * len(a)
+    # share 1: every draw sees a view that shows its task's part, conditioned on a part it shows
+    view_clouds = {id(v.object_cloud): v for v in viewed[0].views}
+    rows = data.make_batch(viewed, _Texts(), refs, np.random.default_rng(6), 64, 4, 1.0)
+    seen = 0
+    for r in rows:
+        v = view_clouds.get(id(r.obj))
+        if v is None:  # only when no view shows the task's part
+            task = "use" if r.cat_text.endswith("/use") else "hold"
+            assert all(viewed[0].entry["tasks"][task] not in w.part_clouds for w in viewed[0].views)
+            continue
+        seen += 1
+        task = r.cat_text.rsplit("/", 1)[1]
+        assert viewed[0].entry["tasks"][task] in v.part_clouds
+        assert any(r.part is c for c in v.part_clouds.values())
+    assert seen > len(rows) // 2
+    # a view is a partial cloud: fewer points of the object's far side than the complete one
+    assert len(viewed[0].views[0].part_clouds) <= len(plain[0].part_clouds)
+
+
+def test_a_run_keeps_its_schedule_and_the_export_writes_it(tmp_path):
+    from partdex_ref.diffusion import Schedule
+    from partdex_ref.io import read_model
+    from partdex_tools.train import cli, run
+
+    s = Schedule(**{"T": 100, "beta_start": 1e-4, "beta_end": 0.2, "kind": "linear"})
+    assert s.alphas_cumprod_64[-1] < 1e-4 < 0.5 < Schedule().alphas_cumprod_64[-1]
+    cfg = get_config("tiny")
+    torch.manual_seed(0)
+    model = PartDexTOG(cfg)
+    args = cli.parse_args(["--config", "tiny", "--beta-end", "0.2"])
+    state = run.new_state(model, args)
+    state.schedule["beta_end"] = args.beta_end
+    run.save(state, tmp_path / "ckpt.pt", "tiny", "test data")
+    ck = torch.load(tmp_path / "ckpt.pt", weights_only=False)
+    assert ck["schedule"]["beta_end"] == 0.2
+    fresh = run.new_state(PartDexTOG(cfg), cli.parse_args(["--config", "tiny"]))
+    run.resume(fresh, ck, args, lambda s: None)
+    assert fresh.schedule == ck["schedule"]
+    cli.export(tmp_path / "ckpt.pt", cli.parse_args(["--export", str(tmp_path / "m.safetensors")]))
+    _, schedule, _, _ = read_model(tmp_path / "m.safetensors")
+    assert schedule == {"T": 100, "beta_start": 1e-4, "beta_end": 0.2, "kind": "linear"}

@@ -28,8 +28,15 @@ Later phases of a run (``--resume`` with other settings; each phase is recorded 
 and in ``trained_on``): ``--text-lr`` gives the text path (``text_xattn``, ``cond_proj``) its own
 rate; ``--freeze-encoders`` freezes the point encoders and caches their features (about 3× faster
 steps); ``--consistent-only`` keeps only the ground-truth grasps that the consistency measure
-assigns to their own part; ``--decay-minutes`` decays the rates linearly at the end. The shipped
+assigns to their own part; ``--decay-minutes`` decays the rates linearly at the end;
+``--partial-views V --partial-share p`` renders V single-view partial clouds of every training
+object (``partial_view.py``; cached in ``{data}/views-{config}-v{V}.pt``) and lets the share p of
+the draws see one of them (one that shows the task's part) instead of the complete cloud. The shipped
 model's phases are in docs/RESULTS.md.
+
+The noise schedule is the paper's (linear β 1e-4 → 1e-2 over T = 100, ᾱ_T = 0.60) unless a new
+run names another end (``--beta-end``); the checkpoint keeps it and the export writes it into the
+model file's ``schedule`` (docs/FORMATS.md), which the engine and the reference read.
 
 Checkpoints (``{run}/ckpt.pt``, every ``--ckpt-minutes`` and at the end; not committed) hold the
 model, EMA, optimiser and RNG states: ``--resume`` continues a run where it stopped. The loss is
@@ -69,6 +76,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--decay-minutes", type=float, default=0.0,
                     help="decay the learning rates linearly to 10%% over the last M minutes of --minutes")
     ap.add_argument("--ema", type=float, default=0.999)
+    ap.add_argument("--beta-end", type=float, default=None,
+                    help="a new run's linear schedule ends at this β (default 0.01, the paper's: ᾱ_T = 0.60; "
+                         "0.2 gives ᾱ_T ≈ 5e-5); a resumed run keeps its own")
     ap.add_argument("--consistent-only", action="store_true",
                     help="train only on ground-truth grasps the consistency measure assigns to their own part")
     ap.add_argument("--hand", type=Path, default=ROOT / "weights" / "hand-standin-right.safetensors")
@@ -77,6 +87,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--minutes", type=float, default=120.0, help="stop after this much training time")
     ap.add_argument("--max-steps", type=int, default=10 ** 9)
     ap.add_argument("--resamples", type=int, default=3)
+    ap.add_argument("--partial-views", type=int, default=0,
+                    help="single-view partial clouds rendered per training object (docs/DATASET.md, \"Partial views\")")
+    ap.add_argument("--partial-share", type=float, default=0.0,
+                    help="share of the draws that see a partial view (of those showing the task's part)")
     ap.add_argument("--ckpt-minutes", type=float, default=5.0)
     ap.add_argument("--eval-every", type=int, default=250)
     ap.add_argument("--seed", type=int, default=0)
@@ -100,7 +114,9 @@ class TrainingData:
 
 
 def load_data(args, cfg: dict, log) -> TrainingData:
-    objects = data.prepare(args.data, args.config, cfg, args.resamples, log)
+    if args.partial_share and not args.partial_views:
+        raise SystemExit("--partial-share needs --partial-views")
+    objects = data.prepare(args.data, args.config, cfg, args.resamples, log, args.partial_views)
     texts = data.Texts(args.bank, cfg["text_len"])
     note = data.dataset_text(objects)
     if args.consistent_only:
@@ -117,6 +133,8 @@ def phase_text(args, n_train: int) -> str:
             + (f" (text path {args.text_lr:g})" if args.text_lr is not None else "")
             + (f", decay to 10% over the last {args.decay_minutes:g} min" if args.decay_minutes else "")
             + (", encoders frozen" if args.freeze_encoders else "")
+            + (f", partial views in {args.partial_share:.0%} of draws ({args.partial_views} per object)"
+               if args.partial_share else "")
             + (f", consistent ground truth only ({n_train} grasps)" if args.consistent_only else "")
             + f", EMA {args.ema}")
 
@@ -125,16 +143,21 @@ def train(args, run_dir: Path, log) -> int:
     """A run, or a later phase of one (``--resume``): until ``--minutes`` or ``--max-steps``."""
     ckpt_path = run_dir / "ckpt.pt"
     cfg = get_config(args.config)
-    schedule = Schedule()
     d = load_data(args, cfg, log)
     state = run.new_state(run.new_model(cfg, d.objects, d.train, args.seed), args)
     if args.resume and ckpt_path.exists():
         run.resume(state, torch.load(ckpt_path, weights_only=False), args, log)
+        if args.beta_end is not None and args.beta_end != state.schedule["beta_end"]:
+            raise SystemExit(f"--beta-end {args.beta_end}: the run trains with {state.schedule}")
     elif not args.resume:
+        if args.beta_end is not None:
+            state.schedule["beta_end"] = args.beta_end
         with open(run_dir / "loss.csv", "w") as f:
             f.write("step,seconds,train_loss,heldout_loss\n")
     if args.freeze_encoders:
         step.freeze_encoders(state.model, state.ema, d.objects, log)
+    schedule = Schedule(**state.schedule)
+    log(f"schedule {state.schedule}: ᾱ_T = {schedule.alphas_cumprod_64[-1]:.3g}")
     phase = phase_text(args, len(d.train))
     if not state.phases or state.phases[-1][1] != phase:
         state.phases.append([state.step, phase])
@@ -158,6 +181,7 @@ def export(ckpt_path: Path, args) -> int:
                if not k.endswith("num_batches_tracked")}
     src = hashlib.sha256(ckpt_path.read_bytes()).hexdigest()
     rows = write_model(args.export, cfg, tensors, dtype="f16", text_encoder="all-MiniLM-L6-v2",
+                       schedule=ck.get("schedule"),
                        trained_on=ck["trained_on"], source_sha256=src, model_id=args.model_id,
                        extra={"config_name": ck["config"], "train_steps": str(ck["step"]),
                               "normalizer": "per-dimension mean / std (>= 1e-2) of the training grasps"})

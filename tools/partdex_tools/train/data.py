@@ -43,6 +43,7 @@ class TrainObject:
     object_clouds: list  # [Cloud] per resample
     part_clouds: dict  # part label -> [Cloud] per resample (parts of ≥ MIN_PART_POINTS points)
     grasps: dict  # task -> [n, d_x] f32
+    views: list = None  # [View] single-view partial clouds (``--partial-views``; training objects)
 
     @property
     def name(self) -> str:
@@ -55,6 +56,15 @@ class TrainObject:
     @property
     def split(self) -> str:
         return self.entry["split"]
+
+
+@dataclass
+class View:
+    """One single-view partial cloud of an object (docs/DATASET.md, "Partial views"): its
+    resampled object cloud and the clouds of the parts it shows with ≥ MIN_PART_POINTS points."""
+
+    object_cloud: Cloud
+    part_clouds: dict  # part label -> Cloud
 
 
 class Tokens(NamedTuple):
@@ -129,6 +139,40 @@ def _prepare_object(oi: int, entry: dict, arrays, cfg: dict, resamples: int) -> 
     return TrainObject(entry, object_clouds, part_clouds, grasps)
 
 
+VIEW_DENSE_POINTS = 300_000  # the surface sample a view is rendered from (as the partial split)
+VIEW_SEED = 13  # the views' own stream, apart from the eval split's (seed 11)
+
+
+def prepare_views(oi: int, entry: dict, cfg: dict, views: int) -> list:
+    """``views`` single-view partial clouds of a training object (``partial_view.random_view``
+    and ``render`` on a dense sample of the same object: its category, proportions ``k`` and
+    seed from ``index.json``), each resampled once as the runtime resamples and indexed."""
+    from ..make_objects import make_object_k
+    from ..partial_view import random_view, render
+
+    dense, dmask, labels = make_object_k(entry["category"], entry["k"], entry["seed"], VIEW_DENSE_POINTS)
+    rng = np.random.default_rng([VIEW_SEED, entry["seed"]])
+    n, out = cfg["n_points"], []
+    for v in range(views):
+        az, el, dist = random_view(rng)
+        pts, mask, _ = render(dense, dmask, azimuth=az, elevation=el, distance=dist, rng=rng)
+        mask = mask.astype(np.uint32)
+        seed = 1_000_003 * (oi + 1) + 7919 * (v + 1)
+        sel = prng.resample_indices(prng.stream_seed(seed, prng.TAG_RESAMPLE_OBJECT), len(pts), n)
+        xyz = pts[sel]
+        obj = Cloud(torch.from_numpy(xyz), index_cloud(xyz, cfg, cfg["sa_radius"]))
+        parts = {}
+        for pn, label in enumerate(labels):
+            avail = np.flatnonzero((mask >> pn) & 1)
+            if len(avail) < MIN_PART_POINTS:
+                continue
+            sel = prng.resample_indices(prng.stream_seed(seed, prng.TAG_RESAMPLE_PART, pn), len(avail), n)
+            xyz = pts[avail[sel]]
+            parts[label] = Cloud(torch.from_numpy(xyz), index_cloud(xyz, cfg, cfg["sa_radius_part"]))
+        out.append(View(obj, parts))
+    return out
+
+
 def _cloud_to_cache(c: Cloud):
     return (c.xyz, [(layer.fps, layer.group) for layer in c.layers])
 
@@ -157,9 +201,34 @@ def _from_cache(cached) -> list:
     return objects
 
 
-def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log) -> list:
+def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log, views: int = 0) -> list:
     """Resampled clouds and their SA indices for every object and usable part, cached in
-    ``{data}/prep-{cfg_name}-r{resamples}.pt``: [TrainObject] in ``index.json``'s order."""
+    ``{data}/prep-{cfg_name}-r{resamples}.pt``: [TrainObject] in ``index.json``'s order. With
+    ``views`` > 0, also that many partial views of every training object (``prepare_views``),
+    cached in ``{data}/views-{cfg_name}-v{views}.pt``."""
+    objects = _prepare_complete(data, cfg_name, cfg, resamples, log)
+    if views:
+        cache = data / f"views-{cfg_name}-v{views}.pt"
+        if cache.exists():
+            cached = torch.load(cache, weights_only=False)
+        else:
+            cached, t0 = {}, time.time()
+            for oi, o in enumerate(objects):
+                if o.split == "train":
+                    vs = prepare_views(oi, o.entry, cfg, views)
+                    cached[o.name] = [(_cloud_to_cache(v.object_cloud),
+                                       {k: _cloud_to_cache(c) for k, c in v.part_clouds.items()}) for v in vs]
+                if oi % 20 == 0:
+                    log(f"rendered views of {oi + 1}/{len(objects)} objects ({time.time() - t0:.0f} s)")
+            torch.save(cached, cache)
+        for o in objects:
+            if o.name in cached:
+                o.views = [View(_cloud_from_cache(oc), {k: _cloud_from_cache(c) for k, c in pc.items()})
+                           for oc, pc in cached[o.name]]
+    return objects
+
+
+def _prepare_complete(data: Path, cfg_name: str, cfg: dict, resamples: int, log) -> list:
     cache = data / f"prep-{cfg_name}-r{resamples}.pt"
     if cache.exists():
         return _from_cache(torch.load(cache, weights_only=False))
@@ -263,25 +332,47 @@ def grasp_refs(objects, train_split: bool) -> list:
             for t, g in o.grasps.items() for gi in range(len(g))]
 
 
-def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: int, group: int) -> list:
+def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: int, group: int,
+               partial_share: float = 0.0) -> list:
     """A batch of ``batch`` grasps in ``batch // group`` draws ([Draw]): a draw is one (object,
     task, conditioning part, resampled clouds, description variants) with ``group`` of that
     (object, task)'s ground-truth grasps, so each encoder runs once per draw. The conditioning
-    part is any part of the object, drawn uniformly."""
+    part is any part of the object, drawn uniformly.
+
+    With ``partial_share`` > 0, that share of the draws (of objects with views) sees one of the
+    object's partial views instead, among those that show the task's part (its ground truth is
+    on that part: a view that hides it would teach grasps of an unseen part); the conditioning
+    part is then one the view shows. With 0 the draws are those of a run without views, bit for
+    bit (no extra random numbers)."""
     rows = []
     for p in gen.integers(len(samples), size=max(1, batch // group)):
         ref = samples[p]
         o = objects[ref.obj]
+        if partial_share > 0 and o.views and gen.random() < partial_share:
+            target = o.entry["tasks"][ref.task]
+            shown = [v for v in o.views if target in v.part_clouds]
+            if shown:
+                v = shown[int(gen.integers(len(shown)))]
+                labels = list(v.part_clouds.keys())
+                label = labels[int(gen.integers(len(labels)))]
+                obj, part = v.object_cloud, v.part_clouds[label]
+                rows.append(_draw(o, ref, label, obj, part, texts, gen, group))
+                continue
         labels = list(o.part_clouds.keys())
         label = labels[int(gen.integers(len(labels)))]
         obj = o.object_clouds[int(gen.integers(len(o.object_clouds)))]
         part = o.part_clouds[label][int(gen.integers(len(o.part_clouds[label])))]
-        cat_text = texts.draw(f"cat/{o.category}/{ref.task}", gen)
-        part_text = texts.draw(f"part/{o.category}/{label}", gen)
-        g = o.grasps[ref.task]
-        gi = torch.from_numpy(gen.integers(len(g), size=group))
-        rows.append(Draw(g[gi], obj, part, cat_text, part_text))
+        rows.append(_draw(o, ref, label, obj, part, texts, gen, group))
     return rows
+
+
+def _draw(o, ref, label, obj, part, texts, gen, group) -> Draw:
+    """One draw's descriptions and grasps (the random numbers in the order of the first runs)."""
+    cat_text = texts.draw(f"cat/{o.category}/{ref.task}", gen)
+    part_text = texts.draw(f"part/{o.category}/{label}", gen)
+    g = o.grasps[ref.task]
+    gi = torch.from_numpy(gen.integers(len(g), size=group))
+    return Draw(g[gi], obj, part, cat_text, part_text)
 
 
 def dataset_text(objects) -> str:

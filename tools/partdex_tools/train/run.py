@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from partdex_ref.config import SCHEDULE
 from partdex_ref.model import PartDexTOG
 
 from .data import make_batch
@@ -33,6 +34,7 @@ class RunState:
     step: int = 0
     trained_s: float = 0.0
     phases: list = field(default_factory=list)  # [[first step, settings text]]
+    schedule: dict = field(default_factory=lambda: dict(SCHEDULE))  # the run's noise schedule
 
 
 def new_model(cfg: dict, objects, train_refs, seed: int) -> PartDexTOG:
@@ -65,6 +67,7 @@ def resume(state: RunState, ck: dict, args, log) -> None:
     state.gen_t.set_state(ck["torch_state"])
     log(f"resumed at step {state.step} ({state.trained_s / 60:.1f} min trained)")
     state.phases = ck.get("phases") or [[0, DEFAULT_PHASE]]
+    state.schedule = ck.get("schedule") or dict(SCHEDULE)  # runs from before the field: the paper's
 
 
 def trained_on(data_note: str, step: int, phases) -> str:
@@ -77,6 +80,7 @@ def save(state: RunState, path: Path, config_name: str, data_note: str) -> None:
     torch.save({"state_dict": s.model.state_dict(), "ema": s.ema.state_dict(), "opt": s.opt.state_dict(),
                 "step": s.step, "trained_s": s.trained_s, "np_state": s.gen.bit_generator.state,
                 "torch_state": s.gen_t.get_state(), "config": config_name, "phases": s.phases,
+                "schedule": s.schedule,
                 "trained_on": trained_on(data_note, s.step, s.phases)}, path)
 
 
@@ -95,7 +99,8 @@ def held_out_loss(state: RunState, schedule, held_rows) -> str:
 
 def train_step(state: RunState, schedule, objects, texts, train_refs, args):
     """One optimiser step on a fresh batch, and the EMA after it; returns the loss."""
-    rows = make_batch(objects, texts, train_refs, state.gen, args.batch, args.group)
+    rows = make_batch(objects, texts, train_refs, state.gen, args.batch, args.group,
+                      getattr(args, "partial_share", 0.0))
     loss = batch_loss(state.model, schedule, rows, state.gen_t)
     state.opt.zero_grad(set_to_none=True)
     loss.backward()

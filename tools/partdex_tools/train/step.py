@@ -112,6 +112,10 @@ def freeze_encoders(model, ema, objects, log) -> None:
             o.object_clouds = cached(model.obj_encoder, o.object_clouds)
             for label in o.part_clouds:
                 o.part_clouds[label] = cached(part_encoder(model), o.part_clouds[label])
+            for v in o.views or []:
+                (v.object_cloud,) = cached(model.obj_encoder, [v.object_cloud])
+                for label in v.part_clouds:
+                    (v.part_clouds[label],) = cached(part_encoder(model), [v.part_clouds[label]])
     log(f"encoders frozen; features of {len(objects)} objects' clouds cached ({time.time() - t0:.0f} s)")
 
 

@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use mesh::{ClosedMesh, VoxelSolid};
 use partdex::engine::request::DEFAULT_MIN_PART_POINTS;
 use partdex::engine::{
-    Engine, InferError, PartStatus, RefineOptions, Response, SamplerOptions, Score,
+    warning, Engine, InferError, PartStatus, RefineOptions, Response, SamplerOptions, Score,
 };
 use partdex::hand::lbs::{HandLbs, HandWorkspace};
 use partdex::object::{Object, RequestParams};
@@ -71,6 +71,11 @@ pub struct SetObject {
     pub split: String,
     /// Task → the part label the task calls for.
     pub tasks: BTreeMap<String, String>,
+    /// For a partial view (`weights/eval-partial`, docs/DATASET.md, "Partial views"): the
+    /// complete object's PLY, relative to the set folder. The request sends the view; every
+    /// measure (part, contact, penetration, Grasp Displace) is taken on the complete object.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub complete: Option<String>,
 }
 
 /// Options of one evaluation run.
@@ -194,8 +199,29 @@ pub struct Report {
     pub sampler: String,
     /// Sampler steps that ran (the model's T for the paper's sampler).
     pub steps: usize,
-    /// Table rows.
+    /// Table rows (over the object × task pairs whose task part the request shows).
     pub rows: Vec<Row>,
+    /// Whether the task's part was in each request, and whether the engine said so (docs/
+    /// ENGINE.md, "Task part"), per split and overall.
+    pub task_part: Vec<Visibility>,
+}
+
+/// The task-part check of one split: requests whose task part has at least
+/// `min_part_points` points in the cloud sent (`visible`) or fewer (`hidden`, counted by the
+/// eval from the PLY's mask), and how many of each carried the engine's `task_part_missing`
+/// warning. Hidden pairs are not in the table rows: no candidate can be on their part.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Visibility {
+    /// "held-out object", "held-out category" or "all".
+    pub split: String,
+    /// Requests whose task part was seen.
+    pub visible: usize,
+    /// … of which flagged (wrongly).
+    pub visible_flagged: usize,
+    /// Requests whose task part had too few points.
+    pub hidden: usize,
+    /// … of which flagged.
+    pub hidden_flagged: usize,
 }
 
 /// One grasp measured against its object.
@@ -253,6 +279,7 @@ pub fn run(
         hand: &hand_arc,
         pose: Pose::new(&hand_arc),
         cells: BTreeMap::new(),
+        seen: BTreeMap::new(),
         resp,
         sims: (0, 0.0),
         steps: 0,
@@ -273,6 +300,10 @@ pub fn run(
             }
         }
     }
+    let task_part = ["held-out object", "held-out category", "all"]
+        .iter()
+        .filter_map(|s| ev.seen.get(*s).map(|v| Visibility { split: s.to_string(), ..v.clone() }))
+        .collect();
     let model = ev.engine.model();
     Ok(Report {
         model_id: model.model_id.clone(),
@@ -285,6 +316,7 @@ pub fn run(
         sampler: crate::once::sampler_label(&SamplerOptions { steps: ev.steps, ..o.sampler }),
         steps: ev.steps,
         rows,
+        task_part,
     })
 }
 
@@ -296,6 +328,8 @@ struct Evaluation<'a> {
     hand: &'a HandLbs,
     pose: Pose,
     cells: Cells,
+    /// The task-part check per split.
+    seen: BTreeMap<String, Visibility>,
     resp: Response,
     /// Simulations of the current object and their wall time (s).
     sims: (usize, f64),
@@ -306,18 +340,40 @@ struct Evaluation<'a> {
 impl Evaluation<'_> {
     /// Measure every task of one object; returns its progress line.
     fn object(&mut self, obj: &SetObject) -> Result<String, String> {
-        let path = self.o.set.join(&obj.file);
-        let pc = partdex::ply::read_ply(&path).map_err(|e| e.to_string())?;
-        let object = pc
-            .object(Some(&obj.category))
-            .map_err(|_| format!("{}: no part_mask", path.display()))?;
-        let solid = VoxelSolid::new(object.points, VOXEL_M);
+        let read = |file: &str| {
+            let path = self.o.set.join(file);
+            let pc = partdex::ply::read_ply(&path).map_err(|e| e.to_string())?;
+            if pc.part_mask.is_none() {
+                return Err(format!("{}: no part_mask", path.display()));
+            }
+            Ok::<_, String>(pc)
+        };
+        let sent = read(&obj.file)?;
+        let whole = match &obj.complete {
+            Some(file) => Some(read(file)?),
+            None => None,
+        };
+        let object = sent.object(Some(&obj.category)).map_err(|e| e.to_string())?;
+        let measured = match &whole {
+            Some(pc) => {
+                let o = pc.object(Some(&obj.category)).map_err(|e| e.to_string())?;
+                if o.part_labels != object.part_labels {
+                    return Err(format!(
+                        "{}: the view's part labels {:?} differ from its complete object's {:?}",
+                        obj.name, object.part_labels, o.part_labels
+                    ));
+                }
+                o
+            }
+            None => sent.object(Some(&obj.category)).map_err(|e| e.to_string())?,
+        };
+        let solid = VoxelSolid::new(measured.points, VOXEL_M);
         let scene = Scene {
             hand: self.hand,
-            points: object.points,
-            mask: object.part_mask,
+            points: measured.points,
+            mask: measured.part_mask,
             body: physics::ObjectShape::boxes(&solid)
-                .ok_or_else(|| format!("{}: empty voxel solid", path.display()))?,
+                .ok_or_else(|| format!("{}: empty voxel solid", obj.name))?,
             solid,
         };
         self.sims = (0, 0.0);
@@ -326,6 +382,12 @@ impl Evaluation<'_> {
             let target = object.part_labels.iter().position(|l| l == part).ok_or_else(|| {
                 format!("{}: task `{task}` names part `{part}` the object lacks", obj.name)
             })?;
+            let shown = object.part_mask.iter().filter(|&&m| m >> target & 1 == 1).count();
+            if shown < DEFAULT_MIN_PART_POINTS {
+                let flagged = self.hidden(obj, &object, task)?;
+                let _ = write!(line, " {task}:hidden, flagged {flagged}/{}", self.o.seeds);
+                continue;
+            }
             let strict = self.task(obj, &object, &scene, task, target)?;
             let _ = write!(line, " {task}:{strict}/{}", self.o.seeds);
         }
@@ -334,6 +396,44 @@ impl Evaluation<'_> {
         let _ =
             write!(line, "  ({} boxes, Grasp Displace {ms:.1} ms per grasp)", scene.body.parts());
         Ok(line)
+    }
+
+    /// Count one request's task-part check for `split` and "all".
+    fn count_seen(&mut self, split: &str, hidden: bool, flagged: bool) {
+        for s in [split, "all"] {
+            let v = self.seen.entry(s.to_string()).or_default();
+            if hidden {
+                v.hidden += 1;
+                v.hidden_flagged += flagged as usize;
+            } else {
+                v.visible += 1;
+                v.visible_flagged += flagged as usize;
+            }
+        }
+    }
+
+    /// A pair whose task part the cloud does not show (enough of): the engine's unrefined
+    /// answer for every seed, counted only for the task-part check. Returns how many were
+    /// flagged.
+    fn hidden(&mut self, obj: &SetObject, object: &Object<'_>, task: &str) -> Result<usize, String> {
+        let mut flagged = 0;
+        for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
+            let params = RequestParams {
+                seed,
+                samples_per_part: self.o.samples,
+                lambda: self.o.lambda,
+                min_part_points: DEFAULT_MIN_PART_POINTS,
+                refine: RefineOptions::OFF,
+                sampler: self.o.sampler,
+            };
+            self.engine
+                .infer(&object.request(task, params), &mut self.resp)
+                .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+            let f = self.resp.warnings & warning::TASK_PART_MISSING != 0;
+            flagged += f as usize;
+            self.count_seen(&obj.split, true, f);
+        }
+        Ok(flagged)
     }
 
     /// Measure one object × task: its ground truth, then every seed's answer as selected and
@@ -370,6 +470,8 @@ impl Evaluation<'_> {
             let choices = self
                 .answer(object, task, params, pair_key)
                 .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+            let flagged = self.resp.warnings & warning::TASK_PART_MISSING != 0;
+            self.count_seen(&obj.split, false, flagged);
             for (mode, ch) in choices.into_iter().enumerate() {
                 let Some((part_n, grasp, refine_us, total_us)) = ch else { continue };
                 let m = scene
@@ -713,6 +815,26 @@ pub fn markdown(r: &Report) -> String {
             w.refine_ms,
             w.request_ms
         );
+    }
+    if r.task_part.iter().any(|v| v.hidden > 0) {
+        let _ = writeln!(
+            s,
+            "\nTask part not in the cloud (fewer than {DEFAULT_MIN_PART_POINTS} points; not in the rows above) and the engine's `task_part_missing` flag:\n"
+        );
+        let _ = writeln!(s, "| split | task part seen | … flagged | task part hidden | … flagged |");
+        let _ = writeln!(s, "|---|---|---|---|---|");
+        for v in &r.task_part {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} ({:.1} %) |",
+                v.split,
+                v.visible,
+                v.visible_flagged,
+                v.hidden,
+                v.hidden_flagged,
+                100.0 * v.hidden_flagged as f64 / v.hidden.max(1) as f64
+            );
+        }
     }
     s
 }
