@@ -385,6 +385,51 @@ fn eval_first_seed_runs_the_seeds_it_names() {
 }
 
 #[test]
+fn eval_on_partial_views_counts_the_hidden_task_parts_and_the_flags() {
+    // test-mug-01-view0 shows the body but not the handle (docs/DATASET.md, "Partial views"):
+    // hold is measured (on the complete mug), liftup and use are hidden and must be flagged
+    let dir = common::scratch_dir("eval-partial");
+    let json = dir.join("eval.json");
+    let o = eval_cmd(&[
+        "--set",
+        "weights/eval-partial",
+        "--only",
+        "test-mug-01-view0",
+        "--seeds",
+        "2",
+        "--samples",
+        "1",
+        "--steps",
+        "5",
+        "--language-ablation",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("liftup:hidden, flagged 2/2") && err.contains("use:hidden, flagged 2/2"),
+        "{err}"
+    );
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(table.contains("task part hidden"), "{table}");
+    let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let all = rep["task_part"].as_array().unwrap().iter().find(|v| v["split"] == "all").unwrap();
+    assert_eq!(
+        (&all["visible"], &all["visible_flagged"], &all["hidden"], &all["hidden_flagged"]),
+        (&2.into(), &0.into(), &4.into(), &4.into())
+    );
+    let rows = rep["rows"].as_array().unwrap();
+    let row = |sel: &str| {
+        rows.iter().find(|r| r["split"] == "held-out object" && r["selection"] == sel).unwrap()
+    };
+    assert_eq!(row("consistency")["requests"], 2, "hold only, 2 seeds");
+    assert_eq!(row("shuffled part texts")["requests"], 2);
+    // measured on the complete mug: its ground truth is there and touches the body
+    assert_eq!(row("ground truth")["part_accuracy"], 1.0);
+}
+
+#[test]
 fn eval_refuses_a_seed_range_past_u64() {
     // before the check this wrapped in release builds and evaluated no seed at all
     let first = u64::MAX.to_string();

@@ -190,6 +190,10 @@ pub enum Command {
         /// Also write the report as JSON here (an array of reports for several steps).
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Add the language ablation: every request again with its part labels rotated by one
+        /// (each part described by another part's texts), row "shuffled part texts".
+        #[arg(long)]
+        language_ablation: bool,
         #[command(flatten)]
         engine: EngineArgs,
     },

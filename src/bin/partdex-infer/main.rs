@@ -110,6 +110,7 @@ fn run(command: Command) -> ExitCode {
             steps,
             sampler,
             json,
+            language_ablation,
             engine,
         } => with_engine(&engine, |eng| {
             let refine = partdex::engine::RefineOptions {
@@ -130,6 +131,7 @@ fn run(command: Command) -> ExitCode {
                 filter: only,
                 refine,
                 sampler: sampler.options(0),
+                language_ablation,
             };
             eval(eng, &o, &steps, json)
         }),

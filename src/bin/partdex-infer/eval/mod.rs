@@ -98,6 +98,10 @@ pub struct EvalOptions {
     pub refine: RefineOptions,
     /// The sampler of every engine request (docs/MODEL.md, "Samplers").
     pub sampler: SamplerOptions,
+    /// Also run the language ablation (the row "shuffled part texts"): the same request with
+    /// its part labels rotated by one, so that every part is described by another part's
+    /// texts of the category; if the texts carry the part knowledge, it selects worse.
+    pub language_ablation: bool,
 }
 
 /// Sums of one (split, selection) cell of the table.
@@ -415,7 +419,12 @@ impl Evaluation<'_> {
     /// A pair whose task part the cloud does not show (enough of): the engine's unrefined
     /// answer for every seed, counted only for the task-part check. Returns how many were
     /// flagged.
-    fn hidden(&mut self, obj: &SetObject, object: &Object<'_>, task: &str) -> Result<usize, String> {
+    fn hidden(
+        &mut self,
+        obj: &SetObject,
+        object: &Object<'_>,
+        task: &str,
+    ) -> Result<usize, String> {
         let mut flagged = 0;
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
             let params = RequestParams {
@@ -456,8 +465,8 @@ impl Evaluation<'_> {
         }
         record_diversity(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &gt_grasps);
         let pair_key = fnv1a(&format!("{}/{task}", obj.name));
-        let mut picked: [Vec<[f32; 61]>; 4] = Default::default();
-        let mut ok = [0usize; 4];
+        let mut picked: [Vec<[f32; 61]>; 5] = Default::default();
+        let mut ok = [0usize; 5];
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
             let params = RequestParams {
                 seed,
@@ -505,8 +514,17 @@ impl Evaluation<'_> {
         task: &str,
         params: RequestParams,
         pair_key: u64,
-    ) -> Result<[Choice; 4], InferError> {
-        let mut out: [Choice; 4] = [None; 4];
+    ) -> Result<[Choice; 5], InferError> {
+        let mut out: [Choice; 5] = [None; 5];
+        if self.o.language_ablation && object.part_labels.len() > 1 {
+            let mut shuffled = object.clone();
+            shuffled.part_labels.rotate_left(1); // part n described as part n + 1
+            let req =
+                shuffled.request(task, RequestParams { refine: RefineOptions::OFF, ..params });
+            self.engine.infer(&req, &mut self.resp)?;
+            let total = self.resp.timings.total_us;
+            out[SHUFFLED_TEXT] = self.resp.best_candidate().map(|c| (c.part, c.grasp, 0, total));
+        }
         for (mode, score) in [(REFINED, Score::Consistency), (REFINED_PEN, Score::PenetrationAware)]
         {
             let refine = RefineOptions { score, ..self.o.refine };
@@ -547,16 +565,24 @@ type Choice = Option<(u16, [f32; 61], u32, u32)>;
 
 /// Selection modes, in table order: the engine's unrefined answer (the paper's pipeline), its
 /// refined answers selected by E and by E − penetration (docs/ENGINE.md, "Refinement"), the
-/// random-part ablation, and the ground-truth grasps themselves (the data's own quality under
+/// random-part ablation, the language ablation (unrefined, part texts rotated; with
+/// `--language-ablation`), and the ground-truth grasps themselves (the data's own quality under
 /// the same measures).
-const MODES: [&str; 5] =
-    ["consistency", "refined", "refined, E − pen.", "random part", "ground truth"];
+const MODES: [&str; 6] = [
+    "consistency",
+    "refined",
+    "refined, E − pen.",
+    "random part",
+    "shuffled part texts",
+    "ground truth",
+];
 /// Indices into [`MODES`].
 const CONSISTENCY: usize = 0;
 const REFINED: usize = 1;
 const REFINED_PEN: usize = 2;
 const RANDOM_PART: usize = 3;
-const GROUND_TRUTH: usize = 4;
+const SHUFFLED_TEXT: usize = 4;
+const GROUND_TRUTH: usize = 5;
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
 fn ground_truth(st: &TensorFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
@@ -821,7 +847,8 @@ pub fn markdown(r: &Report) -> String {
             s,
             "\nTask part not in the cloud (fewer than {DEFAULT_MIN_PART_POINTS} points; not in the rows above) and the engine's `task_part_missing` flag:\n"
         );
-        let _ = writeln!(s, "| split | task part seen | … flagged | task part hidden | … flagged |");
+        let _ =
+            writeln!(s, "| split | task part seen | … flagged | task part hidden | … flagged |");
         let _ = writeln!(s, "|---|---|---|---|---|");
         for v in &r.task_part {
             let _ = writeln!(
