@@ -415,11 +415,14 @@ def main(argv=None):
                 f"engine {r.timings_us[ipc.TIMING_ENGINE_TOTAL]} µs "
                 f"(refine {r.timings_us[ipc.TIMING_REFINE]} µs), round trip {rtt:.0f} µs"
             )
-            if r.task_part_status in (ipc.TaskPart.TOO_FEW_POINTS, ipc.TaskPart.NOT_LISTED):
-                seen = f"`{labels[r.task_part]}`" if r.task_part < len(labels) else "(not listed)"
-                print(f"seed {seed}: warning: the task's part {seen} is not seen "
+            if r.task_part_status == ipc.TaskPart.TOO_FEW_POINTS:
+                seen = labels[r.task_part] if r.task_part < len(labels) else "?"
+                print(f"seed {seed}: warning: the task's part `{seen}` is not seen "
                       f"({r.task_part_points} points): the grasp is on another part; "
                       "view the object from another side")
+            elif r.task_part_status == ipc.TaskPart.NOT_LISTED:
+                print(f"seed {seed}: warning: no listed part label is the task's part: the grasp is on "
+                      "another part; check the labels (`partdex-infer once` prints the task's `targets`)")
     except ControllerError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -209,14 +209,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             reply.timings_us[timing::REFINE],
             rtt.as_micros()
         );
-        if reply.task_part_status == task_part::TOO_FEW_POINTS
-            || reply.task_part_status == task_part::NOT_LISTED
-        {
-            let label = obj.part_labels.get(reply.task_part as usize).copied();
+        if reply.task_part_status == task_part::TOO_FEW_POINTS {
+            let label = obj.part_labels.get(reply.task_part as usize).copied().unwrap_or("?");
             println!(
-                "seed {seed}: warning: the task's part {} is not seen ({} points): the grasp is on another part; view the object from another side",
-                label.map_or("(not listed)".to_string(), |l| format!("`{l}`")),
+                "seed {seed}: warning: the task's part `{label}` is not seen ({} points): the grasp is on another part; view the object from another side",
                 reply.task_part_points
+            );
+        } else if reply.task_part_status == task_part::NOT_LISTED {
+            println!(
+                "seed {seed}: warning: no listed part label is the task's part: the grasp is on another part; check the labels (`partdex-infer once` prints the task's `targets`)"
             );
         }
     }

@@ -129,8 +129,8 @@ fn bad_lambda_and_labels() {
     }
     expect(
         &fine,
-        |q| q.category = "teapot",
-        |e| matches!(e, InferError::UnknownCategory(c) if c == "teapot"),
+        |q| q.category = "zeppelin",
+        |e| matches!(e, InferError::UnknownCategory(c) if c == "zeppelin"),
     );
     expect(
         &fine,

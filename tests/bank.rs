@@ -67,8 +67,8 @@ fn shipped_bank_has_every_sample_category() {
 fn lookups_name_what_is_missing() {
     let b = Bank::load(&shipped()).unwrap();
     assert_eq!(
-        b.category("teapot", "use", 0).unwrap_err(),
-        BankError::UnknownCategory("teapot".into())
+        b.category("zeppelin", "use", 0).unwrap_err(),
+        BankError::UnknownCategory("zeppelin".into())
     );
     assert!(
         matches!(b.category("mug", "juggle", 0), Err(BankError::UnknownTask { task, .. }) if task == "juggle")
@@ -96,7 +96,7 @@ fn shipped_bank_names_each_task_s_part() {
         }
     }
     assert!(b.task_targets("mug", "juggle").is_empty());
-    assert!(b.task_targets("teapot", "use").is_empty());
+    assert!(b.task_targets("zeppelin", "use").is_empty());
 }
 
 #[test]
@@ -110,7 +110,7 @@ fn bank_targets_must_name_described_tasks_and_parts() {
     for (name, targets, says) in [
         ("bank-target-part", r#"{"mug": {"use": ["spout"]}}"#, "part `spout`"),
         ("bank-target-task", r#"{"mug": {"juggle": ["logo"]}}"#, "task `juggle`"),
-        ("bank-target-cat", r#"{"teapot": {"use": ["logo"]}}"#, "`teapot`"),
+        ("bank-target-cat", r#"{"zeppelin": {"use": ["logo"]}}"#, "`zeppelin`"),
         ("bank-target-empty", r#"{"mug": {"use": []}}"#, "lists no part"),
         ("bank-target-json", r#"{"mug": {"use": "logo"}}"#, "invalid type"),
     ] {

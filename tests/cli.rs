@@ -425,7 +425,17 @@ fn eval_on_partial_views_counts_the_hidden_task_parts_and_the_flags() {
     };
     assert_eq!(row("consistency")["requests"], 2, "hold only, 2 seeds");
     assert_eq!(row("shuffled part texts")["requests"], 2);
-    // measured on the complete mug: its ground truth is there and touches the body
+    // measured on the complete mug: the simulation's collider is the complete object's (the
+    // same box count as the complete split's test-mug-01), not the view's
+    let whole =
+        eval_cmd(&["--only", "test-mug-01", "--seeds", "1", "--samples", "1", "--steps", "5"]);
+    assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
+    let boxes = |log: &str| {
+        let at = log.find(" boxes, Grasp Displace").unwrap();
+        log[..at].rsplit('(').next().unwrap().to_string()
+    };
+    let whole_err = String::from_utf8_lossy(&whole.stderr);
+    assert_eq!(boxes(&err), boxes(&whole_err), "{err}\n{whole_err}");
     assert_eq!(row("ground truth")["part_accuracy"], 1.0);
 }
 

@@ -235,7 +235,7 @@ fn bad_requests_get_their_status_and_the_daemon_keeps_serving() {
         (
             "unknown category",
             Box::new(|r| {
-                write_str(&mut r.category, "teapot");
+                write_str(&mut r.category, "zeppelin");
             }),
             Status::UnknownLabel,
         ),

@@ -153,7 +153,7 @@ fn infer_does_not_allocate_after_warm_up() {
     assert!(e.is_err());
     assert_eq!(ALLOCS.load(Ordering::SeqCst), 0);
     // nor do an unknown category or task (the bank lookup used to build String errors)
-    for (category, task) in [("teapot", "use"), ("pen", "juggle")] {
+    for (category, task) in [("zeppelin", "use"), ("pen", "juggle")] {
         let unknown = Request { category, task, ..req };
         ON.store(true, Ordering::SeqCst);
         let e = eng.infer(&unknown, &mut resp);

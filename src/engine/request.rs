@@ -344,7 +344,8 @@ pub struct Response {
     /// request's 0).
     pub sampler: SamplerOptions,
     /// Whether the task's part is in the request with enough points to be grasped
-    /// (docs/ENGINE.md, "Task part").
+    /// (docs/ENGINE.md, "Task part"). Set with the part split, so like the other fields it is
+    /// meaningful only when the request succeeds.
     pub task_part: TaskPart,
 }
 
@@ -526,8 +527,9 @@ impl InferError {
 /// A request that parses and validates can still be nonsense for the model: an object in the
 /// wrong units, or far from where the training objects sit. Such requests are answered as usual
 /// (status OK, a grasp) and flagged in [`Response::warnings`], a bitset of the constants below.
-/// Computing the flags reads the request's points and the selected hand only; it changes no
-/// other output and allocates nothing.
+/// Computing the flags reads the request's points, the selected hand and (for
+/// [`TASK_PART_MISSING`]) the task-part status of the part split; it changes no other output
+/// and allocates nothing.
 pub mod warning {
     /// The object's axis-aligned bounding-box diagonal is below [`MIN_EXTENT`]: probably a
     /// units error that shrank the cloud (e.g. metres divided by 1000 once more). Hint: check

@@ -67,6 +67,9 @@ def load_targets():
     out = {}
     for f in sorted((TOOLS / "descriptions").glob("*.json")):
         d = json.loads(f.read_text())
+        for task, part in d["targets"].items():
+            if not isinstance(part, str):  # the bank takes lists; the data and the eval one label
+                raise ValueError(f"{f.name}: task {task!r}: the dataset takes one target part label")
         out[d["category"]] = d["targets"]
     return out
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -47,20 +48,27 @@ def read_ply_points(path: Path):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--eval", type=Path, default=ROOT / "weights" / "eval")
-    ap.add_argument("--out", type=Path, default=ROOT / "weights" / "eval-partial")
+    ap.add_argument("--out", type=Path, default=None, help="default weights/eval-partial")
     ap.add_argument("--views", type=int, default=3)
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--only", default=None, help="only objects whose name contains this")
     args = ap.parse_args(argv)
+    if args.out is None:
+        if args.only:
+            raise SystemExit("--only writes a partial split: name its folder with --out")
+        args.out = ROOT / "weights" / "eval-partial"
     gt_path = args.eval / "ground-truth.safetensors"
     with safe_open(str(gt_path), framework="pt") as f:
         meta = f.metadata()
         gt = {k: f.get_tensor(k) for k in f.keys()}
     objs = {o["name"]: o for o in json.loads(meta["objects"])}
-    _, test = split_specs(int(meta["seed"]))
+    _, test = split_specs(int(meta["seed"]))  # the default world and counts (make_dataset's)
+    if {name for name, *_ in test} != set(objs):
+        raise SystemExit(f"{gt_path}: its objects are not the default world's test split; "
+                         "this tool replays make_dataset.py's defaults only")
     args.out.mkdir(parents=True, exist_ok=True)
     out_gt, out_objs = {}, []
-    rel = Path("..") / args.eval.name
+    rel = Path(os.path.relpath(args.eval.resolve(), args.out.resolve()))
     for name, cat, k, seed in test:
         if args.only and args.only not in name:
             continue
@@ -83,14 +91,14 @@ def main(argv=None) -> int:
                 if key in gt:
                     out_gt[f"{vname}/{task}"] = gt[key]
             out_objs.append({"name": vname, "file": f"{vname}.ply", "category": cat, "split": o["split"],
-                             "tasks": o["tasks"], "complete": str(rel / o["file"]),
+                             "tasks": o["tasks"], "complete": (rel / o["file"]).as_posix(),
                              "view": {**info, "part_points": counts}})
             print(f"{vname:<30} {info['points']:5d} pts  az {np.degrees(az):5.1f}° el {np.degrees(el):4.1f}° "
                   f"{dist:.2f} m  " + " ".join(f"{t}:{'seen' if s else 'HIDDEN'}" for t, s in seen.items()))
     save_st(out_gt, str(args.out / "ground-truth.safetensors"),
             metadata={"format": "partdex-eval/1", "objects": json.dumps(out_objs, separators=(",", ":")),
                       "generator": "tools/make_partial_split.py", "seed": str(args.seed),
-                      "complete_set": str(rel)})
+                      "complete_set": rel.as_posix()})
     return 0
 
 

@@ -19,7 +19,7 @@ A view is rendered from a dense surface sample of the object (with its multi-sca
    close to the camera) is thinned to a uniform random subset, as a robot would before sending.
 5. **Depth noise that grows with distance**, along the viewing ray, σ(z) = 1.2 mm +
    1.9 mm·(z/m − 0.4)² (the axial noise model measured for structured-light depth cameras,
-   about 1.2 mm at 0.4 m and 1.9 mm at 1 m), plus lateral noise of half a pixel's footprint.
+   about 1.2 mm at 0.4 m, 1.5 mm at 0.8 m and 1.9 mm at 1 m), plus lateral noise of half a pixel's footprint.
 
 Points stay in the object's frame (the model's frame, docs/ENGINE.md, "Plausibility
 warnings"): a robot transforms its camera's cloud into that frame with the object's pose on the

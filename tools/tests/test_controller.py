@@ -171,8 +171,8 @@ def _reply(c, edit):
 
 
 @pytest.mark.parametrize("edit, status, text", [
-    (lambda r: ctl._put_str(r.category, "teapot"), ipc.Status.UnknownLabel,
-     "unknown category `teapot`"),
+    (lambda r: ctl._put_str(r.category, "zeppelin"), ipc.Status.UnknownLabel,
+     "unknown category `zeppelin`"),
     (lambda r: setattr(r, "n_parts", ipc.MAX_PARTS + 1), ipc.Status.BadCounts,
      "n_parts exceeds 16"),
     (lambda r: setattr(r, "schema_version", 1), ipc.Status.SchemaMismatch,
@@ -197,7 +197,7 @@ def test_a_bad_request_gets_its_status_and_error_text(daemon, edit, status, text
     assert (ipc.Status(r.status), r.n_candidates) == (status, 0)
     assert text in ctl.read_str(r.error)
     with pytest.raises(ctl.StatusError) as e:
-        c.call("teapot", "use", ["body"], [(0.0, 0.0, 0.0)], [1])
+        c.call("zeppelin", "use", ["body"], [(0.0, 0.0, 0.0)], [1])
     assert e.value.status == ipc.Status.UnknownLabel
 
 

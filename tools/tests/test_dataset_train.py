@@ -177,8 +177,10 @@ def test_partial_views_are_drawn_only_when_asked_and_show_the_task_part(tmp_path
         assert viewed[0].entry["tasks"][task] in v.part_clouds
         assert any(r.part is c for c in v.part_clouds.values())
     assert seen > len(rows) // 2
-    # a view is a partial cloud: fewer points of the object's far side than the complete one
-    assert len(viewed[0].views[0].part_clouds) <= len(plain[0].part_clouds)
+    # a view shows no part the complete cloud lacks, and some view misses a part it has (the
+    # mug's handle or base from some side: the views are partial)
+    assert all(set(v.part_clouds) <= set(plain[0].part_clouds) for v in viewed[0].views)
+    assert any(set(v.part_clouds) < set(plain[0].part_clouds) for v in viewed[0].views)
 
 
 def test_a_run_keeps_its_schedule_and_the_export_writes_it(tmp_path):

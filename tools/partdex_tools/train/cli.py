@@ -78,7 +78,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--ema", type=float, default=0.999)
     ap.add_argument("--beta-end", type=float, default=None,
                     help="a new run's linear schedule ends at this β (default 0.01, the paper's: ᾱ_T = 0.60; "
-                         "0.2 gives ᾱ_T ≈ 5e-5); a resumed run keeps its own")
+                         "0.2 gives ᾱ_T ≈ 2e-5); a resumed run keeps its own")
     ap.add_argument("--consistent-only", action="store_true",
                     help="train only on ground-truth grasps the consistency measure assigns to their own part")
     ap.add_argument("--hand", type=Path, default=ROOT / "weights" / "hand-standin-right.safetensors")
@@ -149,9 +149,10 @@ def train(args, run_dir: Path, log) -> int:
         run.resume(state, torch.load(ckpt_path, weights_only=False), args, log)
         if args.beta_end is not None and args.beta_end != state.schedule["beta_end"]:
             raise SystemExit(f"--beta-end {args.beta_end}: the run trains with {state.schedule}")
-    elif not args.resume:
-        if args.beta_end is not None:
+    else:
+        if args.beta_end is not None:  # a new run (also --resume with no checkpoint yet)
             state.schedule["beta_end"] = args.beta_end
+    if not args.resume:
         with open(run_dir / "loss.csv", "w") as f:
             f.write("step,seconds,train_loss,heldout_loss\n")
     if args.freeze_encoders:

@@ -213,7 +213,9 @@ pub struct Report {
 /// The task-part check of one split: requests whose task part has at least
 /// `min_part_points` points in the cloud sent (`visible`) or fewer (`hidden`, counted by the
 /// eval from the PLY's mask), and how many of each carried the engine's `task_part_missing`
-/// warning. Hidden pairs are not in the table rows: no candidate can be on their part.
+/// warning. Hidden pairs are not in the table rows: no candidate can be on their part. The eval
+/// and the engine count the same mask against the same threshold, so this checks that the flag
+/// reaches every such answer, not how well "seen" matches what a hand could grasp.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Visibility {
     /// "held-out object", "held-out category" or "all".
@@ -222,10 +224,12 @@ pub struct Visibility {
     pub visible: usize,
     /// … of which flagged (wrongly).
     pub visible_flagged: usize,
-    /// Requests whose task part had too few points.
+    /// Requests whose task part had too few points and that were answered.
     pub hidden: usize,
     /// … of which flagged.
     pub hidden_flagged: usize,
+    /// Requests refused because no part of the cloud had enough points (`NoUsablePart`).
+    pub refused: usize,
 }
 
 /// One grasp measured against its object.
@@ -435,9 +439,18 @@ impl Evaluation<'_> {
                 refine: RefineOptions::OFF,
                 sampler: self.o.sampler,
             };
-            self.engine
-                .infer(&object.request(task, params), &mut self.resp)
-                .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+            match self.engine.infer(&object.request(task, params), &mut self.resp) {
+                Ok(()) => {}
+                // a view so sparse that no part has enough points: refused, which a robot
+                // sees as an error status (not a silent OK); counted apart
+                Err(InferError::NoUsablePart { .. }) => {
+                    for s in [obj.split.as_str(), "all"] {
+                        self.seen.entry(s.to_string()).or_default().refused += 1;
+                    }
+                    continue;
+                }
+                Err(e) => return Err(format!("{} {task} seed {seed}: {e}", obj.name)),
+            }
             let f = self.resp.warnings & warning::TASK_PART_MISSING != 0;
             flagged += f as usize;
             self.count_seen(&obj.split, true, f);
@@ -504,10 +517,12 @@ impl Evaluation<'_> {
         Ok(ok[CONSISTENCY])
     }
 
-    /// Answer the request for `task` with `params` four ways, in [`MODES`] order: the
-    /// engine's unrefined answer, its two refined answers (score E, score E − penetration),
-    /// and the random-part ablation of the unrefined candidates (a part drawn from the seed
-    /// among the used parts, its first sample); each as (part, grasp, refinement µs).
+    /// Answer the request for `task` with `params` in [`MODES`] order: the engine's unrefined
+    /// answer, its two refined answers (score E, score E − penetration), the random-part
+    /// ablation of the unrefined candidates (a part drawn from the seed among the used parts,
+    /// its first sample) and, with `language_ablation`, the unrefined answer with the part
+    /// labels rotated; each as (part, grasp, refinement µs, request µs). The unrefined request
+    /// runs last: its response stays in `self.resp`.
     fn answer(
         &mut self,
         object: &Object<'_>,
@@ -842,7 +857,7 @@ pub fn markdown(r: &Report) -> String {
             w.request_ms
         );
     }
-    if r.task_part.iter().any(|v| v.hidden > 0) {
+    if r.task_part.iter().any(|v| v.hidden + v.refused > 0) {
         let _ = writeln!(
             s,
             "\nTask part not in the cloud (fewer than {DEFAULT_MIN_PART_POINTS} points; not in the rows above) and the engine's `task_part_missing` flag:\n"
