@@ -91,6 +91,7 @@ pub fn objects() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("weights/objects"))
         .expect("weights/objects")
         .map(|e| e.expect("dir entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply")) // not views/ (partial views)
         .collect();
     v.sort();
     v
