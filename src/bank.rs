@@ -76,17 +76,18 @@ pub struct Bank {
     cats: Table,
     parts: Table,
     texts: BTreeMap<String, String>,
-    targets: BTreeMap<String, BTreeMap<String, Vec<String>>>,
+    targets: Targets,
 }
 
-/// Every target of the metadata `targets` must be a task the bank describes and name at least
-/// one part label it describes for that category.
-fn check_targets(
-    targets: &BTreeMap<String, BTreeMap<String, Vec<String>>>,
-    cats: &Table,
-    parts: &Table,
-) -> Result<(), String> {
-    for (cat, tasks) in targets {
+/// Category → task → target part labels.
+type Targets = BTreeMap<String, BTreeMap<String, Vec<String>>>;
+
+/// The metadata `targets` (empty when absent), parsed and checked: every target must be a task
+/// the bank describes and name at least one part label it describes for that category.
+fn load_targets(text: Option<&String>, cats: &Table, parts: &Table) -> Result<Targets, String> {
+    let Some(text) = text else { return Ok(Targets::new()) };
+    let targets: Targets = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    for (cat, tasks) in &targets {
         for (task, labels) in tasks {
             if !cats.get(cat).is_some_and(|t| t.contains_key(task)) {
                 return Err(format!("names task `{task}` of `{cat}`, which has no description"));
@@ -103,7 +104,7 @@ fn check_targets(
             }
         }
     }
-    Ok(())
+    Ok(targets)
 }
 
 /// The variant a request uses: `seed mod n_variants` (0 when `n_variants` is 0).
@@ -193,19 +194,10 @@ impl Bank {
             let table = if is_cat { &mut cats } else { &mut parts };
             table.entry(cat).or_default().insert(sub, vars.into_values().collect());
         }
-        let targets = match f.metadata.get("targets") {
-            Some(t) => serde_json::from_str(t).map_err(|e| meta_err("targets", e.to_string()))?,
-            None => BTreeMap::new(),
-        };
-        check_targets(&targets, &cats, &parts).map_err(|reason| meta_err("targets", reason))?;
-        Ok(Self {
-            text_encoder: f.meta("text_encoder")?.to_string(),
-            text_dim,
-            cats,
-            parts,
-            texts,
-            targets,
-        })
+        let targets = load_targets(f.metadata.get("targets"), &cats, &parts)
+            .map_err(|reason| meta_err("targets", reason))?;
+        let text_encoder = f.meta("text_encoder")?.to_string();
+        Ok(Self { text_encoder, text_dim, cats, parts, texts, targets })
     }
 
     /// The part labels the (category, task) calls for, from the metadata `targets`

@@ -125,13 +125,18 @@ def _axis(a, b, h, axis):
 # Categories. Each returns (points, coarse label per point, part labels in order, fine-part rules).
 
 
+def _open_vessel(s, r, h, wall, floor):
+    """An open-topped "body": outer wall, inner wall, bottom, inner floor and lip."""
+    s.cylinder(r, 0, h, "body")
+    s.cylinder(r - wall, floor, h, "body")  # inner wall
+    s.disc(0, r, 0, "body")
+    s.disc(0, r - wall, floor, "body")  # inner floor
+    s.disc(r - wall, r, h, "body")  # lip
+
+
 def mug(s, k):
     r, h = 0.040 * k[0], 0.095 * k[1]
-    s.cylinder(r, 0, h, "body")
-    s.cylinder(r - 0.004, 0.006, h, "body")  # inner wall
-    s.disc(0, r, 0, "body")
-    s.disc(0, r - 0.004, 0.006, "body")  # inner floor
-    s.disc(r - 0.004, r, h, "body")  # lip
+    _open_vessel(s, r, h, 0.004, 0.006)
     R = 0.030 * k[2]
     s.torus_arc(R, 0.006, -np.pi / 2, np.pi / 2, (r - 0.004, 0, h * 0.52), "handle")
     labels = ["body", "handle", "rim", "base"]
@@ -230,11 +235,7 @@ def scissors(s, k):
 
 def cup(s, k):
     r, h = 0.038 * k[0], 0.075 * k[1]
-    s.cylinder(r, 0, h, "body")
-    s.cylinder(r - 0.003, 0.005, h, "body")  # inner wall
-    s.disc(0, r, 0, "body")
-    s.disc(0, r - 0.003, 0.005, "body")  # inner floor
-    s.disc(r - 0.003, r, h, "body")  # lip
+    _open_vessel(s, r, h, 0.003, 0.005)
     s.torus_arc(0.020 * k[2], 0.004, -np.pi / 2, np.pi / 2, (r - 0.003, 0, h * 0.5), "handle")
     labels = ["body", "handle", "rim", "base"]
     fine = {"rim": lambda p, c: (c == "body") & (p[:, 2] > h - 0.007),
@@ -271,11 +272,7 @@ def kettle(s, k):
 
 def pan(s, k):
     r, h = 0.100 * k[0], 0.045 * k[1]
-    s.cylinder(r, 0, h, "body")
-    s.cylinder(r - 0.003, 0.004, h, "body")  # inner wall
-    s.disc(0, r, 0, "body")
-    s.disc(0, r - 0.003, 0.004, "body")  # inner floor
-    s.disc(r - 0.003, r, h, "body")
+    _open_vessel(s, r, h, 0.003, 0.004)
     s.box((-r - 0.180 * k[2], -0.015, h - 0.020), (-r + 0.002, 0.015, h), "handle")
     labels = ["body", "handle", "rim"]
     return labels, {"rim": lambda p, c: (c == "body") & (p[:, 2] > h - 0.006)}

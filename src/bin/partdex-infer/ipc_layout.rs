@@ -83,6 +83,7 @@ macro_rules! layout {
 
 /// Every structure the services carry, each after the structures it contains.
 fn layouts() -> Vec<Layout> {
+    // one entry per structure, every field by name: a table, which reads better whole
     vec![
         layout!(GraspRequest {
             schema_version,

@@ -406,6 +406,18 @@ impl Evaluation<'_> {
         Ok(line)
     }
 
+    /// The request settings of `seed` (unrefined; [`Evaluation::answer`] sets each row's).
+    fn params(&self, seed: u64) -> RequestParams {
+        RequestParams {
+            seed,
+            samples_per_part: self.o.samples,
+            lambda: self.o.lambda,
+            min_part_points: DEFAULT_MIN_PART_POINTS,
+            refine: RefineOptions::OFF,
+            sampler: self.o.sampler,
+        }
+    }
+
     /// Count one request's task-part check for `split` and "all".
     fn count_seen(&mut self, split: &str, hidden: bool, flagged: bool) {
         for s in [split, "all"] {
@@ -431,14 +443,7 @@ impl Evaluation<'_> {
     ) -> Result<usize, String> {
         let mut flagged = 0;
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
-            let params = RequestParams {
-                seed,
-                samples_per_part: self.o.samples,
-                lambda: self.o.lambda,
-                min_part_points: DEFAULT_MIN_PART_POINTS,
-                refine: RefineOptions::OFF,
-                sampler: self.o.sampler,
-            };
+            let params = self.params(seed);
             match self.engine.infer(&object.request(task, params), &mut self.resp) {
                 Ok(()) => {}
                 // a view so sparse that no part has enough points: refused, which a robot
@@ -481,14 +486,7 @@ impl Evaluation<'_> {
         let mut picked: [Vec<[f32; 61]>; 5] = Default::default();
         let mut ok = [0usize; 5];
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
-            let params = RequestParams {
-                seed,
-                samples_per_part: self.o.samples,
-                lambda: self.o.lambda,
-                min_part_points: DEFAULT_MIN_PART_POINTS,
-                refine: RefineOptions::OFF,
-                sampler: self.o.sampler,
-            };
+            let params = self.params(seed);
             let choices = self
                 .answer(object, task, params, pair_key)
                 .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
