@@ -382,17 +382,7 @@ fn the_task_part_s_presence_reaches_the_controller() {
     let n_handle = full.iter().filter(|&&m| m >> handle & 1 == 1).count() as u32;
     // the handle seen by `keep` points (the rest of it hidden), as a single view can give
     let ask = |keep: usize, labels: &[&str]| {
-        let (mut pts, mut mask, mut kept) = (Vec::new(), Vec::new(), 0);
-        for (q, &m) in pc.points.iter().zip(&full) {
-            if m >> handle & 1 == 1 {
-                if kept == keep {
-                    continue;
-                }
-                kept += 1;
-            }
-            pts.push(*q);
-            mask.push(m);
-        }
+        let (pts, mask) = common::occlude(&pc.points, &full, handle, keep);
         client
             .call(T, |r| {
                 assert!(Client::fill_cloud(r, "mug", "use", labels, &pts, &mask));

@@ -32,18 +32,7 @@ impl Mug {
     /// The mug with only the first `keep` points of part `n` left (the points of other parts
     /// that are not in `n` stay): a handle that faces away from the camera.
     fn occluded(&self, n: usize, keep: usize) -> Mug {
-        let mut kept = 0;
-        let (mut points, mut mask) = (Vec::new(), Vec::new());
-        for (p, &m) in self.points.iter().zip(&self.mask) {
-            if m >> n & 1 == 1 {
-                if kept == keep {
-                    continue;
-                }
-                kept += 1;
-            }
-            points.push(*p);
-            mask.push(m);
-        }
+        let (points, mask) = common::occlude(&self.points, &self.mask, n, keep);
         Mug { labels: self.labels.clone(), points, mask }
     }
 

@@ -20,6 +20,28 @@ pub fn scratch_dir(test: &str) -> PathBuf {
     d
 }
 
+/// The cloud with only the first `keep` points of part `part` left (points of that part beyond
+/// them are dropped, every other point stays): a part turned away from the camera.
+pub fn occlude(
+    points: &[[f32; 3]],
+    mask: &[u16],
+    part: usize,
+    keep: usize,
+) -> (Vec<[f32; 3]>, Vec<u16>) {
+    let (mut pts, mut out, mut kept) = (Vec::new(), Vec::new(), 0);
+    for (p, &m) in points.iter().zip(mask) {
+        if m >> part & 1 == 1 {
+            if kept == keep {
+                continue;
+            }
+            kept += 1;
+        }
+        pts.push(*p);
+        out.push(m);
+    }
+    (pts, out)
+}
+
 /// Lowercase hex sha256 of little-endian f32 values.
 pub fn sha256_f32(v: &[f32]) -> String {
     use sha2::{Digest, Sha256};

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -34,26 +33,8 @@ from partdex_ref.pipeline import part_points, resample
 from partdex_ref.select import consistency, min_distances
 from partdex_ref.synth import synthesize
 
+from .make_objects import read_ply
 from .paths import ROOT
-
-
-
-def read_ply(path):
-    """Minimal reader for the shipped PLY objects (ASCII or binary little-endian)."""
-    data = Path(path).read_bytes()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    head = data[:end].decode().splitlines()
-    n = next(int(line.split()[2]) for line in head if line.startswith("element vertex"))
-    cat = next(line.split()[2] for line in head if line.startswith("comment category"))
-    labels = [" ".join(line.split()[3:]) for line in head if line.startswith("comment part ")]
-    if any("binary_little_endian" in line for line in head):
-        rec = np.frombuffer(data[end:end + n * 14], dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("m", "<u2")])
-        pts = np.stack([rec["x"], rec["y"], rec["z"]], 1)
-        mask = rec["m"].copy()
-    else:
-        arr = np.loadtxt(data[end:].decode().splitlines()[:n])
-        pts, mask = arr[:, :3].astype(np.float32), arr[:, 3].astype(np.uint16)
-    return pts.astype(np.float32), mask, cat, labels
 
 
 def ball_query_torch(xyz, centres, radius, nsample):

@@ -431,6 +431,25 @@ def write_ply(path: Path, pts, mask, category, labels, binary: bool, comments=()
                 f.write(f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {int(m)}\n".encode())
 
 
+def read_ply(path):
+    """The PLY files ``write_ply`` writes (ASCII or binary little-endian): (points f32, mask u16,
+    category, part labels)."""
+    data = Path(path).read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    head = data[:end].decode().splitlines()
+    n = next(int(line.split()[2]) for line in head if line.startswith("element vertex"))
+    cat = next(line.split()[2] for line in head if line.startswith("comment category"))
+    labels = [" ".join(line.split()[3:]) for line in head if line.startswith("comment part ")]
+    if any("binary_little_endian" in line for line in head):
+        rec = np.frombuffer(data[end:end + n * 14], dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("m", "<u2")])
+        pts = np.stack([rec["x"], rec["y"], rec["z"]], 1)
+        mask = rec["m"].copy()
+    else:
+        arr = np.loadtxt(data[end:].decode().splitlines()[:n])
+        pts, mask = arr[:, :3].astype(np.float32), arr[:, 3].astype(np.uint16)
+    return pts.astype(np.float32), mask, cat, labels
+
+
 # (category, view name, azimuth°, elevation°, distance m) of the shipped sample views
 VIEWS = [
     ("mug", "handle-front", 0.0, 30.0, 0.5), ("mug", "handle-back", 180.0, 30.0, 0.5),
@@ -440,12 +459,9 @@ VIEWS = [
     ("pen", "a", 80.0, 40.0, 0.4), ("pen", "b", 300.0, 30.0, 0.55),
     ("scissors", "a", 20.0, 45.0, 0.45), ("scissors", "b", 200.0, 30.0, 0.5),
 ]
-DENSE_POINTS = 300_000
-
-
 def write_views(out: Path):
     """The sample partial views (``VIEWS``) into ``out``."""
-    from .partial_view import render
+    from .partial_view import DENSE_POINTS, render
 
     out.mkdir(parents=True, exist_ok=True)
     dense = {}

@@ -29,20 +29,11 @@ from safetensors import safe_open
 from partdex_ref.st import save as save_st
 
 from .make_dataset import N_POINTS, split_specs
-from .make_objects import make_object_k, write_ply
-from .partial_view import random_view, render
+from .make_objects import make_object_k, read_ply, write_ply
+from .partial_view import DENSE_POINTS, random_view, render
 from .paths import ROOT
 
-DENSE_POINTS = 300_000
 MIN_PART_POINTS = 64  # the engine's default: a task part with fewer points is "not visible"
-
-
-def read_ply_points(path: Path):
-    """Points and mask of a binary PLY written by ``make_objects.write_ply``."""
-    data = path.read_bytes()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    rec = np.frombuffer(data[end:], dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("m", "<u2")])
-    return np.stack([rec["x"], rec["y"], rec["z"]], 1), rec["m"].copy()
 
 
 def main(argv=None) -> int:
@@ -74,7 +65,7 @@ def main(argv=None) -> int:
             continue
         o = objs[name]
         pts, mask, labels = make_object_k(cat, k, seed, N_POINTS)
-        ref_pts, ref_mask = read_ply_points(args.eval / o["file"])
+        ref_pts, ref_mask, _, _ = read_ply(args.eval / o["file"])
         if not (np.array_equal(pts, ref_pts) and np.array_equal(mask, ref_mask)):
             raise SystemExit(f"{name}: the rebuilt object differs from {args.eval / o['file']}")
         dense, dmask, _ = make_object_k(cat, k, seed, DENSE_POINTS)

@@ -38,6 +38,7 @@ SPLAT = 1  # pixels around a point's own pixel whose nearest surface can hide it
 SLOPE = 2.5  # depth step (in pixel footprints) a surface may take per pixel: up to ≈ 68° to the ray
 NOISE_AXIAL = (0.0012, 0.0019, 0.4)  # σ(z) = a + b (z − c)², metres
 NOISE_LATERAL_PX = 0.5
+DENSE_POINTS = 300_000  # the surface sample of an object that its views are rendered from
 MAX_POINTS = 8192  # the daemon's request capacity (docs/IPC.md): larger views are thinned to it
 
 

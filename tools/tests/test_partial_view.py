@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 from partdex_tools import make_objects, make_partial_split
+from partdex_tools.partial_view import DENSE_POINTS as DENSE
 from partdex_tools.partial_view import FOCAL_PX, MAX_POINTS, axial_sigma, render
-
-DENSE = 300_000
 
 
 @pytest.fixture(scope="module")

@@ -139,7 +139,6 @@ def _prepare_object(oi: int, entry: dict, arrays, cfg: dict, resamples: int) -> 
     return TrainObject(entry, object_clouds, part_clouds, grasps)
 
 
-VIEW_DENSE_POINTS = 300_000  # the surface sample a view is rendered from (as the partial split)
 VIEW_SEED = 13  # the views' own stream, apart from the eval split's (seed 11)
 
 
@@ -148,9 +147,9 @@ def prepare_views(oi: int, entry: dict, cfg: dict, views: int) -> list:
     and ``render`` on a dense sample of the same object: its category, proportions ``k`` and
     seed from ``index.json``), each resampled once as the runtime resamples and indexed."""
     from ..make_objects import make_object_k
-    from ..partial_view import random_view, render
+    from ..partial_view import DENSE_POINTS, random_view, render
 
-    dense, dmask, labels = make_object_k(entry["category"], entry["k"], entry["seed"], VIEW_DENSE_POINTS)
+    dense, dmask, labels = make_object_k(entry["category"], entry["k"], entry["seed"], DENSE_POINTS)
     rng = np.random.default_rng([VIEW_SEED, entry["seed"]])
     n, out = cfg["n_points"], []
     for v in range(views):
