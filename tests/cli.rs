@@ -355,6 +355,41 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
     assert_eq!(a, b);
 }
 
+/// The per-category rows split the split rows: for every split and selection their requests
+/// and their correct selections add up to the split's, one row per category the split holds.
+#[test]
+fn eval_reports_each_category_and_they_add_up_to_the_split() {
+    let dir = common::scratch_dir("eval-categories");
+    let json = dir.join("eval.json");
+    let args = ["--only=-00", "--seeds", "1", "--samples", "1", "--steps", "5"];
+    let o = eval_cmd(&[&args[..], &["--json", json.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(table.contains("| split | category | selection |"), "{table}");
+    let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let cats = rep["categories"].as_array().unwrap();
+    let mut names: Vec<&str> = cats.iter().map(|r| r["category"].as_str().unwrap()).collect();
+    names.dedup();
+    assert!(names.len() >= 3 && names.contains(&"bottle") && names.contains(&"mug"), "{names:?}");
+    for r in rep["rows"].as_array().unwrap() {
+        let (split, sel) = (r["split"].as_str().unwrap(), r["selection"].as_str().unwrap());
+        if split == "all" || sel == "ground truth" {
+            continue;
+        }
+        let mine: Vec<_> =
+            cats.iter().filter(|c| c["split"] == split && c["selection"] == sel).collect();
+        let n: u64 = mine.iter().map(|c| c["requests"].as_u64().unwrap()).sum();
+        let correct: f64 = mine
+            .iter()
+            .map(|c| c["part_accuracy"].as_f64().unwrap() * c["requests"].as_f64().unwrap())
+            .sum();
+        assert_eq!(n, r["requests"].as_u64().unwrap(), "{split} {sel}");
+        let want = r["part_accuracy"].as_f64().unwrap() * n as f64;
+        assert!((correct - want).abs() < 1e-6, "{split} {sel}: {correct} vs {want}");
+    }
+    assert!(cats.iter().all(|c| c["selection"] != "ground truth"));
+}
+
 #[test]
 fn eval_first_seed_runs_the_seeds_it_names() {
     let dir = common::scratch_dir("eval-first-seed");

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from partdex_ref.config import get_config
@@ -205,3 +206,42 @@ def test_a_run_keeps_its_schedule_and_the_export_writes_it(tmp_path):
     cli.export(tmp_path / "ckpt.pt", cli.parse_args(["--export", str(tmp_path / "m.safetensors")]))
     _, schedule, _, _ = read_model(tmp_path / "m.safetensors")
     assert schedule == {"T": 100, "beta_start": 1e-4, "beta_end": 0.2, "kind": "linear"}
+
+
+def test_a_run_continues_from_its_exported_piece(tmp_path):
+    """--init-from: a piece exported at the end of a sitting starts the next one with its weights
+    (f16), step, time, phases, schedule and loss log; the next batches are not the first ones."""
+    from partdex_ref.io import read_model
+    from partdex_tools.train import cli, run
+
+    cfg = get_config("tiny")
+    torch.manual_seed(0)
+    args = cli.parse_args(["--config", "tiny", "--beta-end", "0.2"])
+    state = run.new_state(PartDexTOG(cfg), args)
+    state.schedule["beta_end"] = 0.2
+    state.step, state.trained_s, state.phases = 1234, 600.5, [[0, "phase one"], [1000, "phase two"]]
+    run.save(state, tmp_path / "ckpt.pt", "tiny", "test data")
+    (tmp_path / "loss.csv").write_text("step,seconds,train_loss,heldout_loss\n1230,600.0,0.5,\n")
+    piece = tmp_path / "piece.safetensors"
+    cli.export(tmp_path / "ckpt.pt", cli.parse_args(["--export", str(piece)]))
+    assert cli.loss_log_of(piece).read_text().endswith("1230,600.0,0.5,\n")
+
+    fresh = run.new_state(PartDexTOG(cfg), cli.parse_args(["--config", "tiny"]))
+    run.init_from(fresh, piece, cfg, 0, lambda s: None)
+    assert (fresh.step, fresh.trained_s, fresh.phases) == (1234, 600.5, state.phases)
+    assert fresh.schedule == state.schedule
+    _, _, _, tensors = read_model(piece)
+    for m in (fresh.model, fresh.ema):
+        sd = m.state_dict()
+        for k, v in tensors.items():
+            assert torch.equal(sd[k].float(), torch.from_numpy(v)), k
+        # the f16 file is the EMA rounded, no more
+        for k, v in state.ema.state_dict().items():
+            if v.is_floating_point():
+                assert torch.allclose(sd[k], v, rtol=1e-3, atol=1e-4), k
+    assert fresh.gen.random() != np.random.default_rng(0).random()
+    cli.start_loss_log(tmp_path / "next.csv", piece)
+    assert (tmp_path / "next.csv").read_text() == cli.loss_log_of(piece).read_text()
+    other = dict(cfg, d_model=cfg["d_model"] * 2)
+    with pytest.raises(SystemExit, match="config"):
+        run.init_from(fresh, piece, other, 0, lambda s: None)

@@ -39,7 +39,11 @@ run names another end (``--beta-end``); the checkpoint keeps it and the export w
 model file's ``schedule`` (docs/FORMATS.md), which the engine and the reference read.
 
 Checkpoints (``{run}/ckpt.pt``, every ``--ckpt-minutes`` and at the end; not committed) hold the
-model, EMA, optimiser and RNG states: ``--resume`` continues a run where it stopped. The loss is
+model, EMA, optimiser and RNG states: ``--resume`` continues a run where it stopped. A run longer
+than one sitting goes in pieces: ``--export`` writes the f16 EMA with its step, training time and
+phases (and copies the loss log to ``FILE.loss.csv``); that file is what gets committed, and
+``--init-from FILE`` starts the next piece from it on any machine (weights into model and EMA,
+Adam's moments afresh, random streams reseeded from the step). The loss is
 logged to ``{run}/loss.csv`` (step, seconds, train loss, held-out loss), and ``--curve`` writes the
 training curve PNG. ``--export`` writes the f16 model file through ``tools/export.py``'s writer.
 """
@@ -48,6 +52,8 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,6 +102,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--init-from", type=Path, default=None,
+                    help="continue from an exported model file (weights, step, phases, schedule; "
+                         "fresh Adam moments); its loss log FILE.loss.csv, if any, starts the run's")
     ap.add_argument("--curve", type=Path, default=None, help="write the training curve PNG and exit")
     ap.add_argument("--export", type=Path, default=None, help="write the f16 model file from the EMA and exit")
     ap.add_argument("--model-id", default="partdex-compact-synth")
@@ -139,22 +148,37 @@ def phase_text(args, n_train: int) -> str:
             + f", EMA {args.ema}")
 
 
+def loss_log_of(model_file: Path) -> Path:
+    """The loss log committed beside an exported model file: ``FILE.loss.csv``."""
+    return model_file.with_name(model_file.name + ".loss.csv")
+
+
+def start_loss_log(path: Path, init_from: Path | None) -> None:
+    """A new run's loss log: the header, or (``--init-from``) the exported file's log so far."""
+    if init_from is not None and loss_log_of(init_from).exists():
+        shutil.copyfile(loss_log_of(init_from), path)
+    else:
+        path.write_text("step,seconds,train_loss,heldout_loss\n")
+
+
 def train(args, run_dir: Path, log) -> int:
     """A run, or a later phase of one (``--resume``): until ``--minutes`` or ``--max-steps``."""
     ckpt_path = run_dir / "ckpt.pt"
     cfg = get_config(args.config)
     d = load_data(args, cfg, log)
     state = run.new_state(run.new_model(cfg, d.objects, d.train, args.seed), args)
+    if args.init_from and args.resume:
+        raise SystemExit("--init-from starts a run from a model file; --resume continues a checkpoint")
     if args.resume and ckpt_path.exists():
         run.resume(state, torch.load(ckpt_path, weights_only=False), args, log)
-        if args.beta_end is not None and args.beta_end != state.schedule["beta_end"]:
-            raise SystemExit(f"--beta-end {args.beta_end}: the run trains with {state.schedule}")
-    else:
-        if args.beta_end is not None:  # a new run (also --resume with no checkpoint yet)
-            state.schedule["beta_end"] = args.beta_end
+    elif args.init_from:
+        run.init_from(state, args.init_from, cfg, args.seed, log)
+    elif args.beta_end is not None:  # a new run (also --resume with no checkpoint yet)
+        state.schedule["beta_end"] = args.beta_end
+    if args.beta_end is not None and args.beta_end != state.schedule["beta_end"]:
+        raise SystemExit(f"--beta-end {args.beta_end}: the run trains with {state.schedule}")
     if not args.resume:
-        with open(run_dir / "loss.csv", "w") as f:
-            f.write("step,seconds,train_loss,heldout_loss\n")
+        start_loss_log(run_dir / "loss.csv", args.init_from)
     if args.freeze_encoders:
         step.freeze_encoders(state.model, state.ema, d.objects, log)
     schedule = Schedule(**state.schedule)
@@ -185,7 +209,10 @@ def export(ckpt_path: Path, args) -> int:
                        schedule=ck.get("schedule"),
                        trained_on=ck["trained_on"], source_sha256=src, model_id=args.model_id,
                        extra={"config_name": ck["config"], "train_steps": str(ck["step"]),
+                              "trained_s": f"{ck['trained_s']:.1f}", "phases": json.dumps(ck["phases"]),
                               "normalizer": "per-dimension mean / std (>= 1e-2) of the training grasps"})
+    if (ckpt_path.parent / "loss.csv").exists():
+        shutil.copyfile(ckpt_path.parent / "loss.csv", loss_log_of(args.export))
     print(f"wrote {args.export}: model_id {args.model_id}, {len(rows)} tensors, step {ck['step']}")
     print(f"  trained_on {ck['trained_on']}")
     return 0

@@ -4,6 +4,7 @@ holds it, and the loop (see ``partdex_tools.train.cli`` for the recipe)."""
 from __future__ import annotations
 
 import copy
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +69,33 @@ def resume(state: RunState, ck: dict, args, log) -> None:
     log(f"resumed at step {state.step} ({state.trained_s / 60:.1f} min trained)")
     state.phases = ck.get("phases") or [[0, DEFAULT_PHASE]]
     state.schedule = ck.get("schedule") or dict(SCHEDULE)  # runs from before the field: the paper's
+
+
+def init_from(state: RunState, path: Path, config: dict, seed: int, log) -> None:
+    """Continue a run from its exported model file (``--init-from``, the piece committed at the end
+    of a session): model and EMA both take the file's weights (f16 rounded), and step, training
+    time, phases and schedule come from its metadata. Adam's moments start at zero and the random
+    streams are reseeded from (seed, step), so the continuation does not replay the first
+    batches. Refuses a file of another configuration."""
+    from partdex_ref.io import read_model
+
+    cfg, schedule, meta, tensors = read_model(path)
+    if cfg != config:
+        raise SystemExit(f"--init-from {path}: config {cfg} is not the run's {config}")
+    sd = {k: torch.from_numpy(v) for k, v in tensors.items()}
+    for m in (state.model, state.ema):
+        missing, unexpected = m.load_state_dict(sd, strict=False)
+        missing = [k for k in missing if not k.endswith("num_batches_tracked")]
+        if missing or unexpected:
+            raise SystemExit(f"--init-from {path}: tensors missing {missing[:3]}, unknown {unexpected[:3]}")
+    state.step = int(meta.get("train_steps", "0"))
+    state.trained_s = float(meta.get("trained_s", "0"))
+    state.phases = json.loads(meta["phases"]) if "phases" in meta else [[0, DEFAULT_PHASE]]
+    state.schedule = schedule
+    state.gen = np.random.default_rng([seed, state.step])
+    state.gen_t = torch.Generator().manual_seed(seed * 1_000_003 + state.step)
+    log(f"initialised from {path} at step {state.step} ({state.trained_s / 60:.1f} min trained); "
+        "Adam's moments start afresh")
 
 
 def trained_on(data_note: str, step: int, phases) -> str:

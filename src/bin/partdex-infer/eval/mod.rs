@@ -147,6 +147,9 @@ pub struct Cell {
 pub struct Row {
     /// "held-out object", "held-out category" or "all".
     pub split: String,
+    /// The category of a per-category row ([`Report::categories`]); none in the split rows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub category: Option<String>,
     /// "consistency" (the engine's selection) or "random part".
     pub selection: String,
     /// Requests.
@@ -208,6 +211,10 @@ pub struct Report {
     /// Whether the task's part was in each request, and whether the engine said so (docs/
     /// ENGINE.md, "Task part"), per split and overall.
     pub task_part: Vec<Visibility>,
+    /// The rows of each category (its split in `split`, the category in `category`), for the
+    /// engine's selections and the ablations (not the ground truth), categories in name order
+    /// within each split.
+    pub categories: Vec<Row>,
 }
 
 /// The task-part check of one split: requests whose task part has at least
@@ -287,6 +294,7 @@ pub fn run(
         hand: &hand_arc,
         pose: Pose::new(&hand_arc),
         cells: BTreeMap::new(),
+        by_category: BTreeMap::new(),
         seen: BTreeMap::new(),
         resp,
         sims: (0, 0.0),
@@ -308,6 +316,18 @@ pub fn run(
             }
         }
     }
+    let mut categories = Vec::new();
+    for split in ["held-out object", "held-out category"] {
+        for ((key, mode), c) in &ev.by_category {
+            if let Some(cat) = key.strip_prefix(split).and_then(|k| k.strip_prefix('/')) {
+                categories.push(Row { category: Some(cat.to_string()), ..row(split, mode, c) });
+            }
+        }
+    }
+    categories.sort_by_key(|r| {
+        let mode = MODES.iter().position(|m| *m == r.selection);
+        (r.split != "held-out object", r.category.clone(), mode)
+    });
     let task_part = ["held-out object", "held-out category", "all"]
         .iter()
         .filter_map(|s| ev.seen.get(*s).map(|v| Visibility { split: s.to_string(), ..v.clone() }))
@@ -325,6 +345,7 @@ pub fn run(
         steps: ev.steps,
         rows,
         task_part,
+        categories,
     })
 }
 
@@ -336,6 +357,8 @@ struct Evaluation<'a> {
     hand: &'a HandLbs,
     pose: Pose,
     cells: Cells,
+    /// The same sums per `{split}/{category}` (the engine's answers and the ablations).
+    by_category: Cells,
     /// The task-part check per split.
     seen: BTreeMap<String, Visibility>,
     resp: Response,
@@ -501,6 +524,8 @@ impl Evaluation<'_> {
                 ok[mode] += m.strict as usize;
                 picked[mode].push(grasp);
                 record(&mut self.cells, &obj.split, MODES[mode], &m);
+                let key = format!("{}/{}", obj.split, obj.category);
+                add(self.by_category.entry((key, MODES[mode])).or_default(), &m);
                 for s in [obj.split.as_str(), "all"] {
                     if let Some(c) = self.cells.get_mut(&(s.to_string(), MODES[mode])) {
                         c.refine_us += refine_us as f64;
@@ -793,6 +818,7 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
     let m = |a: f64, n: usize| if n == 0 { f64::NAN } else { a / n as f64 };
     Row {
         split: split.to_string(),
+        category: None,
         selection: mode.to_string(),
         requests: c.n,
         part_accuracy: r(c.part_strict),
@@ -855,6 +881,7 @@ pub fn markdown(r: &Report) -> String {
             w.request_ms
         );
     }
+    category_table(&mut s, &r.categories);
     if r.task_part.iter().any(|v| v.hidden + v.refused > 0) {
         let _ = writeln!(
             s,
@@ -877,6 +904,34 @@ pub fn markdown(r: &Report) -> String {
         }
     }
     s
+}
+
+/// The per-category rows (split, category, selection; part accuracy, contact, penetration).
+fn category_table(s: &mut String, rows: &[Row]) {
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "\nPer category:\n");
+    let _ = writeln!(
+        s,
+        "| split | category | selection | requests | part acc. | part acc. (incl. sub-parts) | on-part contact | contact ratio | pen. depth (mm) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for w in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.2} |",
+            w.split,
+            w.category.as_deref().unwrap_or("—"),
+            w.selection,
+            w.requests,
+            100.0 * w.part_accuracy,
+            100.0 * w.part_accuracy_within,
+            100.0 * w.on_part_contact,
+            100.0 * w.contact_ratio,
+            w.penetration_depth_mm
+        );
+    }
 }
 
 /// Quality against sampler steps: for each report (one sampler setting), the engine's rows —
