@@ -245,3 +245,26 @@ def test_a_run_continues_from_its_exported_piece(tmp_path):
     other = dict(cfg, d_model=cfg["d_model"] * 2)
     with pytest.raises(SystemExit, match="config"):
         run.init_from(fresh, piece, other, 0, lambda s: None)
+
+
+def test_a_warm_start_takes_the_weights_but_keeps_its_normaliser_and_schedule(tmp_path):
+    from partdex_tools.train import cli, run
+
+    cfg = get_config("tiny")
+    torch.manual_seed(0)
+    donor = run.new_state(PartDexTOG(cfg), cli.parse_args(["--config", "tiny"]))
+    donor.step, donor.phases = 500, [[0, "old data"]]
+    run.save(donor, tmp_path / "ckpt.pt", "tiny", "old data")
+    cli.export(tmp_path / "ckpt.pt", cli.parse_args(["--export", str(tmp_path / "old.safetensors")]))
+    torch.manual_seed(1)
+    fresh = run.new_state(PartDexTOG(cfg), cli.parse_args(["--config", "tiny"]))
+    fresh.model.normalizer.offset.fill_(0.25)
+    fresh.ema.normalizer.offset.fill_(0.25)
+    fresh.schedule["beta_end"] = 0.2
+    run.warm_start(fresh, tmp_path / "old.safetensors", cfg, lambda s: None)
+    assert fresh.step == 0 and fresh.schedule["beta_end"] == 0.2 and "old.safetensors" in fresh.phases[0][1]
+    for m in (fresh.model, fresh.ema):
+        assert torch.all(m.normalizer.offset == 0.25)
+        w, d = m.state_dict(), donor.ema.state_dict()
+        moved = [k for k in d if d[k].is_floating_point() and not k.startswith("normalizer.")]
+        assert moved and all(torch.allclose(w[k], d[k], rtol=1e-3, atol=1e-4) for k in moved)

@@ -105,6 +105,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--init-from", type=Path, default=None,
                     help="continue from an exported model file (weights, step, phases, schedule; "
                          "fresh Adam moments); its loss log FILE.loss.csv, if any, starts the run's")
+    ap.add_argument("--warm-start", type=Path, default=None,
+                    help="a new run whose weights start as this model file's (all but the normaliser)")
     ap.add_argument("--curve", type=Path, default=None, help="write the training curve PNG and exit")
     ap.add_argument("--export", type=Path, default=None, help="write the f16 model file from the EMA and exit")
     ap.add_argument("--model-id", default="partdex-compact-synth")
@@ -167,14 +169,18 @@ def train(args, run_dir: Path, log) -> int:
     cfg = get_config(args.config)
     d = load_data(args, cfg, log)
     state = run.new_state(run.new_model(cfg, d.objects, d.train, args.seed), args)
-    if args.init_from and args.resume:
-        raise SystemExit("--init-from starts a run from a model file; --resume continues a checkpoint")
+    if sum(map(bool, (args.init_from, args.warm_start, args.resume))) > 1:
+        raise SystemExit("--resume (a checkpoint), --init-from (a run's exported piece) and "
+                         "--warm-start (a new run from another model's weights) exclude each other")
     if args.resume and ckpt_path.exists():
         run.resume(state, torch.load(ckpt_path, weights_only=False), args, log)
     elif args.init_from:
         run.init_from(state, args.init_from, cfg, args.seed, log)
-    elif args.beta_end is not None:  # a new run (also --resume with no checkpoint yet)
-        state.schedule["beta_end"] = args.beta_end
+    else:  # a new run (also --resume with no checkpoint yet)
+        if args.warm_start:
+            run.warm_start(state, args.warm_start, cfg, log)
+        if args.beta_end is not None:
+            state.schedule["beta_end"] = args.beta_end
     if args.beta_end is not None and args.beta_end != state.schedule["beta_end"]:
         raise SystemExit(f"--beta-end {args.beta_end}: the run trains with {state.schedule}")
     if not args.resume:

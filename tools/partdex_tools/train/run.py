@@ -71,23 +71,33 @@ def resume(state: RunState, ck: dict, args, log) -> None:
     state.schedule = ck.get("schedule") or dict(SCHEDULE)  # runs from before the field: the paper's
 
 
-def init_from(state: RunState, path: Path, config: dict, seed: int, log) -> None:
-    """Continue a run from its exported model file (``--init-from``, the piece committed at the end
-    of a session): model and EMA both take the file's weights (f16 rounded), and step, training
-    time, phases and schedule come from its metadata. Adam's moments start at zero and the random
-    streams are reseeded from (seed, step), so the continuation does not replay the first
-    batches. Refuses a file of another configuration."""
+def _load_file(state: RunState, path: Path, config: dict, keep_normalizer: bool) -> dict:
+    """Model and EMA take the weights of the model file at ``path`` (f16 rounded); with
+    ``keep_normalizer`` the run's own normaliser stays. Returns (schedule, metadata); refuses a
+    file of another configuration or with missing or unknown tensors."""
     from partdex_ref.io import read_model
 
     cfg, schedule, meta, tensors = read_model(path)
     if cfg != config:
-        raise SystemExit(f"--init-from {path}: config {cfg} is not the run's {config}")
-    sd = {k: torch.from_numpy(v) for k, v in tensors.items()}
+        raise SystemExit(f"{path}: config {cfg} is not the run's {config}")
+    sd = {k: torch.from_numpy(v) for k, v in tensors.items()
+          if not (keep_normalizer and k.startswith("normalizer."))}
     for m in (state.model, state.ema):
         missing, unexpected = m.load_state_dict(sd, strict=False)
-        missing = [k for k in missing if not k.endswith("num_batches_tracked")]
+        missing = [k for k in missing if not k.endswith("num_batches_tracked")
+                   and not (keep_normalizer and k.startswith("normalizer."))]
         if missing or unexpected:
-            raise SystemExit(f"--init-from {path}: tensors missing {missing[:3]}, unknown {unexpected[:3]}")
+            raise SystemExit(f"{path}: tensors missing {missing[:3]}, unknown {unexpected[:3]}")
+    return schedule, meta
+
+
+def init_from(state: RunState, path: Path, config: dict, seed: int, log) -> None:
+    """Continue a run from its exported model file (``--init-from``, the piece committed at the end
+    of a sitting): model and EMA both take the file's weights (f16 rounded), and step, training
+    time, phases and schedule come from its metadata. Adam's moments start at zero and the random
+    streams are reseeded from (seed, step), so the continuation does not replay the first
+    batches. Refuses a file of another configuration."""
+    schedule, meta = _load_file(state, path, config, keep_normalizer=False)
     state.step = int(meta.get("train_steps", "0"))
     state.trained_s = float(meta.get("trained_s", "0"))
     state.phases = json.loads(meta["phases"]) if "phases" in meta else [[0, DEFAULT_PHASE]]
@@ -96,6 +106,15 @@ def init_from(state: RunState, path: Path, config: dict, seed: int, log) -> None
     state.gen_t = torch.Generator().manual_seed(seed * 1_000_003 + state.step)
     log(f"initialised from {path} at step {state.step} ({state.trained_s / 60:.1f} min trained); "
         "Adam's moments start afresh")
+
+
+def warm_start(state: RunState, path: Path, config: dict, log) -> None:
+    """A new run whose weights start as another model file's (``--warm-start``): every tensor but
+    the normaliser, which stays this run's data's; step 0, the run's own schedule, and a first
+    phase that names the file."""
+    _, meta = _load_file(state, path, config, keep_normalizer=True)
+    state.phases = [[0, f"weights of {meta.get('model_id', path.stem)} ({path.name}), this data's normaliser"]]
+    log(f"warm start from {path} ({meta.get('model_id')}, {meta.get('train_steps', '?')} steps)")
 
 
 def trained_on(data_note: str, step: int, phases) -> str:
