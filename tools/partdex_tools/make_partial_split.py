@@ -12,6 +12,10 @@ object does not depend on how it was seen); each view's metadata names its compl
 
   tools/.venv/bin/python tools/make_partial_split.py [--eval weights/eval] [--out weights/eval-partial]
                                                      [--views 3] [--seed 11] [--only NAME]
+  tools/.venv/bin/python tools/make_partial_split.py --eval weights/eval-wide --out weights/eval-partial-wide
+
+The test split may be either world's (``make_dataset.py --world six|wide``, default counts): the
+tool finds which from the objects it lists.
 """
 
 from __future__ import annotations
@@ -36,6 +40,17 @@ from .paths import ROOT
 MIN_PART_POINTS = 64  # the engine's default: a task part with fewer points is "not visible"
 
 
+def _test_specs(seed: int, names: set):
+    """The test specs (make_dataset's default counts) of the world whose test split has exactly
+    the objects ``names``: the six categories' (``weights/eval``) or the wide world's
+    (``weights/eval-wide``); None for neither."""
+    for world in ("six", "wide"):
+        _, test = split_specs(seed, world=world)
+        if {name for name, *_ in test} == names:
+            return test
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--eval", type=Path, default=ROOT / "weights" / "eval")
@@ -45,18 +60,19 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="only objects whose name contains this")
     args = ap.parse_args(argv)
     if args.out is None:
-        if args.only:
-            raise SystemExit("--only writes a partial split: name its folder with --out")
+        if args.only or args.eval.resolve() != (ROOT / "weights" / "eval").resolve():
+            raise SystemExit("--out: name the partial split's folder (the default is weights/eval's, "
+                             "weights/eval-partial, and only for the whole of it)")
         args.out = ROOT / "weights" / "eval-partial"
     gt_path = args.eval / "ground-truth.safetensors"
     with safe_open(str(gt_path), framework="pt") as f:
         meta = f.metadata()
         gt = {k: f.get_tensor(k) for k in f.keys()}
     objs = {o["name"]: o for o in json.loads(meta["objects"])}
-    _, test = split_specs(int(meta["seed"]))  # the default world and counts (make_dataset's)
-    if {name for name, *_ in test} != set(objs):
-        raise SystemExit(f"{gt_path}: its objects are not the default world's test split; "
-                         "this tool replays make_dataset.py's defaults only")
+    test = _test_specs(int(meta["seed"]), set(objs))
+    if test is None:
+        raise SystemExit(f"{gt_path}: its objects are not the test split of either world at "
+                         "make_dataset.py's default counts; this tool replays those only")
     args.out.mkdir(parents=True, exist_ok=True)
     out_gt, out_objs = {}, []
     rel = Path(os.path.relpath(args.eval.resolve(), args.out.resolve()))

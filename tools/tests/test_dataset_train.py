@@ -1,5 +1,6 @@
 """Synthetic grasp generator and the training loop's shortcuts."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -268,3 +269,21 @@ def test_a_warm_start_takes_the_weights_but_keeps_its_normaliser_and_schedule(tm
         w, d = m.state_dict(), donor.ema.state_dict()
         moved = [k for k in d if d[k].is_floating_point() and not k.startswith("normalizer.")]
         assert moved and all(torch.allclose(w[k], d[k], rtol=1e-3, atol=1e-4) for k in moved)
+
+
+def test_preparation_in_parallel_gives_the_serial_bits(tmp_path):
+    cfg = dict(get_config("tiny"))
+    _tiny_dataset(tmp_path)
+    entry = {"category": "mug", "k": [1.0, 1.1, 0.9], "seed": 77}
+    jobs = [(0, entry, cfg, 2), (1, dict(entry, seed=78), cfg, 2)]
+    serial = list(map(data._views_job, jobs))
+    parallel = list(data._in_parallel(data._views_job, jobs))
+    assert len(parallel) == 2
+    for a, b in zip(serial, parallel):
+        for (oa, pa), (ob, pb) in zip(a, b):
+            assert torch.equal(oa[0], ob[0]) and pa.keys() == pb.keys()
+            assert all(torch.equal(x[0], y[0]) for x, y in zip(oa[1], ob[1]))
+    obj_jobs = [(tmp_path, 0, json.loads((tmp_path / "index.json").read_text())[0], cfg, 2)] * 2
+    one, two = data._in_parallel(data._object_job, obj_jobs)
+    assert all(torch.equal(x.xyz, y.xyz) for x, y in zip(one.object_clouds, two.object_clouds))
+    assert torch.equal(one.object_clouds[0].xyz, data._object_job(obj_jobs[0]).object_clouds[0].xyz)

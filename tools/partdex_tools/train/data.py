@@ -4,6 +4,8 @@ ground-truth filter and the batches (see ``partdex_tools.train.cli`` for the rec
 from __future__ import annotations
 
 import json
+import os
+import pickle
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -212,13 +214,11 @@ def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log, views: in
             cached = torch.load(cache, weights_only=False)
         else:
             cached, t0 = {}, time.time()
-            for oi, o in enumerate(objects):
-                if o.split == "train":
-                    vs = prepare_views(oi, o.entry, cfg, views)
-                    cached[o.name] = [(_cloud_to_cache(v.object_cloud),
-                                       {k: _cloud_to_cache(c) for k, c in v.part_clouds.items()}) for v in vs]
-                if oi % 20 == 0:
-                    log(f"rendered views of {oi + 1}/{len(objects)} objects ({time.time() - t0:.0f} s)")
+            jobs = [(oi, o.entry, cfg, views) for oi, o in enumerate(objects) if o.split == "train"]
+            for done, ((oi, *_), vs) in enumerate(zip(jobs, _in_parallel(_views_job, jobs))):
+                cached[objects[oi].name] = vs
+                if done % 20 == 0:
+                    log(f"rendered views of {done + 1}/{len(jobs)} training objects ({time.time() - t0:.0f} s)")
             torch.save(cached, cache)
         for o in objects:
             if o.name in cached:
@@ -227,16 +227,50 @@ def prepare(data: Path, cfg_name: str, cfg: dict, resamples: int, log, views: in
     return objects
 
 
+def _views_job(job):
+    """``prepare_views`` of one object, in the cache's plain form."""
+    return [(_cloud_to_cache(v.object_cloud), {k: _cloud_to_cache(c) for k, c in v.part_clouds.items()})
+            for v in prepare_views(*job)]
+
+
+def _init_worker():
+    torch.set_num_threads(1)
+
+
+def _pickled(fn, job) -> bytes:
+    return pickle.dumps(fn(job))  # plain pickle: tensors travel as bytes, not shared-memory handles
+
+
+def _in_parallel(fn, jobs):
+    """``fn`` over ``jobs`` in order, in one forked process per core: each job is a pure function
+    of its arguments (seeded per object), so the results do not depend on the worker count."""
+    import functools
+    import multiprocessing as mp
+
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers <= 1:
+        yield from map(fn, jobs)
+        return
+    with mp.get_context("fork").Pool(workers, initializer=_init_worker) as pool:
+        for out in pool.imap(functools.partial(_pickled, fn), jobs):
+            yield pickle.loads(out)
+
+
+def _object_job(job):
+    data, oi, entry, cfg, resamples = job
+    return _prepare_object(oi, entry, np.load(data / "dataset.npz"), cfg, resamples)
+
+
 def _prepare_complete(data: Path, cfg_name: str, cfg: dict, resamples: int, log) -> list:
     cache = data / f"prep-{cfg_name}-r{resamples}.pt"
     if cache.exists():
         return _from_cache(torch.load(cache, weights_only=False))
     index = json.loads((data / "index.json").read_text())
-    arrays = np.load(data / "dataset.npz")
     objects = []
     t0 = time.time()
-    for oi, entry in enumerate(index):
-        objects.append(_prepare_object(oi, entry, arrays, cfg, resamples))
+    jobs = [(data, oi, entry, cfg, resamples) for oi, entry in enumerate(index)]
+    for oi, o in enumerate(_in_parallel(_object_job, jobs)):
+        objects.append(o)
         if oi % 20 == 0:
             log(f"prepared {oi + 1}/{len(index)} objects ({time.time() - t0:.0f} s)")
     torch.save(_to_cache(objects), cache)
