@@ -368,8 +368,8 @@ fn eval_reports_each_category_and_they_add_up_to_the_split() {
     assert!(table.contains("| split | category | selection |"), "{table}");
     let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let cats = rep["categories"].as_array().unwrap();
-    let mut names: Vec<&str> = cats.iter().map(|r| r["category"].as_str().unwrap()).collect();
-    names.dedup();
+    let names: std::collections::BTreeSet<&str> =
+        cats.iter().map(|r| r["category"].as_str().unwrap()).collect();
     assert!(names.len() >= 3 && names.contains(&"bottle") && names.contains(&"mug"), "{names:?}");
     for r in rep["rows"].as_array().unwrap() {
         let (split, sel) = (r["split"].as_str().unwrap(), r["selection"].as_str().unwrap());
@@ -388,6 +388,15 @@ fn eval_reports_each_category_and_they_add_up_to_the_split() {
         assert!((correct - want).abs() < 1e-6, "{split} {sel}: {correct} vs {want}");
     }
     assert!(cats.iter().all(|c| c["selection"] != "ground truth"));
+    assert!(rep["rows"].as_array().unwrap().iter().all(|r| r.get("category").is_none()));
+    // held-out objects first, then the held-out category; names in order within each
+    let order: Vec<(bool, &str)> = cats
+        .iter()
+        .map(|c| (c["split"] != "held-out object", c["category"].as_str().unwrap()))
+        .collect();
+    assert!(order.windows(2).all(|w| w[0] <= w[1]), "{order:?}");
+    let mug = cats.iter().find(|c| c["category"] == "mug" && c["selection"] == "consistency");
+    assert!(mug.unwrap()["request_ms"].as_f64().unwrap() > 0.0);
 }
 
 #[test]

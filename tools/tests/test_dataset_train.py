@@ -246,6 +246,24 @@ def test_a_run_continues_from_its_exported_piece(tmp_path):
     other = dict(cfg, d_model=cfg["d_model"] * 2)
     with pytest.raises(SystemExit, match="config"):
         run.init_from(fresh, piece, other, 0, lambda s: None)
+    # a file without its run's history (the first shipped model) is refused: --warm-start takes it
+    cli.export(tmp_path / "ckpt.pt", cli.parse_args(["--export", str(tmp_path / "plain.safetensors")]))
+    from partdex_ref.io import read_model as rm, write_model
+
+    c, sch, meta, t = rm(tmp_path / "plain.safetensors")
+    write_model(tmp_path / "old.safetensors", c, t, dtype="f16", text_encoder=meta["text_encoder"],
+                trained_on=meta["trained_on"], source_sha256=meta["source_sha256"], model_id="old",
+                extra={"train_steps": "1234"})
+    with pytest.raises(SystemExit, match="trained_s, phases.*--warm-start"):
+        run.init_from(fresh, tmp_path / "old.safetensors", cfg, 0, lambda s: None)
+    # the exported log stops at the exported step
+    (tmp_path / "loss.csv").write_text("step,seconds,train_loss,heldout_loss\n1230,600.0,0.5,\n1240,601.0,0.4,\n")
+    cli.copy_loss_log(tmp_path / "loss.csv", tmp_path / "cut.csv", 1234)
+    assert (tmp_path / "cut.csv").read_text().splitlines()[-1] == "1230,600.0,0.5,"
+    with pytest.raises(SystemExit):
+        cli.parse_args(["--init-from", str(piece), "--warm-start", str(piece)])
+    with pytest.raises(SystemExit):
+        cli.parse_args(["--init-from", str(tmp_path / "missing.safetensors")])
 
 
 def test_a_warm_start_takes_the_weights_but_keeps_its_normaliser_and_schedule(tmp_path):
@@ -261,14 +279,24 @@ def test_a_warm_start_takes_the_weights_but_keeps_its_normaliser_and_schedule(tm
     fresh = run.new_state(PartDexTOG(cfg), cli.parse_args(["--config", "tiny"]))
     fresh.model.normalizer.offset.fill_(0.25)
     fresh.ema.normalizer.offset.fill_(0.25)
-    fresh.schedule["beta_end"] = 0.2
     run.warm_start(fresh, tmp_path / "old.safetensors", cfg, lambda s: None)
-    assert fresh.step == 0 and fresh.schedule["beta_end"] == 0.2 and "old.safetensors" in fresh.phases[0][1]
+    assert fresh.step == 0 and "old.safetensors" in fresh.phases[0][1] and "β_end 0.01" in fresh.phases[0][1]
     for m in (fresh.model, fresh.ema):
         assert torch.all(m.normalizer.offset == 0.25)
         w, d = m.state_dict(), donor.ema.state_dict()
         moved = [k for k in d if d[k].is_floating_point() and not k.startswith("normalizer.")]
         assert moved and all(torch.allclose(w[k], d[k], rtol=1e-3, atol=1e-4) for k in moved)
+
+
+def _same(a, b) -> bool:
+    """Deep equality of the cache's plain form: tensors bit for bit (dtype and shape too)."""
+    if isinstance(a, torch.Tensor):
+        return isinstance(b, torch.Tensor) and a.dtype == b.dtype and torch.equal(a, b)
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b
 
 
 def test_preparation_in_parallel_gives_the_serial_bits(tmp_path):
@@ -277,13 +305,11 @@ def test_preparation_in_parallel_gives_the_serial_bits(tmp_path):
     entry = {"category": "mug", "k": [1.0, 1.1, 0.9], "seed": 77}
     jobs = [(0, entry, cfg, 2), (1, dict(entry, seed=78), cfg, 2)]
     serial = list(map(data._views_job, jobs))
-    parallel = list(data._in_parallel(data._views_job, jobs))
-    assert len(parallel) == 2
-    for a, b in zip(serial, parallel):
-        for (oa, pa), (ob, pb) in zip(a, b):
-            assert torch.equal(oa[0], ob[0]) and pa.keys() == pb.keys()
-            assert all(torch.equal(x[0], y[0]) for x, y in zip(oa[1], ob[1]))
-    obj_jobs = [(tmp_path, 0, json.loads((tmp_path / "index.json").read_text())[0], cfg, 2)] * 2
-    one, two = data._in_parallel(data._object_job, obj_jobs)
-    assert all(torch.equal(x.xyz, y.xyz) for x, y in zip(one.object_clouds, two.object_clouds))
-    assert torch.equal(one.object_clouds[0].xyz, data._object_job(obj_jobs[0]).object_clouds[0].xyz)
+    parallel = list(data._in_parallel(data._views_job, jobs, workers=2))
+    assert len(parallel) == 2 and _same(serial, parallel)
+    obj = json.loads((tmp_path / "index.json").read_text())[0]
+    obj_jobs = [(tmp_path, 0, obj, cfg, 2), (tmp_path, 1, obj, cfg, 2)]
+    serial = data._to_cache(list(map(data._object_job, obj_jobs)))
+    parallel = data._to_cache(list(data._in_parallel(data._object_job, obj_jobs, workers=2)))
+    assert _same(serial, parallel)
+    assert not _same(serial[0]["clouds"], serial[1]["clouds"])  # the two draws differ

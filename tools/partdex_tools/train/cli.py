@@ -43,7 +43,10 @@ model, EMA, optimiser and RNG states: ``--resume`` continues a run where it stop
 than one sitting goes in pieces: ``--export`` writes the f16 EMA with its step, training time and
 phases (and copies the loss log to ``FILE.loss.csv``); that file is what gets committed, and
 ``--init-from FILE`` starts the next piece from it on any machine (weights into model and EMA,
-Adam's moments afresh, random streams reseeded from the step). The loss is
+Adam's moments afresh, random streams reseeded from the step). ``--minutes`` and ``--max-steps``
+count the whole run, all pieces: the next piece of a run exported at 120 min needs
+``--minutes`` above 120. ``--warm-start FILE`` instead starts a *new* run (step 0, its own
+schedule and normaliser) from another model's weights. The loss is
 logged to ``{run}/loss.csv`` (step, seconds, train loss, held-out loss), and ``--curve`` writes the
 training curve PNG. ``--export`` writes the f16 model file through ``tools/export.py``'s writer.
 """
@@ -104,13 +107,22 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--init-from", type=Path, default=None,
                     help="continue from an exported model file (weights, step, phases, schedule; "
-                         "fresh Adam moments); its loss log FILE.loss.csv, if any, starts the run's")
+                         "fresh Adam moments); its loss log FILE.loss.csv, if any, starts the run's; "
+                         "with --resume: the run folder's checkpoint if it has one, else FILE")
     ap.add_argument("--warm-start", type=Path, default=None,
-                    help="a new run whose weights start as this model file's (all but the normaliser)")
+                    help="a new run whose weights start as this model file's (all but the normaliser); "
+                         "with --resume: the checkpoint if there is one")
     ap.add_argument("--curve", type=Path, default=None, help="write the training curve PNG and exit")
     ap.add_argument("--export", type=Path, default=None, help="write the f16 model file from the EMA and exit")
     ap.add_argument("--model-id", default="partdex-compact-synth")
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.init_from and args.warm_start:
+        ap.error("--init-from (continue a run from its exported piece) and --warm-start (a new run "
+                 "from another model's weights) exclude each other")
+    for flag, path in (("--init-from", args.init_from), ("--warm-start", args.warm_start)):
+        if path is not None and not path.is_file():
+            ap.error(f"{flag} {path}: no such file")
+    return args
 
 
 @dataclass
@@ -163,16 +175,24 @@ def start_loss_log(path: Path, init_from: Path | None) -> None:
         path.write_text("step,seconds,train_loss,heldout_loss\n")
 
 
+def copy_loss_log(src: Path, dst: Path, last_step: int) -> None:
+    """The run's loss log up to the exported step (a periodic checkpoint may be older than the
+    log) beside the exported file; no log, no file (a stale one is removed)."""
+    if not src.exists():
+        dst.unlink(missing_ok=True)
+        return
+    lines = src.read_text().splitlines(keepends=True)
+    dst.write_text("".join(lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= last_step]))
+
+
 def train(args, run_dir: Path, log) -> int:
     """A run, or a later phase of one (``--resume``): until ``--minutes`` or ``--max-steps``."""
     ckpt_path = run_dir / "ckpt.pt"
     cfg = get_config(args.config)
     d = load_data(args, cfg, log)
     state = run.new_state(run.new_model(cfg, d.objects, d.train, args.seed), args)
-    if sum(map(bool, (args.init_from, args.warm_start, args.resume))) > 1:
-        raise SystemExit("--resume (a checkpoint), --init-from (a run's exported piece) and "
-                         "--warm-start (a new run from another model's weights) exclude each other")
-    if args.resume and ckpt_path.exists():
+    resumed = args.resume and ckpt_path.exists()
+    if resumed:
         run.resume(state, torch.load(ckpt_path, weights_only=False), args, log)
     elif args.init_from:
         run.init_from(state, args.init_from, cfg, args.seed, log)
@@ -183,7 +203,7 @@ def train(args, run_dir: Path, log) -> int:
             state.schedule["beta_end"] = args.beta_end
     if args.beta_end is not None and args.beta_end != state.schedule["beta_end"]:
         raise SystemExit(f"--beta-end {args.beta_end}: the run trains with {state.schedule}")
-    if not args.resume:
+    if not resumed:
         start_loss_log(run_dir / "loss.csv", args.init_from)
     if args.freeze_encoders:
         step.freeze_encoders(state.model, state.ema, d.objects, log)
@@ -215,10 +235,10 @@ def export(ckpt_path: Path, args) -> int:
                        schedule=ck.get("schedule"),
                        trained_on=ck["trained_on"], source_sha256=src, model_id=args.model_id,
                        extra={"config_name": ck["config"], "train_steps": str(ck["step"]),
-                              "trained_s": f"{ck['trained_s']:.1f}", "phases": json.dumps(ck["phases"]),
+                              "trained_s": f"{ck['trained_s']:.1f}",
+                              "phases": json.dumps(ck.get("phases") or [[0, run.DEFAULT_PHASE]]),
                               "normalizer": "per-dimension mean / std (>= 1e-2) of the training grasps"})
-    if (ckpt_path.parent / "loss.csv").exists():
-        shutil.copyfile(ckpt_path.parent / "loss.csv", loss_log_of(args.export))
+    copy_loss_log(ckpt_path.parent / "loss.csv", loss_log_of(args.export), ck["step"])
     print(f"wrote {args.export}: model_id {args.model_id}, {len(rows)} tensors, step {ck['step']}")
     print(f"  trained_on {ck['trained_on']}")
     return 0

@@ -234,20 +234,23 @@ def _views_job(job):
 
 
 def _init_worker():
+    """A preparation worker: one torch thread (the workers already use every core)."""
     torch.set_num_threads(1)
 
 
 def _pickled(fn, job) -> bytes:
-    return pickle.dumps(fn(job))  # plain pickle: tensors travel as bytes, not shared-memory handles
+    """``fn(job)`` pickled plainly, so its tensors travel as bytes, not as shared-memory handles."""
+    return pickle.dumps(fn(job))
 
 
-def _in_parallel(fn, jobs):
-    """``fn`` over ``jobs`` in order, in one forked process per core: each job is a pure function
-    of its arguments (seeded per object), so the results do not depend on the worker count."""
+def _in_parallel(fn, jobs, workers: int | None = None):
+    """``fn`` over ``jobs`` in order, in ``workers`` forked processes (default: one per core this
+    process may run on): each job is a pure function of its arguments (seeded per object), so
+    the results do not depend on the worker count."""
     import functools
     import multiprocessing as mp
 
-    workers = min(len(jobs), os.cpu_count() or 1)
+    workers = min(len(jobs), workers or len(os.sched_getaffinity(0)))
     if workers <= 1:
         yield from map(fn, jobs)
         return
@@ -257,6 +260,7 @@ def _in_parallel(fn, jobs):
 
 
 def _object_job(job):
+    """``_prepare_object`` of one object of the dataset folder ``job[0]``."""
     data, oi, entry, cfg, resamples = job
     return _prepare_object(oi, entry, np.load(data / "dataset.npz"), cfg, resamples)
 

@@ -71,13 +71,17 @@ def resume(state: RunState, ck: dict, args, log) -> None:
     state.schedule = ck.get("schedule") or dict(SCHEDULE)  # runs from before the field: the paper's
 
 
-def _load_file(state: RunState, path: Path, config: dict, keep_normalizer: bool) -> dict:
+def _load_file(state: RunState, path: Path, config: dict, keep_normalizer: bool) -> tuple[dict, dict]:
     """Model and EMA take the weights of the model file at ``path`` (f16 rounded); with
-    ``keep_normalizer`` the run's own normaliser stays. Returns (schedule, metadata); refuses a
-    file of another configuration or with missing or unknown tensors."""
+    ``keep_normalizer`` the run's own normaliser stays. Returns (schedule, metadata); refuses
+    (``SystemExit`` naming the file) an unreadable file, one of another configuration or one
+    with missing or unknown tensors."""
     from partdex_ref.io import read_model
 
-    cfg, schedule, meta, tensors = read_model(path)
+    try:
+        cfg, schedule, meta, tensors = read_model(path)
+    except (OSError, ValueError, KeyError) as e:
+        raise SystemExit(f"{path}: not a readable model file ({e})") from e
     if cfg != config:
         raise SystemExit(f"{path}: config {cfg} is not the run's {config}")
     sd = {k: torch.from_numpy(v) for k, v in tensors.items()
@@ -96,11 +100,16 @@ def init_from(state: RunState, path: Path, config: dict, seed: int, log) -> None
     of a sitting): model and EMA both take the file's weights (f16 rounded), and step, training
     time, phases and schedule come from its metadata. Adam's moments start at zero and the random
     streams are reseeded from (seed, step), so the continuation does not replay the first
-    batches. Refuses a file of another configuration."""
+    batches. Refuses a file of another configuration, and one exported without its run's history
+    (``train_steps``, ``trained_s``, ``phases``: files from before the field, such as the first
+    shipped model; ``--warm-start`` takes those)."""
     schedule, meta = _load_file(state, path, config, keep_normalizer=False)
-    state.step = int(meta.get("train_steps", "0"))
-    state.trained_s = float(meta.get("trained_s", "0"))
-    state.phases = json.loads(meta["phases"]) if "phases" in meta else [[0, DEFAULT_PHASE]]
+    lacking = [k for k in ("train_steps", "trained_s", "phases") if k not in meta]
+    if lacking:
+        raise SystemExit(f"--init-from {path}: no {', '.join(lacking)} in its metadata, so the run "
+                         "cannot continue where it stopped; start a new run from it with --warm-start")
+    state.step, state.trained_s = int(meta["train_steps"]), float(meta["trained_s"])
+    state.phases = json.loads(meta["phases"])
     state.schedule = schedule
     state.gen = np.random.default_rng([seed, state.step])
     state.gen_t = torch.Generator().manual_seed(seed * 1_000_003 + state.step)
@@ -110,11 +119,13 @@ def init_from(state: RunState, path: Path, config: dict, seed: int, log) -> None
 
 def warm_start(state: RunState, path: Path, config: dict, log) -> None:
     """A new run whose weights start as another model file's (``--warm-start``): every tensor but
-    the normaliser, which stays this run's data's; step 0, the run's own schedule, and a first
-    phase that names the file."""
-    _, meta = _load_file(state, path, config, keep_normalizer=True)
-    state.phases = [[0, f"weights of {meta.get('model_id', path.stem)} ({path.name}), this data's normaliser"]]
-    log(f"warm start from {path} ({meta.get('model_id')}, {meta.get('train_steps', '?')} steps)")
+    the normaliser, which stays this run's data's; step 0, the run's own schedule (the file's
+    may differ: the first phase names it), and a first phase that names the file."""
+    donor_schedule, meta = _load_file(state, path, config, keep_normalizer=True)
+    state.phases = [[0, f"weights of {meta.get('model_id', path.stem)} ({path.name}, trained with β_end "
+                        f"{donor_schedule.get('beta_end')}), this data's normaliser"]]
+    log(f"warm start from {path} ({meta.get('model_id')}, {meta.get('train_steps', '?')} steps, "
+        f"schedule {donor_schedule})")
 
 
 def trained_on(data_note: str, step: int, phases) -> str:

@@ -150,7 +150,9 @@ pub struct Row {
     /// The category of a per-category row ([`Report::categories`]); none in the split rows.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub category: Option<String>,
-    /// "consistency" (the engine's selection) or "random part".
+    /// One of the selections of the table: "consistency" (the engine's unrefined answer),
+    /// "refined", "refined, E − pen." (the default answer), "random part", "shuffled part
+    /// texts" or "ground truth".
     pub selection: String,
     /// Requests.
     pub requests: usize,
@@ -212,8 +214,8 @@ pub struct Report {
     /// ENGINE.md, "Task part"), per split and overall.
     pub task_part: Vec<Visibility>,
     /// The rows of each category (its split in `split`, the category in `category`), for the
-    /// engine's selections and the ablations (not the ground truth), categories in name order
-    /// within each split.
+    /// engine's selections and the ablations (not the ground truth): held-out objects first,
+    /// then categories in name order, selections in table order; every column as in `rows`.
     pub categories: Vec<Row>,
 }
 
@@ -316,14 +318,11 @@ pub fn run(
             }
         }
     }
-    let mut categories = Vec::new();
-    for split in ["held-out object", "held-out category"] {
-        for ((key, mode), c) in &ev.by_category {
-            if let Some(cat) = key.strip_prefix(split).and_then(|k| k.strip_prefix('/')) {
-                categories.push(Row { category: Some(cat.to_string()), ..row(split, mode, c) });
-            }
-        }
-    }
+    let mut categories: Vec<Row> = ev
+        .by_category
+        .iter()
+        .map(|((split, cat, mode), c)| Row { category: Some(cat.clone()), ..row(split, mode, c) })
+        .collect();
     categories.sort_by_key(|r| {
         let mode = MODES.iter().position(|m| *m == r.selection);
         (r.split != "held-out object", r.category.clone(), mode)
@@ -357,8 +356,8 @@ struct Evaluation<'a> {
     hand: &'a HandLbs,
     pose: Pose,
     cells: Cells,
-    /// The same sums per `{split}/{category}` (the engine's answers and the ablations).
-    by_category: Cells,
+    /// The same sums per (split, category, selection): the engine's answers and the ablations.
+    by_category: BTreeMap<(String, String, &'static str), Cell>,
     /// The task-part check per split.
     seen: BTreeMap<String, Visibility>,
     resp: Response,
@@ -524,8 +523,11 @@ impl Evaluation<'_> {
                 ok[mode] += m.strict as usize;
                 picked[mode].push(grasp);
                 record(&mut self.cells, &obj.split, MODES[mode], &m);
-                let key = format!("{}/{}", obj.split, obj.category);
-                add(self.by_category.entry((key, MODES[mode])).or_default(), &m);
+                let key = (obj.split.clone(), obj.category.clone(), MODES[mode]);
+                let own = self.by_category.entry(key).or_default();
+                add(own, &m);
+                own.refine_us += refine_us as f64;
+                own.total_us += total_us as f64;
                 for s in [obj.split.as_str(), "all"] {
                     if let Some(c) = self.cells.get_mut(&(s.to_string(), MODES[mode])) {
                         c.refine_us += refine_us as f64;
@@ -536,6 +538,12 @@ impl Evaluation<'_> {
         }
         for (mode, grasps) in picked.iter().enumerate() {
             record_diversity(&mut self.cells, &obj.split, MODES[mode], grasps);
+            let key = (obj.split.clone(), obj.category.clone(), MODES[mode]);
+            if let (Some(c), true) = (self.by_category.get_mut(&key), grasps.len() >= 2) {
+                let (dt, dtau) = diversity(grasps);
+                (c.div_theta, c.div_tau, c.div_n) =
+                    (c.div_theta + dt, c.div_tau + dtau, c.div_n + 1);
+            }
         }
         Ok(ok[CONSISTENCY])
     }
