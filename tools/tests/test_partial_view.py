@@ -103,3 +103,18 @@ def test_partial_split_reproduces_the_committed_views(tmp_path):
     for j in range(3):
         n = f"test-mug-01-view{j}.ply"
         assert (out / n).read_bytes() == (committed / n).read_bytes(), n
+
+
+def test_the_wide_world_partial_split_reproduces_its_committed_views(tmp_path):
+    """make_partial_split finds the world of the test split it is given (weights/eval-wide: the
+    18 categories') and rebuilds its objects bit for bit; without --out it names the folder."""
+    wide = make_partial_split.ROOT / "weights" / "eval-wide"
+    out = tmp_path / "eval-partial-wide"
+    make_partial_split.main(["--eval", str(wide), "--out", str(out), "--only", "novel-kettle-01"])
+    committed = make_partial_split.ROOT / "weights" / "eval-partial-wide"
+    for j in range(3):
+        n = f"novel-kettle-01-view{j}.ply"
+        assert (out / n).read_bytes() == (committed / n).read_bytes(), n
+    with pytest.raises(SystemExit, match="--out"):
+        make_partial_split.main(["--eval", str(wide)])
+    assert make_partial_split._test_specs(7, {"test-mug-00"}) is None
