@@ -540,9 +540,7 @@ impl Evaluation<'_> {
             record_diversity(&mut self.cells, &obj.split, MODES[mode], grasps);
             let key = (obj.split.clone(), obj.category.clone(), MODES[mode]);
             if let (Some(c), true) = (self.by_category.get_mut(&key), grasps.len() >= 2) {
-                let (dt, dtau) = diversity(grasps);
-                (c.div_theta, c.div_tau, c.div_n) =
-                    (c.div_theta + dt, c.div_tau + dtau, c.div_n + 1);
+                add_diversity(c, diversity(grasps));
             }
         }
         Ok(ok[CONSISTENCY])
@@ -777,13 +775,17 @@ fn record_diversity(cells: &mut Cells, split: &str, mode: &'static str, grasps: 
     if grasps.len() < 2 {
         return;
     }
-    let (dt, dtau) = diversity(grasps);
+    let d = diversity(grasps);
     for s in [split, "all"] {
-        let c = cells.entry((s.to_string(), mode)).or_default();
-        c.div_theta += dt;
-        c.div_tau += dtau;
-        c.div_n += 1;
+        add_diversity(cells.entry((s.to_string(), mode)).or_default(), d);
     }
+}
+
+/// Add one (object, task)'s diversity `(θ, τ)` to `c`.
+fn add_diversity(c: &mut Cell, (dt, dtau): (f64, f64)) {
+    c.div_theta += dt;
+    c.div_tau += dtau;
+    c.div_n += 1;
 }
 
 type Cells = BTreeMap<(String, &'static str), Cell>;
