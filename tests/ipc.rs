@@ -27,7 +27,7 @@ fn every_sample_object_matches_the_in_process_engine_bit_for_bit() {
     let mut eng = load_engine(&files).unwrap();
     let mut resp = eng.response();
     let objs = objects();
-    assert_eq!(objs.len(), 18);
+    assert_eq!(objs.len(), 30);
     for (i, path) in objs.iter().enumerate() {
         let pc = partdex::ply::read_ply(path).unwrap();
         let cat = pc.category.clone().unwrap();

@@ -40,6 +40,13 @@ struct Object {
     mask: Vec<u16>,
 }
 
+/// The categories of the shipped model's world (tools/make_objects.py `CATEGORIES`: its five
+/// training categories and the held-out bottle). The observations below are the shipped model's
+/// on their 18 sample objects; the twelve wide-world samples (`WIDE_CATEGORIES`) join them when
+/// the default model is trained on that world (docs/DATASET.md, "The wider world").
+const MODEL_WORLD: [&str; 6] = ["bottle", "mug", "knife", "trigger_sprayer", "pen", "scissors"];
+
+/// The shipped sample objects of `MODEL_WORLD`, sorted by file name, their points mapped by `f`.
 fn objects(f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<Object> {
     let objs: Vec<Object> = plys("weights/objects")
         .iter()
@@ -53,6 +60,7 @@ fn objects(f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<Object> {
                 mask: pc.part_mask.clone().unwrap(),
             }
         })
+        .filter(|o| MODEL_WORLD.contains(&o.category.as_str()))
         .collect();
     assert_eq!(objs.len(), 18);
     objs
@@ -161,7 +169,7 @@ fn objects_of_the_training_distribution_trip_no_object_check() {
     // generator with new seeds and proportions k ∈ [0.78, 1.25]³)
     let all: Vec<PathBuf> =
         plys("weights/objects").into_iter().chain(plys("weights/eval")).collect();
-    assert_eq!(all.len(), 18 + 26);
+    assert_eq!(all.len(), 30 + 26);
     let mut max_centre = 0f32;
     for p in &all {
         let pc = partdex::ply::read_ply(p).unwrap();

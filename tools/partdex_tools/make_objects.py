@@ -1,7 +1,9 @@
 """Generate the sample objects ``weights/objects/*.ply`` (docs/FORMATS.md, "PLY objects").
 
 Six categories — bottle, mug, knife, trigger_sprayer, pen, scissors — each as a base object and
-two variants with other proportions (``{category}.ply``, ``{category}-v1.ply``, ``{category}-v2.ply``).
+two variants with other proportions (``{category}.ply``, ``{category}-v1.ply``, ``{category}-v2.ply``),
+and a base object of each of the twelve categories the wider world added (``WIDE_CATEGORIES``:
+cup, teapot, kettle, pan, spatula, screwdriver, toothbrush, hammer, jar, pliers, marker, flashlight).
 Every object is a cloud of surface points (metres, z up, resting on z = 0 or lying on the table)
 with a multi-scale part mask: bit n of ``part_mask`` marks membership of part n, and fine parts
 (a mug's rim, a bottle's body surface, a knife's edge) overlap the coarse ones they belong to.
@@ -30,6 +32,10 @@ _cos, _sin = np.vectorize(math.cos, otypes=[float]), np.vectorize(math.sin, otyp
 _sqrt = np.sqrt  # correctly rounded everywhere
 
 CATEGORIES = ["bottle", "mug", "knife", "trigger_sprayer", "pen", "scissors"]
+# The twelve categories the wider world added (docs/DATASET.md, "The wider world"): one base sample
+# object each. Their seeds follow those of ``CATEGORIES`` (index 6 on), so the first six keep theirs.
+WIDE_CATEGORIES = ["cup", "teapot", "kettle", "pan", "spatula", "screwdriver", "toothbrush", "hammer", "jar",
+                   "pliers", "marker", "flashlight"]
 
 
 class Sampler:
@@ -386,8 +392,9 @@ VARIANTS = [(1.0, 1.0, 1.0), (0.85, 1.15, 1.1), (1.15, 0.85, 0.9)]
 
 
 def make_object(category: str, variant: int, n_points: int):
-    """Shipped sample object ``variant`` (0, 1, 2) of ``category``: (points f32, mask u16, labels)."""
-    seed = 1000 * (CATEGORIES.index(category) + 1) + variant
+    """Shipped sample object ``variant`` (0, 1, 2) of ``category`` (one of ``CATEGORIES`` or
+    ``WIDE_CATEGORIES``): (points f32, mask u16, labels)."""
+    seed = 1000 * ((CATEGORIES + WIDE_CATEGORIES).index(category) + 1) + variant
     return make_object_k(category, VARIANTS[variant], seed, n_points)
 
 
@@ -485,8 +492,8 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=6000)
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    for cat in CATEGORIES:
-        for v in range(3):
+    for cat in CATEGORIES + WIDE_CATEGORIES:
+        for v in range(3 if cat in CATEGORIES else 1):
             pts, mask, labels = make_object(cat, v, args.points)
             name = f"{cat}.ply" if v == 0 else f"{cat}-v{v}.ply"
             write_ply(args.out / name, pts, mask, cat, labels, binary=v > 0)

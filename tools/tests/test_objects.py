@@ -12,7 +12,7 @@ OBJ = Path(__file__).resolve().parents[2] / "weights" / "objects"
 def test_generator_reproduces_committed_files(tmp_path):
     make_objects.main(["--out", str(tmp_path)])
     names = sorted(p.name for p in tmp_path.glob("*.ply"))
-    assert names == sorted(p.name for p in OBJ.glob("*.ply")) and len(names) == 18
+    assert names == sorted(p.name for p in OBJ.glob("*.ply")) and len(names) == 30
     for n in names:
         assert (tmp_path / n).read_bytes() == (OBJ / n).read_bytes(), n
     views = sorted(p.name for p in (tmp_path / "views").glob("*.ply"))
@@ -42,6 +42,9 @@ def test_every_world_category_builds_with_every_part_and_a_plausible_size():
     world = make_objects.WORLD_TRAIN + make_objects.WORLD_HELD_OUT
     assert len(world) == len(set(world)) == 18 and set(make_objects.CATEGORIES) <= set(world)
     assert set(make_objects.BUILDERS) == set(world)
+    # every category has a shipped sample object, and the first six keep their seeds
+    assert sorted(make_objects.CATEGORIES + make_objects.WIDE_CATEGORIES) == sorted(world)
+    assert make_objects.CATEGORIES == ["bottle", "mug", "knife", "trigger_sprayer", "pen", "scissors"]
     for cat in world:
         d = json.loads((desc / f"{cat}.json").read_text())
         for k in [(1.0, 1.0, 1.0), (0.78, 0.78, 0.78), (1.25, 1.25, 1.25)]:
