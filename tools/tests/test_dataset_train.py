@@ -101,28 +101,34 @@ def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
     from partdex_ref.select import consistency, min_distances, select
 
     hand = make_dataset.Hand(HAND)
-    pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), 4242, 3000)
-    grasps = {}
-    for task, part in (("hold", "body"), ("use", "handle")):
-        g, _ = make_dataset.synthesize_grasps(hand, pts, mask, labels.index(part), np.random.default_rng(9))
-        grasps[task] = g[:6]
-    name = "t-mug"
     tasks = {"hold": "body", "use": "handle"}
-    (tmp_path / "index.json").write_text(json.dumps([{"name": name, "labels": labels, "tasks": tasks}]))
-    np.savez(tmp_path / "dataset.npz", **{f"{name}/points": pts, f"{name}/mask": mask,
-                                          **{f"{name}/grasps/{t}": g for t, g in grasps.items()}})
+    objects = {}  # two objects, so the flags come from the forked workers (one job per object)
+    for name, seed in (("t-mug", 4242), ("t-mug2", 4243)):
+        pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), seed, 3000)
+        grasps = {}
+        for task, part in tasks.items():
+            g, _ = make_dataset.synthesize_grasps(hand, pts, mask, labels.index(part), np.random.default_rng(9))
+            grasps[task] = g[:6]
+        objects[name] = (pts, mask, labels, grasps)
+    (tmp_path / "index.json").write_text(json.dumps([{"name": n, "labels": o[2], "tasks": tasks}
+                                                     for n, o in objects.items()]))
+    np.savez(tmp_path / "dataset.npz", **{k: v for n, (pts, mask, _, grasps) in objects.items()
+                                          for k, v in {f"{n}/points": pts, f"{n}/mask": mask,
+                                                       **{f"{n}/grasps/{t}": g for t, g in grasps.items()}}.items()})
     ok = data.consistent_grasps(tmp_path, HAND, lambda s: None)
     assert (tmp_path / "consistent.pt").exists()
     ref_hand = HandModel(read_hand(HAND)[1], dtype=torch.float32)
-    for task, part in tasks.items():
-        flags = ok[f"{name}/grasps/{task}"]
-        assert len(flags) == len(grasps[task]) > 0
-        for g, flag in zip(grasps[task], flags):
-            verts, _ = ref_hand.forward(torch.from_numpy(g[None]).float())
-            surf = ref_hand.surface_points(verts)[0]
-            e = [consistency(min_distances(pts[((mask >> b) & 1) == 1], surf), 0.005)
-                 for b in range(len(labels))]
-            assert bool(flag) == (select(e) == labels.index(part))
+    for name, (pts, mask, labels, grasps) in objects.items():
+        for task, part in tasks.items():
+            flags = ok[f"{name}/grasps/{task}"]
+            assert flags.dtype == torch.bool and len(flags) == len(grasps[task])
+            assert len(flags) > 0 or name != "t-mug"  # the second mug's handle may have no grasp
+            for g, flag in zip(grasps[task], flags):
+                verts, _ = ref_hand.forward(torch.from_numpy(g[None]).float())
+                surf = ref_hand.surface_points(verts)[0]
+                e = [consistency(min_distances(pts[((mask >> b) & 1) == 1], surf), 0.005)
+                     for b in range(len(labels))]
+                assert bool(flag) == (select(e) == labels.index(part))
 
 
 def _tiny_dataset(tmp_path):

@@ -285,20 +285,43 @@ def _prepare_complete(data: Path, cfg_name: str, cfg: dict, resamples: int, log)
 # The ground-truth filter of --consistent-only
 
 
-def _own_part_flags(hand, pts: torch.Tensor, parts: list, grasps: torch.Tensor, target: int):
+def _own_part_flags(hand, pts: torch.Tensor, parts: list, grasps: torch.Tensor, target: int) -> list:
     """For each grasp [n, d_x], whether the consistency measure run on it alone selects part
-    ``target`` among ``parts`` (point indices per part)."""
+    ``target`` among ``parts`` (point indices per part): [bool]."""
     from partdex_ref.select import consistency, select
 
-    ok = torch.zeros(len(grasps), dtype=torch.bool)
+    ok = []
     if len(grasps):
         verts, _ = hand.forward(grasps)
         surf = hand.surface_points(verts)
         for i in range(len(grasps)):
             d = torch.cdist(pts, surf[i]).min(dim=1).values.numpy()
             e = [consistency(d[p], LAMBDA) if len(p) >= MIN_PART_POINTS else -1.0 for p in parts]
-            ok[i] = select(e) == target
+            ok.append(select(e) == target)
     return ok
+
+
+_HAND = {}  # hand path -> HandModel, loaded once per process by ``_consistency_job``
+
+
+def _consistency_job(job) -> dict:
+    """``_own_part_flags`` for every task of one object of the dataset folder ``job[0]``:
+    ``{task: [bool]}`` (plain lists: see ``consistent_grasps``)."""
+    data, hand_path, entry = job
+    if hand_path not in _HAND:
+        from partdex_ref.hand import HandModel
+        from partdex_ref.io import read_hand
+
+        _, arrays = read_hand(hand_path)
+        _HAND[hand_path] = HandModel(arrays, dtype=torch.float32)
+    arrays = np.load(data / "dataset.npz")
+    pts = torch.from_numpy(arrays[f"{entry['name']}/points"]).float()
+    mask = arrays[f"{entry['name']}/mask"].astype(np.int64)
+    parts = [np.flatnonzero((mask >> b) & 1) for b in range(len(entry["labels"]))]
+    return {task: _own_part_flags(_HAND[hand_path], pts, parts,
+                                  torch.from_numpy(arrays[f"{entry['name']}/grasps/{task}"]).float(),
+                                  entry["labels"].index(target))
+            for task, target in entry["tasks"].items()}
 
 
 def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
@@ -307,26 +330,24 @@ def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
     alone picks the part its task calls for. A body grasp of a mug usually scores higher on the
     rim or the base it also touches (a larger share of a smaller part), so it teaches candidates a
     grasp the selection then assigns to another part. ``{name}/grasps/{task}`` → bool tensor;
-    cached in ``{data}/consistent.pt``."""
+    cached in ``{data}/consistent.pt``.
+
+    One job per object in the preparation workers (``_in_parallel``). The flags stay plain lists
+    until every object is done: small tensors kept alive between the large distance matrices
+    pinned the allocator's heap, and the process grew by about 20 MB per object (10 GB in five
+    minutes on the 500 objects of the wide world)."""
     cache = data / "consistent.pt"
     if cache.exists():
         return torch.load(cache, weights_only=False)
-    from partdex_ref.hand import HandModel
-    from partdex_ref.io import read_hand
-
-    _, arrays = read_hand(hand_path)
-    hand = HandModel(arrays, dtype=torch.float32)
     index = json.loads((data / "index.json").read_text())
-    arrays = np.load(data / "dataset.npz")
-    out, t0 = {}, time.time()
-    for o in index:
-        pts = torch.from_numpy(arrays[f"{o['name']}/points"]).float()
-        mask = arrays[f"{o['name']}/mask"].astype(np.int64)
-        parts = [np.flatnonzero((mask >> b) & 1) for b in range(len(o["labels"]))]
-        for task, target in o["tasks"].items():
-            key = f"{o['name']}/grasps/{task}"
-            g = torch.from_numpy(arrays[key]).float()
-            out[key] = _own_part_flags(hand, pts, parts, g, o["labels"].index(target))
+    flags, t0 = {}, time.time()
+    jobs = [(data, hand_path, entry) for entry in index]
+    for oi, (entry, per_task) in enumerate(zip(index, _in_parallel(_consistency_job, jobs))):
+        for task, ok in per_task.items():
+            flags[f"{entry['name']}/grasps/{task}"] = ok
+        if oi % 50 == 0:
+            log(f"consistency of the ground truth: {oi + 1}/{len(index)} objects ({time.time() - t0:.0f} s)")
+    out = {k: torch.tensor(v, dtype=torch.bool) for k, v in flags.items()}
     n = sum(int(v.sum()) for v in out.values())
     log(f"consistency of the ground truth: {n} of {sum(len(v) for v in out.values())} grasps pick their "
         f"own part ({time.time() - t0:.0f} s)")
