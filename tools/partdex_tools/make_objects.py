@@ -392,8 +392,9 @@ VARIANTS = [(1.0, 1.0, 1.0), (0.85, 1.15, 1.1), (1.15, 0.85, 0.9)]
 
 
 def make_object(category: str, variant: int, n_points: int):
-    """Shipped sample object ``variant`` (0, 1, 2) of ``category`` (one of ``CATEGORIES`` or
-    ``WIDE_CATEGORIES``): (points f32, mask u16, labels)."""
+    """Sample object ``variant`` (0, 1, 2) of ``category`` (one of ``CATEGORIES`` or
+    ``WIDE_CATEGORIES``): (points f32, mask u16, labels). All three are shipped for
+    ``CATEGORIES``, only variant 0 for ``WIDE_CATEGORIES``."""
     seed = 1000 * ((CATEGORIES + WIDE_CATEGORIES).index(category) + 1) + variant
     return make_object_k(category, VARIANTS[variant], seed, n_points)
 

@@ -102,7 +102,7 @@ def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
 
     hand = make_dataset.Hand(HAND)
     tasks = {"hold": "body", "use": "handle"}
-    objects = {}  # two objects, so the flags come from the forked workers (one job per object)
+    objects = {}  # two objects in two forked workers (one job per object)
     for name, seed in (("t-mug", 4242), ("t-mug2", 4243)):
         pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), seed, 3000)
         grasps = {}
@@ -115,14 +115,16 @@ def test_consistent_grasps_flags_what_the_selection_would_pick(tmp_path):
     np.savez(tmp_path / "dataset.npz", **{k: v for n, (pts, mask, _, grasps) in objects.items()
                                           for k, v in {f"{n}/points": pts, f"{n}/mask": mask,
                                                        **{f"{n}/grasps/{t}": g for t, g in grasps.items()}}.items()})
-    ok = data.consistent_grasps(tmp_path, HAND, lambda s: None)
+    ok = data.consistent_grasps(tmp_path, HAND, lambda s: None, workers=2)
     assert (tmp_path / "consistent.pt").exists()
+    # the optimiser found 2 + 1 grasps on the first mug, 6 + 0 on the second (its handle none)
+    assert {n: {t: len(g) for t, g in o[3].items()} for n, o in objects.items()} == {
+        "t-mug": {"hold": 2, "use": 1}, "t-mug2": {"hold": 6, "use": 0}}
     ref_hand = HandModel(read_hand(HAND)[1], dtype=torch.float32)
     for name, (pts, mask, labels, grasps) in objects.items():
         for task, part in tasks.items():
             flags = ok[f"{name}/grasps/{task}"]
             assert flags.dtype == torch.bool and len(flags) == len(grasps[task])
-            assert len(flags) > 0 or name != "t-mug"  # the second mug's handle may have no grasp
             for g, flag in zip(grasps[task], flags):
                 verts, _ = ref_hand.forward(torch.from_numpy(g[None]).float())
                 surf = ref_hand.surface_points(verts)[0]

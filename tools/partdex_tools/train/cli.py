@@ -139,11 +139,13 @@ class TrainingData:
 def load_data(args, cfg: dict, log) -> TrainingData:
     if args.partial_share and not args.partial_views:
         raise SystemExit("--partial-share needs --partial-views")
+    # the consistency filter's workers fork before the prepared clouds are loaded, not after
+    consistent = data.consistent_grasps(args.data, args.hand, log) if args.consistent_only else None
     objects = data.prepare(args.data, args.config, cfg, args.resamples, log, args.partial_views)
     texts = data.Texts(args.bank, cfg["text_len"])
     note = data.dataset_text(objects)
-    if args.consistent_only:
-        data.keep_consistent(objects, data.consistent_grasps(args.data, args.hand, log))
+    if consistent is not None:
+        data.keep_consistent(objects, consistent)
     train, held = data.grasp_refs(objects, True), data.grasp_refs(objects, False)
     log(f"{len(train)} training grasps on {sum(o.split == 'train' for o in objects)} objects, "
         f"{len(held)} held-out grasps")

@@ -324,7 +324,7 @@ def _consistency_job(job) -> dict:
             for task, target in entry["tasks"].items()}
 
 
-def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
+def consistent_grasps(data: Path, hand_path: Path, log, workers: int | None = None) -> dict:
     """For every ground-truth grasp, whether the consistency measure (docs/MODEL.md, "Consistency
     and selection": λ = 5 mm, parts of ≥ 64 points, ties to the lowest part) run on that grasp
     alone picks the part its task calls for. A body grasp of a mug usually scores higher on the
@@ -332,17 +332,19 @@ def consistent_grasps(data: Path, hand_path: Path, log) -> dict:
     grasp the selection then assigns to another part. ``{name}/grasps/{task}`` → bool tensor;
     cached in ``{data}/consistent.pt``.
 
-    One job per object in the preparation workers (``_in_parallel``). The flags stay plain lists
-    until every object is done: small tensors kept alive between the large distance matrices
-    pinned the allocator's heap, and the process grew by about 20 MB per object (10 GB in five
-    minutes on the 500 objects of the wide world)."""
+    One job per object in ``workers`` forked processes (``_in_parallel``; default one per core),
+    whose memory goes back when the pool closes; the flags travel and stay as plain lists until
+    every object is done. The earlier single-process loop grew by about 20 MB per object on the
+    wide world (12 GB after 5 min, about half of its 500 objects, when it was stopped) and stayed
+    flat with glibc's ``MALLOC_MMAP_THRESHOLD_=65536``: heap fragmentation between the large
+    distance matrices and the small results kept alive."""
     cache = data / "consistent.pt"
     if cache.exists():
         return torch.load(cache, weights_only=False)
     index = json.loads((data / "index.json").read_text())
     flags, t0 = {}, time.time()
     jobs = [(data, hand_path, entry) for entry in index]
-    for oi, (entry, per_task) in enumerate(zip(index, _in_parallel(_consistency_job, jobs))):
+    for oi, (entry, per_task) in enumerate(zip(index, _in_parallel(_consistency_job, jobs, workers))):
         for task, ok in per_task.items():
             flags[f"{entry['name']}/grasps/{task}"] = ok
         if oi % 50 == 0:
