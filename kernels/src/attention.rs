@@ -120,6 +120,50 @@ multiversion! {
 }
 
 multiversion! {
+    /// `out[j] = Σ_kk q[kk]·k[j·d + kk]` for every `j < out.len()` (`k`: keys as rows of `d`),
+    /// each a fused multiply-add chain `acc = q[kk].mul_add(k[j·d + kk], acc)` over kk = 0..d in
+    /// order from 0. Four keys advance together (independent chains); with FMA enabled each
+    /// step is one instruction, without it the same fused result comes from libm.
+    pub fn dot_rows_fma(q: &[f32], k: &[f32], d: usize, out: &mut [f32]) {
+        let q = &q[..d];
+        let n = out.len();
+        let mut j = 0;
+        while j + 4 <= n {
+            let rows = &k[j * d..(j + 4) * d];
+            let (k0, rest) = rows.split_at(d);
+            let (k1, rest) = rest.split_at(d);
+            let (k2, k3) = rest.split_at(d);
+            let mut a = [0f32; 4];
+            for kk in 0..d {
+                let x = q[kk];
+                a[0] = x.mul_add(k0[kk], a[0]);
+                a[1] = x.mul_add(k1[kk], a[1]);
+                a[2] = x.mul_add(k2[kk], a[2]);
+                a[3] = x.mul_add(k3[kk], a[3]);
+            }
+            out[j..j + 4].copy_from_slice(&a);
+            j += 4;
+        }
+        for (jj, o) in out.iter_mut().enumerate().skip(j) {
+            let mut acc = 0f32;
+            for (x, y) in q.iter().zip(&k[jj * d..(jj + 1) * d]) {
+                acc = x.mul_add(*y, acc);
+            }
+            *o = acc;
+        }
+    }
+}
+
+multiversion! {
+    /// `o[c] = p.mul_add(v[c], o[c])` for every `c < o.len()` (one fused multiply-add each).
+    pub fn axpy_fma(p: f32, v: &[f32], o: &mut [f32]) {
+        for (oo, vv) in o.iter_mut().zip(v) {
+            *oo = p.mul_add(*vv, *oo);
+        }
+    }
+}
+
+multiversion! {
     /// Masked softmax of a row in place: entries with `valid[j] == false` become 0 and take no
     /// part in the max or the sum. If no entry is valid the row becomes all zeros.
     pub fn masked_softmax(x: &mut [f32], valid: &[bool]) {
@@ -145,6 +189,34 @@ multiversion! {
 mod tests {
     use super::*;
     use crate::cpu::{supported, Isa};
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Every variant of the text path's products equals the written fused chains bit for bit.
+        #[test]
+        fn fused_products_match_the_chains(d in 1usize..70, n in 0usize..11, seed in 0u32..1000) {
+            let val = |i: usize| (((i as u32).wrapping_mul(2654435761) ^ seed) % 2001) as f32 / 1000.0 - 1.0;
+            let q: Vec<f32> = (0..d).map(val).collect();
+            let k: Vec<f32> = (0..n * d).map(|i| val(i + 7919)).collect();
+            let want: Vec<f32> = (0..n).map(|j| {
+                let mut acc = 0f32;
+                for kk in 0..d {
+                    acc = q[kk].mul_add(k[j * d + kk], acc);
+                }
+                acc
+            }).collect();
+            let o0: Vec<f32> = (0..d).map(|i| val(i + 31)).collect();
+            let want_axpy: Vec<f32> = o0.iter().zip(&q).map(|(o, v)| 0.37f32.mul_add(*v, *o)).collect();
+            for v in supported() {
+                let mut out = vec![f32::NAN; n];
+                dot_rows_fma(v, &q, &k, d, &mut out);
+                prop_assert_eq!(out.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+                let mut o = o0.clone();
+                axpy_fma(v, 0.37, &q, &mut o);
+                prop_assert_eq!(o.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want_axpy.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+            }
+        }
+    }
 
     #[test]
     fn attend_matches_a_direct_evaluation_and_variants_agree() {

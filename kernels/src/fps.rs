@@ -2,12 +2,127 @@
 //! (initially 1e10), next = argmax with the first index on ties, no origin skip. Squared
 //! distances are `(dx² + dy²) + dz²` in f32. Points are given as separate x/y/z arrays.
 
+use crate::cpu::Isa;
 use crate::multiversion;
 
+/// Choose `out.len()` indices of the `n = x.len()` points into `out`; `dist` is scratch of ≥ n.
+/// Requires `1 ≤ out.len() ≤ n`. AVX-512 runs [`fps_avx512`], written with intrinsics because
+/// LLVM's vectorisation of the portable body changed with unrelated edits to this crate (a 5×
+/// slower FPS in one build); the others run the portable body. Both give the same indices.
+pub fn fps(isa: Isa, x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mut [u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx512 {
+        // SAFETY: `Isa::Avx512` is only detected on CPUs with AVX-512F.
+        return unsafe { fps_avx512(x, y, z, dist, out) };
+    }
+    fps_portable(isa, x, y, z, dist, out)
+}
+
+/// The first index of the maximum of `lanes` (lane values, each with the first index holding
+/// it) and of the scalar tail (`best` at `at`, all its indices above the lanes'), as `fps` combines them.
+#[inline(always)]
+fn combine(lanes: &[f32; 16], first: &[u32; 16], mut best: f32, mut at: u32) -> u32 {
+    for (v, i) in lanes.iter().zip(first) {
+        if *v > best || (*v == best && *i < at) {
+            best = *v;
+            at = *i;
+        }
+    }
+    at
+}
+
+/// The scalar tail of one FPS pass over `i ∈ start..n`: update and the tail's first maximum.
+#[inline(always)]
+fn tail(
+    x: &[f32],
+    y: &[f32],
+    z: &[f32],
+    dist: &mut [f32],
+    start: usize,
+    p: [f32; 3],
+) -> (f32, u32) {
+    let (mut best, mut at) = (f32::NEG_INFINITY, 0u32);
+    for i in start..x.len() {
+        let (dx, dy, dz) = (x[i] - p[0], y[i] - p[1], z[i] - p[2]);
+        let d = (dx * dx + dy * dy) + dz * dz;
+        if d < dist[i] {
+            dist[i] = d;
+        }
+        if dist[i] > best {
+            best = dist[i];
+            at = i as u32;
+        }
+    }
+    (best, at)
+}
+
+/// [`fps`] with AVX-512 intrinsics: the portable body's lane loop, 16 lanes in one register.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fps_avx512(x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mut [u32]) {
+    use std::arch::x86_64::*;
+    let n = x.len();
+    let (y, z, dist) = (&y[..n], &z[..n], &mut dist[..n]);
+    dist.fill(1e10);
+    if out.is_empty() {
+        return;
+    }
+    out[0] = 0;
+    let mut last = 0usize;
+    let chunks = n / 16;
+    for slot in out.iter_mut().skip(1) {
+        let p = [x[last], y[last], z[last]];
+        let (px, py, pz) = (_mm512_set1_ps(p[0]), _mm512_set1_ps(p[1]), _mm512_set1_ps(p[2]));
+        let mut lanes = _mm512_set1_ps(f32::NEG_INFINITY);
+        let mut first = _mm512_setzero_si512();
+        let mut idx = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let sixteen = _mm512_set1_epi32(16);
+        for c in 0..chunks {
+            let o = c * 16;
+            // SAFETY: o + 16 ≤ chunks · 16 ≤ n, the length of x, y, z and dist.
+            let (xs, ys, zs, ds) = unsafe {
+                (
+                    _mm512_loadu_ps(x.as_ptr().add(o)),
+                    _mm512_loadu_ps(y.as_ptr().add(o)),
+                    _mm512_loadu_ps(z.as_ptr().add(o)),
+                    _mm512_loadu_ps(dist.as_ptr().add(o)),
+                )
+            };
+            let (dx, dy, dz) =
+                (_mm512_sub_ps(xs, px), _mm512_sub_ps(ys, py), _mm512_sub_ps(zs, pz));
+            // (dx² + dy²) + dz², each product rounded (no FMA), as in the portable body
+            let d = _mm512_add_ps(
+                _mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)),
+                _mm512_mul_ps(dz, dz),
+            );
+            // min_ps(a, b) is `a < b ? a : b`: the body's `if d < ds { d } else { ds }`
+            let nd = _mm512_min_ps(d, ds);
+            // SAFETY: as for the loads.
+            unsafe { _mm512_storeu_ps(dist.as_mut_ptr().add(o), nd) };
+            let gt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(nd, lanes);
+            lanes = _mm512_mask_blend_ps(gt, lanes, nd);
+            first = _mm512_mask_blend_epi32(gt, first, idx);
+            idx = _mm512_add_epi32(idx, sixteen);
+        }
+        let (mut lv, mut fi) = ([0f32; 16], [0u32; 16]);
+        // SAFETY: both arrays hold 16 lanes of 4 bytes.
+        unsafe {
+            _mm512_storeu_ps(lv.as_mut_ptr(), lanes);
+            _mm512_storeu_si512(fi.as_mut_ptr() as *mut __m512i, first);
+        }
+        let (best, at) = tail(x, y, z, dist, chunks * 16, p);
+        let at = combine(&lv, &fi, best, at);
+        *slot = at;
+        last = at as usize;
+    }
+}
+
 multiversion! {
-    /// Choose `out.len()` indices of the `n = x.len()` points into `out`; `dist` is scratch of ≥ n.
-    /// Requires `1 ≤ out.len() ≤ n`.
-    pub fn fps(x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mut [u32]) {
+    /// The portable [`fps`] body (every instruction set; AVX-512 normally runs [`fps_avx512`]).
+    pub fn fps_portable(x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mut [u32]) {
         let n = x.len();
         let (y, z, dist) = (&y[..n], &z[..n], &mut dist[..n]);
         dist.fill(1e10);
@@ -38,25 +153,8 @@ multiversion! {
                 }
                 base += 16;
             }
-            let (mut best, mut at) = (f32::NEG_INFINITY, 0u32);
-            for i in chunks * 16..n {
-                let (dx, dy, dz) = (x[i] - px, y[i] - py, z[i] - pz);
-                let d = (dx * dx + dy * dy) + dz * dz;
-                if d < dist[i] {
-                    dist[i] = d;
-                }
-                if dist[i] > best {
-                    best = dist[i];
-                    at = i as u32;
-                }
-            }
-            // every lane index is below every tail index
-            for (v, i) in lanes.iter().zip(&first) {
-                if *v > best || (*v == best && *i < at) {
-                    best = *v;
-                    at = *i;
-                }
-            }
+            let (best, at) = tail(x, y, z, dist, chunks * 16, [px, py, pz]);
+            let at = combine(&lanes, &first, best, at);
             *slot = at;
             last = at as usize;
         }
@@ -102,6 +200,10 @@ mod tests {
                 let mut out = vec![0u32; m];
                 let mut dist = vec![0f32; p.len()];
                 fps(v, &x, &y, &z, &mut dist, &mut out);
+                prop_assert_eq!(&out, &want);
+                // the portable body too, in every variant (AVX-512 normally takes the intrinsics)
+                let mut out = vec![0u32; m];
+                fps_portable(v, &x, &y, &z, &mut dist, &mut out);
                 prop_assert_eq!(&out, &want);
             }
         }

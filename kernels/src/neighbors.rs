@@ -1,14 +1,25 @@
 //! Radius queries for the geometric-consistency measure E (docs/MODEL.md, "Consistency and selection"): does any of a set of points
-//! lie strictly within λ of a query point? A hashed uniform grid with cell size λ, built in
+//! lie strictly within λ of a query point? A uniform grid with cell size λ, built in
 //! preallocated buffers (no allocation after [`RadiusGrid::with_capacity`]).
+//!
+//! Two layouts give the same answers: when the points' cells fit in a box of at most
+//! [`DENSE_CELLS`] cells (a hand, a part), the cells are numbered densely with z fastest, so a
+//! query scans 9 contiguous runs of 3 cells and a query outside the box returns at once;
+//! otherwise cells are hashed (27 lookups). Answers never depend on the scan order: `any_within`
+//! is a yes/no and `nearest_within` breaks ties by index.
 
-/// A hashed grid over up to `capacity` points.
+/// Largest cell box numbered densely; larger extents fall back to hashing.
+pub const DENSE_CELLS: usize = 1 << 16;
+
+/// A uniform grid over up to `capacity` points.
 #[derive(Debug, Clone)]
 pub struct RadiusGrid {
     cell: f32,
     inv: f32,
     r2: f32,
     mask: usize,
+    /// Dense layout: the cell box's first cell and its size; `None` when hashed.
+    dense: Option<([i64; 3], [i64; 3])>,
     start: Vec<u32>,
     items: Vec<[f32; 3]>,
     /// `ids[s]`: index in the built slice of the point in sorted slot `s`.
@@ -23,6 +34,20 @@ fn hash(ix: i32, iy: i32, iz: i32) -> u32 {
         ^ (iz as u32).wrapping_mul(0xCB1A_B31F)
 }
 
+/// `floor(x)` clamped to ±1e9, as an integer (NaN → 0), without a libm call: truncation,
+/// corrected down for negative non-integers. Equal to `x.floor().clamp(-1e9, 1e9) as i32`.
+#[inline(always)]
+fn floor_clamped(x: f32) -> i32 {
+    let c = x.clamp(-1e9, 1e9);
+    let t = c as i32;
+    // |c| < 2^24 converts back exactly; above, c is already an integer and t == c
+    if (t as f32) > c {
+        t - 1
+    } else {
+        t
+    }
+}
+
 impl RadiusGrid {
     /// Buffers for up to `capacity` points.
     pub fn with_capacity(capacity: usize) -> Self {
@@ -32,7 +57,8 @@ impl RadiusGrid {
             inv: 1.0,
             r2: 1.0,
             mask: buckets - 1,
-            start: vec![0; buckets + 1],
+            dense: None,
+            start: vec![0; buckets.max(DENSE_CELLS) + 1],
             items: vec![[0.0; 3]; capacity],
             ids: vec![0; capacity],
             keys: vec![0; capacity],
@@ -44,26 +70,59 @@ impl RadiusGrid {
         self.items.len()
     }
 
+    #[inline(always)]
     fn cell_of(&self, p: &[f32; 3]) -> (i32, i32, i32) {
         // clamp keeps far-away (validated, finite) coordinates inside i32
-        let f = |v: f32| (v * self.inv).floor().clamp(-1e9, 1e9) as i32;
+        let f = |v: f32| floor_clamped(v * self.inv);
         (f(p[0]), f(p[1]), f(p[2]))
+    }
+
+    /// The slot key of cell `(a, b, c)` in the current layout (dense: inside the box).
+    #[inline(always)]
+    fn key(&self, a: i32, b: i32, c: i32) -> usize {
+        match self.dense {
+            Some((o, n)) => {
+                (((a as i64 - o[0]) * n[1] + (b as i64 - o[1])) * n[2] + (c as i64 - o[2])) as usize
+            }
+            None => hash(a, b, c) as usize & self.mask,
+        }
     }
 
     /// Rebuild over `points` (≤ capacity) for radius `radius` (> 0). Returns false (and leaves
     /// the grid empty) if there are too many points or the radius is not positive and finite.
     pub fn build(&mut self, points: &[[f32; 3]], radius: f32) -> bool {
-        self.start.fill(0);
+        self.dense = None;
+        self.start[..self.mask + 2].fill(0);
         if points.len() > self.items.len() || !(radius.is_finite() && radius > 0.0) {
             return false;
         }
         self.cell = radius;
         self.inv = 1.0 / radius;
         self.r2 = radius * radius;
-        let nb = self.mask + 1;
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for p in points {
+            let (a, b, c) = self.cell_of(p);
+            for (i, v) in [a, b, c].into_iter().enumerate() {
+                lo[i] = lo[i].min(v as i64);
+                hi[i] = hi[i].max(v as i64);
+            }
+        }
+        let n: [i64; 3] = std::array::from_fn(|i| (hi[i] - lo[i] + 1).max(1));
+        let nb = if !points.is_empty()
+            && n.iter()
+                .try_fold(1i64, |acc, &v| acc.checked_mul(v))
+                .is_some_and(|c| c as usize <= DENSE_CELLS)
+        {
+            self.dense = Some((lo, n));
+            let cells = (n[0] * n[1] * n[2]) as usize;
+            self.start[..cells + 1].fill(0);
+            cells
+        } else {
+            self.mask + 1
+        };
         for (i, p) in points.iter().enumerate() {
             let (a, b, c) = self.cell_of(p);
-            let k = hash(a, b, c) as usize & self.mask;
+            let k = self.key(a, b, c);
             self.keys[i] = k as u32;
             self.start[k + 1] += 1;
         }
@@ -85,51 +144,73 @@ impl RadiusGrid {
         true
     }
 
-    /// Whether some built point has squared distance `(dx² + dy²) + dz² < radius²` to `q`.
-    pub fn any_within(&self, q: &[f32; 3]) -> bool {
+    /// Calls `visit` on the slot ranges `s0..s1` of every cell within one cell of `q`'s (in
+    /// any order) until it returns true; returns whether one did.
+    #[inline(always)]
+    fn scan(&self, q: &[f32; 3], mut visit: impl FnMut(usize, usize) -> bool) -> bool {
         let (a, b, c) = self.cell_of(q);
-        for da in -1..=1 {
-            for db in -1..=1 {
-                for dc in -1..=1 {
-                    let k = hash(a + da, b + db, c + dc) as usize & self.mask;
-                    for p in &self.items[self.start[k] as usize..self.start[k + 1] as usize] {
-                        let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-                        if (dx * dx + dy * dy) + dz * dz < self.r2 {
+        match self.dense {
+            Some((o, n)) => {
+                let (a, b, c) = (a as i64 - o[0], b as i64 - o[1], c as i64 - o[2]);
+                let (c0, c1) = ((c - 1).max(0), (c + 1).min(n[2] - 1));
+                if c0 > c1 {
+                    return false;
+                }
+                for ia in (a - 1).max(0)..=(a + 1).min(n[0] - 1) {
+                    for ib in (b - 1).max(0)..=(b + 1).min(n[1] - 1) {
+                        let row = (ia * n[1] + ib) * n[2];
+                        let (k0, k1) = ((row + c0) as usize, (row + c1) as usize);
+                        if visit(self.start[k0] as usize, self.start[k1 + 1] as usize) {
                             return true;
                         }
                     }
                 }
+                false
+            }
+            None => {
+                for da in -1..=1 {
+                    for db in -1..=1 {
+                        for dc in -1..=1 {
+                            let k = hash(a + da, b + db, c + dc) as usize & self.mask;
+                            if visit(self.start[k] as usize, self.start[k + 1] as usize) {
+                                return true;
+                            }
+                        }
+                    }
+                }
+                false
             }
         }
-        false
+    }
+
+    /// Whether some built point has squared distance `(dx² + dy²) + dz² < radius²` to `q`.
+    pub fn any_within(&self, q: &[f32; 3]) -> bool {
+        let r2 = self.r2;
+        self.scan(q, |s0, s1| {
+            self.items[s0..s1].iter().any(|p| {
+                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                (dx * dx + dy * dy) + dz * dz < r2
+            })
+        })
     }
 
     /// The built point nearest to `q` among those strictly within the radius: its index in the
     /// slice given to [`RadiusGrid::build`] and its squared distance (same arithmetic as
     /// [`RadiusGrid::any_within`]); ties go to the lower index. `None` when no point is within.
     pub fn nearest_within(&self, q: &[f32; 3]) -> Option<(u32, f32)> {
-        let (a, b, c) = self.cell_of(q);
-        let mut best: Option<(u32, f32)> = None;
-        for da in -1..=1 {
-            for db in -1..=1 {
-                for dc in -1..=1 {
-                    let k = hash(a + da, b + db, c + dc) as usize & self.mask;
-                    let (s0, s1) = (self.start[k] as usize, self.start[k + 1] as usize);
-                    for (p, &id) in self.items[s0..s1].iter().zip(&self.ids[s0..s1]) {
-                        let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-                        let d2 = (dx * dx + dy * dy) + dz * dz;
-                        let better = match best {
-                            None => true,
-                            Some((bi, bd)) => d2 < bd || (d2 == bd && id < bi),
-                        };
-                        if d2 < self.r2 && better {
-                            best = Some((id, d2));
-                        }
-                    }
+        // (best d², its index); starting at (r², 0) admits only d² < r² (no index is < 0)
+        let (mut bd, mut bi, mut found) = (self.r2, 0u32, false);
+        self.scan(q, |s0, s1| {
+            for (p, &id) in self.items[s0..s1].iter().zip(&self.ids[s0..s1]) {
+                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                let d2 = (dx * dx + dy * dy) + dz * dz;
+                if d2 < bd || (d2 == bd && id < bi) {
+                    (bd, bi, found) = (d2, id, true);
                 }
             }
-        }
-        best
+            false
+        });
+        found.then_some((bi, bd))
     }
 
     /// Number of `queries` with a built point strictly within the radius.
@@ -182,6 +263,60 @@ mod tests {
                 }
                 prop_assert_eq!(g.nearest_within(&q), want);
             }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn floor_matches_libm(x in proptest::num::f32::ANY) {
+            prop_assert_eq!(floor_clamped(x), x.floor().clamp(-1e9, 1e9) as i32);
+        }
+    }
+
+    /// The same cluster of points answered in the dense layout and, with one far-away point
+    /// added (so the cell box no longer fits), in the hashed one: both equal a full scan.
+    #[test]
+    fn dense_and_hashed_layouts_agree_with_a_full_scan() {
+        let r = 0.004f32;
+        let mut pts: Vec<[f32; 3]> = (0..300)
+            .map(|i| {
+                let t = i as f32 * 0.37;
+                [0.05 * t.sin(), 0.03 * (1.3 * t).cos(), 0.02 * (0.7 * t).sin()]
+            })
+            .collect();
+        let queries: Vec<[f32; 3]> = (0..500)
+            .map(|i| {
+                let t = i as f32 * 0.23;
+                [0.06 * (1.1 * t).cos(), 0.04 * t.sin(), 0.03 * (0.9 * t).cos()]
+            })
+            .chain([[1e6, 0.0, 0.0], [-3.0, 2.0, 1.0]])
+            .collect();
+        let full = |pts: &[[f32; 3]], q: &[f32; 3]| {
+            let mut best: Option<(u32, f32)> = None;
+            for (i, p) in pts.iter().enumerate() {
+                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                let d2 = (dx * dx + dy * dy) + dz * dz;
+                if d2 < r * r && best.is_none_or(|(_, bd)| d2 < bd) {
+                    best = Some((i as u32, d2));
+                }
+            }
+            best
+        };
+        let mut g = RadiusGrid::with_capacity(301);
+        for dense in [true, false] {
+            if !dense {
+                pts.push([5.0, 5.0, 5.0]);
+            }
+            assert!(g.build(&pts, r));
+            assert_eq!(g.dense.is_some(), dense);
+            let mut hits = 0;
+            for q in &queries {
+                let want = full(&pts, q);
+                assert_eq!(g.nearest_within(q), want, "{q:?}");
+                assert_eq!(g.any_within(q), want.is_some(), "{q:?}");
+                hits += want.is_some() as usize;
+            }
+            assert!(hits > 20, "the queries must hit the cloud ({hits})");
         }
     }
 

@@ -78,6 +78,21 @@ pub struct HandLbs {
     pub hand: HandModel,
     j_template: Vec<f64>,
     j_shape: Vec<f64>,
+    /// `shapedirs` k-major: `[N_BETAS × 3V]` (row l holds coefficient l of every coordinate).
+    shapedirs_t: Vec<f32>,
+    /// `posedirs` k-major: `[N_POSE_FEATURES × 3V]`.
+    posedirs_t: Vec<f32>,
+}
+
+/// `[rows × cols]` row-major into `[cols × rows]`.
+fn transpose(a: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut t = vec![0f32; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            t[c * rows + r] = a[r * cols + c];
+        }
+    }
+    t
 }
 
 /// Per-thread scratch of the forward pass.
@@ -107,7 +122,9 @@ impl HandLbs {
                 }
             }
         }
-        Self { hand, j_template, j_shape }
+        let shapedirs_t = transpose(&hand.shapedirs, nv * 3, N_BETAS);
+        let posedirs_t = transpose(&hand.posedirs, nv * 3, N_POSE_FEATURES);
+        Self { hand, j_template, j_shape, shapedirs_t, posedirs_t }
     }
 
     /// Scratch for one thread.
@@ -157,6 +174,10 @@ impl HandLbs {
     }
 
     /// The shaped and posed template `v_template + shapedirs·β + posedirs·feat` into `v_shaped`.
+    ///
+    /// Each coordinate's sum runs in the order template, β₀…β₉, feat₀…feat₁₃₄, as written; the
+    /// loops run over coefficients outside and coordinates inside (the k-major copies), so the
+    /// coordinates' chains are independent and vectorise without reordering any sum.
     #[inline(always)]
     fn shape_and_pose(
         &self,
@@ -164,20 +185,19 @@ impl HandLbs {
         feat: &[f64; N_POSE_FEATURES],
         v_shaped: &mut [f64],
     ) {
-        let h = &self.hand;
-        for v in 0..h.n_verts {
-            for c in 0..3 {
-                let i = v * 3 + c;
-                let mut s = h.v_template[i] as f64;
-                let sd = &h.shapedirs[i * N_BETAS..(i + 1) * N_BETAS];
-                for l in 0..N_BETAS {
-                    s += sd[l] as f64 * beta[l];
-                }
-                let pd = &h.posedirs[i * N_POSE_FEATURES..(i + 1) * N_POSE_FEATURES];
-                for k in 0..N_POSE_FEATURES {
-                    s += pd[k] as f64 * feat[k];
-                }
-                v_shaped[i] = s;
+        let n = self.hand.n_verts * 3;
+        let s = &mut v_shaped[..n];
+        for (o, t) in s.iter_mut().zip(&self.hand.v_template[..n]) {
+            *o = *t as f64;
+        }
+        for (l, b) in beta.iter().enumerate() {
+            for (o, d) in s.iter_mut().zip(&self.shapedirs_t[l * n..(l + 1) * n]) {
+                *o += *d as f64 * b;
+            }
+        }
+        for (k, f) in feat.iter().enumerate() {
+            for (o, d) in s.iter_mut().zip(&self.posedirs_t[k * n..(k + 1) * n]) {
+                *o += *d as f64 * f;
             }
         }
     }

@@ -6,7 +6,7 @@
 //! computed at all here: only the real tokens (truncated to `text_len`) take part. Without the
 //! mask, descriptions are zero-padded to `text_len` and every row is computed.
 
-use partdex_kernels::attention::masked_softmax;
+use partdex_kernels::attention::{axpy_fma, dot_rows_fma, masked_softmax};
 use partdex_kernels::cpu::Isa;
 use partdex_kernels::gemm::{Epilogue, PackedLinear};
 
@@ -136,21 +136,15 @@ impl TextCrossAttention {
         for r in 0..rows_q {
             let qr = &q[r * d..(r + 1) * d];
             let sr = &mut scores[r * rows_k..(r + 1) * rows_k];
-            for (j, s) in sr.iter_mut().enumerate() {
-                let kj = &k[j * d..(j + 1) * d];
-                let mut acc = 0f32;
-                for (a, b) in qr.iter().zip(kj) {
-                    acc = a.mul_add(*b, acc);
-                }
-                *s = acc * scale;
+            dot_rows_fma(isa, qr, &k[..rows_k * d], d, sr);
+            for s in sr.iter_mut() {
+                *s *= scale;
             }
             masked_softmax(isa, sr, &valid[..rows_k]);
             let o = &mut f_cat_part[r * d..(r + 1) * d];
             o.fill(0.0);
             for (j, p) in sr.iter().enumerate() {
-                for (oo, vj) in o.iter_mut().zip(&vv[j * d..(j + 1) * d]) {
-                    *oo = p.mul_add(*vj, *oo);
-                }
+                axpy_fma(isa, *p, &vv[j * d..(j + 1) * d], o);
             }
         }
         self.cond_proj.forward(
