@@ -146,8 +146,58 @@ fn stream(c: &mut Criterion) {
             })
         })
     });
+    // a buffer that would fit the 35.8 MiB L3 of the 2026-12-17 VM: if the shared L3 held the
+    // weights between steps, this would read much faster than the 54.8 MB rows
+    let small = &buf[..4_000_000];
+    g.throughput(Throughput::Bytes((small.len() * 4) as u64));
+    g.bench_function("read 16 MB, 2 threads", |b| {
+        b.iter(|| {
+            let (a, bb) = small.split_at(small.len() / 2);
+            std::thread::scope(|s| {
+                let h = s.spawn(|| sum(a));
+                let x = sum(bb);
+                std::hint::black_box(x + h.join().unwrap())
+            })
+        })
+    });
     g.finish();
 }
 
-criterion_group!(benches, gemm, others, stream);
+/// FMA throughput of one core on registers only (AVX-512: 12 independent 16-lane chains), the
+/// arithmetic ceiling the GEMM rows are read against. Skipped without AVX-512.
+fn fma_peak(c: &mut Criterion) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if detect() != partdex_kernels::cpu::Isa::Avx512 {
+            return;
+        }
+        const ITERS: usize = 100_000;
+        #[target_feature(enable = "avx512f")]
+        fn chains(x: f32) -> f32 {
+            use std::arch::x86_64::*;
+            let m = _mm512_set1_ps(0.999_999);
+            let mut a = [_mm512_set1_ps(x); 12];
+            for _ in 0..ITERS {
+                for v in a.iter_mut() {
+                    *v = _mm512_fmadd_ps(*v, m, m);
+                }
+            }
+            let mut s = _mm512_setzero_ps();
+            for v in a {
+                s = _mm512_add_ps(s, v);
+            }
+            _mm512_reduce_add_ps(s)
+        }
+        let mut g = c.benchmark_group("fma peak");
+        g.sample_size(20).measurement_time(std::time::Duration::from_secs(2));
+        g.throughput(Throughput::Elements((ITERS * 12 * 16 * 2) as u64));
+        g.bench_function("avx512 1 thread (FLOP/s)", |b| {
+            // SAFETY: the CPU has AVX-512F (checked above).
+            b.iter(|| std::hint::black_box(unsafe { chains(std::hint::black_box(1.0)) }))
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, gemm, others, stream, fma_peak);
 criterion_main!(benches);
