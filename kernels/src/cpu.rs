@@ -59,7 +59,11 @@ fn best_supported() -> Isa {
         let avx2 = std::arch::is_x86_feature_detected!("avx2")
             && std::arch::is_x86_feature_detected!("fma")
             && std::arch::is_x86_feature_detected!("f16c");
-        if avx2 && std::arch::is_x86_feature_detected!("avx512f") {
+        // the AVX-512 variants enable avx512f and avx512bw (`multiversion!`)
+        if avx2
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+        {
             return Isa::Avx512;
         }
         if avx2 {

@@ -6,13 +6,14 @@ use crate::cpu::Isa;
 use crate::multiversion;
 
 /// Choose `out.len()` indices of the `n = x.len()` points into `out`; `dist` is scratch of ≥ n.
-/// Requires `1 ≤ out.len() ≤ n`. AVX-512 runs [`fps_avx512`], written with intrinsics because
+/// Requires `1 ≤ out.len() ≤ n`. AVX-512 runs `fps_avx512`, written with intrinsics because
 /// LLVM's vectorisation of the portable body changed with unrelated edits to this crate (a 5×
 /// slower FPS in one build); the others run the portable body. Both give the same indices.
 pub fn fps(isa: Isa, x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mut [u32]) {
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
-        // SAFETY: `Isa::Avx512` is only detected on CPUs with AVX-512F.
+        // SAFETY: the kernels' contract (as for `multiversion!`): `isa` comes from
+        // `cpu::detect`/`cpu::supported`, which give `Avx512` only on CPUs with AVX-512F and BW.
         return unsafe { fps_avx512(x, y, z, dist, out) };
     }
     fps_portable(isa, x, y, z, dist, out)
@@ -121,7 +122,7 @@ unsafe fn fps_avx512(x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mu
 }
 
 multiversion! {
-    /// The portable [`fps`] body (every instruction set; AVX-512 normally runs [`fps_avx512`]).
+    /// The portable [`fps`] body (every instruction set; AVX-512 normally runs `fps_avx512`).
     pub fn fps_portable(x: &[f32], y: &[f32], z: &[f32], dist: &mut [f32], out: &mut [u32]) {
         let n = x.len();
         let (y, z, dist) = (&y[..n], &z[..n], &mut dist[..n]);

@@ -2,6 +2,11 @@
 //! lie strictly within λ of a query point? A uniform grid with cell size λ, built in
 //! preallocated buffers (no allocation after [`RadiusGrid::with_capacity`]).
 //!
+//! Cells are `λ·(1 + 2⁻²⁰)` wide and a point's cell is computed in f64, so every point that the
+//! f32 test `(dx² + dy²) + dz² < λ²` accepts lies within one cell of the query's (the f32 test
+//! can accept a true distance up to λ·(1 + 2⁻²²); f64 rounding is far below the slack for cell
+//! indices under the ±1e9 clamp): the answers equal a full scan's.
+//!
 //! Two layouts give the same answers: when the points' cells fit in a box of at most
 //! [`DENSE_CELLS`] cells (a hand, a part), the cells are numbered densely with z fastest, so a
 //! query scans 9 contiguous runs of 3 cells and a query outside the box returns at once;
@@ -11,11 +16,15 @@
 /// Largest cell box numbered densely; larger extents fall back to hashing.
 pub const DENSE_CELLS: usize = 1 << 16;
 
+/// Cell side over the radius: a little above 1, so that rounding can never put a point the
+/// distance test accepts two cells away from the query.
+pub const CELL_SLACK: f64 = 1.0 + 1.0 / (1u64 << 20) as f64;
+
 /// A uniform grid over up to `capacity` points.
 #[derive(Debug, Clone)]
 pub struct RadiusGrid {
-    cell: f32,
-    inv: f32,
+    /// `1 / (radius · CELL_SLACK)` in f64.
+    inv: f64,
     r2: f32,
     mask: usize,
     /// Dense layout: the cell box's first cell and its size; `None` when hashed.
@@ -37,11 +46,11 @@ fn hash(ix: i32, iy: i32, iz: i32) -> u32 {
 /// `floor(x)` clamped to ±1e9, as an integer (NaN → 0), without a libm call: truncation,
 /// corrected down for negative non-integers. Equal to `x.floor().clamp(-1e9, 1e9) as i32`.
 #[inline(always)]
-fn floor_clamped(x: f32) -> i32 {
+fn floor_clamped(x: f64) -> i32 {
     let c = x.clamp(-1e9, 1e9);
     let t = c as i32;
-    // |c| < 2^24 converts back exactly; above, c is already an integer and t == c
-    if (t as f32) > c {
+    // |c| ≤ 1e9 < 2^31: the truncation is exact and converts back exactly
+    if (t as f64) > c {
         t - 1
     } else {
         t
@@ -53,7 +62,6 @@ impl RadiusGrid {
     pub fn with_capacity(capacity: usize) -> Self {
         let buckets = (2 * capacity.max(1)).next_power_of_two();
         Self {
-            cell: 1.0,
             inv: 1.0,
             r2: 1.0,
             mask: buckets - 1,
@@ -73,7 +81,7 @@ impl RadiusGrid {
     #[inline(always)]
     fn cell_of(&self, p: &[f32; 3]) -> (i32, i32, i32) {
         // clamp keeps far-away (validated, finite) coordinates inside i32
-        let f = |v: f32| floor_clamped(v * self.inv);
+        let f = |v: f32| floor_clamped(v as f64 * self.inv);
         (f(p[0]), f(p[1]), f(p[2]))
     }
 
@@ -96,9 +104,11 @@ impl RadiusGrid {
         if points.len() > self.items.len() || !(radius.is_finite() && radius > 0.0) {
             return false;
         }
-        self.cell = radius;
-        self.inv = 1.0 / radius;
+        self.inv = 1.0 / (radius as f64 * CELL_SLACK);
         self.r2 = radius * radius;
+        if points.is_empty() {
+            return true; // hashed, every bucket empty: no query finds anything
+        }
         let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
         for p in points {
             let (a, b, c) = self.cell_of(p);
@@ -108,10 +118,10 @@ impl RadiusGrid {
             }
         }
         let n: [i64; 3] = std::array::from_fn(|i| (hi[i] - lo[i] + 1).max(1));
-        let nb = if !points.is_empty()
-            && n.iter()
-                .try_fold(1i64, |acc, &v| acc.checked_mul(v))
-                .is_some_and(|c| c as usize <= DENSE_CELLS)
+        let nb = if n
+            .iter()
+            .try_fold(1i64, |acc, &v| acc.checked_mul(v))
+            .is_some_and(|c| c as usize <= DENSE_CELLS)
         {
             self.dense = Some((lo, n));
             let cells = (n[0] * n[1] * n[2]) as usize;
@@ -268,7 +278,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn floor_matches_libm(x in proptest::num::f32::ANY) {
+        fn floor_matches_libm(x in proptest::num::f64::ANY) {
             prop_assert_eq!(floor_clamped(x), x.floor().clamp(-1e9, 1e9) as i32);
         }
     }
@@ -317,6 +327,49 @@ mod tests {
                 hits += want.is_some() as usize;
             }
             assert!(hits > 20, "the queries must hit the cloud ({hits})");
+        }
+    }
+
+    #[test]
+    fn an_empty_build_answers_nothing() {
+        let mut g = RadiusGrid::with_capacity(4);
+        assert!(g.build(&[[0.0; 3]; 4], 0.01));
+        assert!(g.any_within(&[0.0; 3]));
+        assert!(g.build(&[], 0.01));
+        assert!(!g.any_within(&[0.0; 3]));
+        assert_eq!(g.nearest_within(&[0.0; 3]), None);
+    }
+
+    proptest! {
+        /// One grid rebuilt many times, alternating sizes (0 included) and layouts, with points
+        /// on cell boundaries (multiples of the radius) and far away: every answer is a full
+        /// scan's.
+        #[test]
+        fn a_reused_grid_matches_a_full_scan(builds in proptest::collection::vec(
+                (proptest::collection::vec((-8i32..8, -8i32..8, -8i32..8), 0..60), 0u8..3), 1..6),
+                qs in proptest::collection::vec((-20i32..20, -20i32..20, -20i32..20), 1..40)) {
+            let r = 0.01f32;
+            let mut g = RadiusGrid::with_capacity(60);
+            for (pts, kind) in &builds {
+                // kind 0: points on multiples of r (dense); 1: thirds of r (dense);
+                // 2: the same spread over 3000 cells per axis (hashed)
+                let scale = [r, r / 3.0, r * 400.0][*kind as usize];
+                let p: Vec<[f32; 3]> = pts.iter().map(|(a, b, c)| [*a as f32 * scale, *b as f32 * scale, *c as f32 * scale]).collect();
+                prop_assert!(g.build(&p, r));
+                for (a, b, c) in &qs {
+                    let q = [*a as f32 * scale * 0.5, *b as f32 * scale * 0.5, *c as f32 * scale * 0.5];
+                    let mut want: Option<(u32, f32)> = None;
+                    for (i, x) in p.iter().enumerate() {
+                        let (dx, dy, dz) = (x[0] - q[0], x[1] - q[1], x[2] - q[2]);
+                        let d2 = (dx * dx + dy * dy) + dz * dz;
+                        if d2 < r * r && want.is_none_or(|(_, bd)| d2 < bd) {
+                            want = Some((i as u32, d2));
+                        }
+                    }
+                    prop_assert_eq!(g.nearest_within(&q), want);
+                    prop_assert_eq!(g.any_within(&q), want.is_some());
+                }
+            }
         }
     }
 

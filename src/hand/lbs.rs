@@ -265,3 +265,46 @@ impl HandLbs {
         self.hand.n_verts + self.hand.faces.len()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blends as first written: one coordinate at a time, vertex-major arrays.
+    fn vertex_major(
+        h: &HandModel,
+        beta: &[f64; N_BETAS],
+        feat: &[f64; N_POSE_FEATURES],
+    ) -> Vec<f64> {
+        (0..h.n_verts * 3)
+            .map(|i| {
+                let mut s = h.v_template[i] as f64;
+                for l in 0..N_BETAS {
+                    s += h.shapedirs[i * N_BETAS + l] as f64 * beta[l];
+                }
+                for k in 0..N_POSE_FEATURES {
+                    s += h.posedirs[i * N_POSE_FEATURES + k] as f64 * feat[k];
+                }
+                s
+            })
+            .collect()
+    }
+
+    #[test]
+    fn k_major_blends_equal_the_vertex_major_loop_bit_for_bit() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("weights/hand-standin-right.safetensors");
+        let lbs = HandLbs::new(HandModel::load(&path).unwrap());
+        let mut ws = lbs.workspace();
+        for seed in 0..4u64 {
+            let val =
+                |i: u64| (((i + 1) * 0x9E37_79B9_7F4A_7C15 ^ seed) % 2001) as f64 / 1000.0 - 1.0;
+            let beta: [f64; N_BETAS] = std::array::from_fn(|l| 2.0 * val(l as u64));
+            let feat: [f64; N_POSE_FEATURES] = std::array::from_fn(|k| val(100 + k as u64));
+            lbs.shape_and_pose(&beta, &feat, &mut ws.v_shaped);
+            let want = vertex_major(&lbs.hand, &beta, &feat);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&ws.v_shaped), bits(&want), "seed {seed}");
+        }
+    }
+}
