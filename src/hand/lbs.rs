@@ -297,8 +297,9 @@ mod tests {
         let lbs = HandLbs::new(HandModel::load(&path).unwrap());
         let mut ws = lbs.workspace();
         for seed in 0..4u64 {
-            let val =
-                |i: u64| (((i + 1) * 0x9E37_79B9_7F4A_7C15 ^ seed) % 2001) as f64 / 1000.0 - 1.0;
+            let val = |i: u64| {
+                (((i + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ seed) % 2001) as f64 / 1000.0 - 1.0
+            };
             let beta: [f64; N_BETAS] = std::array::from_fn(|l| 2.0 * val(l as u64));
             let feat: [f64; N_POSE_FEATURES] = std::array::from_fn(|k| val(100 + k as u64));
             lbs.shape_and_pose(&beta, &feat, &mut ws.v_shaped);
