@@ -234,6 +234,19 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The nearest point strictly within `r` by a scan of every point, ties to the lower index.
+    fn full_scan(pts: &[[f32; 3]], q: &[f32; 3], r: f32) -> Option<(u32, f32)> {
+        let mut best: Option<(u32, f32)> = None;
+        for (i, p) in pts.iter().enumerate() {
+            let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+            let d2 = (dx * dx + dy * dy) + dz * dz;
+            if d2 < r * r && best.is_none_or(|(_, bd)| d2 < bd) {
+                best = Some((i as u32, d2));
+            }
+        }
+        best
+    }
+
     proptest! {
         #[test]
         fn matches_brute_force(pts in proptest::collection::vec((-50i32..50, -50i32..50, -50i32..50), 0..200),
@@ -263,15 +276,7 @@ mod tests {
             let mut g = RadiusGrid::with_capacity(200);
             prop_assert!(g.build(&p, r));
             for q in qs.iter().map(f) {
-                let mut want: Option<(u32, f32)> = None;
-                for (i, x) in p.iter().enumerate() {
-                    let (dx, dy, dz) = (x[0] - q[0], x[1] - q[1], x[2] - q[2]);
-                    let d2 = (dx * dx + dy * dy) + dz * dz;
-                    if d2 < r * r && want.is_none_or(|(_, bd)| d2 < bd) {
-                        want = Some((i as u32, d2));
-                    }
-                }
-                prop_assert_eq!(g.nearest_within(&q), want);
+                prop_assert_eq!(g.nearest_within(&q), full_scan(&p, &q, r));
             }
         }
     }
@@ -301,17 +306,6 @@ mod tests {
             })
             .chain([[1e6, 0.0, 0.0], [-3.0, 2.0, 1.0]])
             .collect();
-        let full = |pts: &[[f32; 3]], q: &[f32; 3]| {
-            let mut best: Option<(u32, f32)> = None;
-            for (i, p) in pts.iter().enumerate() {
-                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-                let d2 = (dx * dx + dy * dy) + dz * dz;
-                if d2 < r * r && best.is_none_or(|(_, bd)| d2 < bd) {
-                    best = Some((i as u32, d2));
-                }
-            }
-            best
-        };
         let mut g = RadiusGrid::with_capacity(301);
         for dense in [true, false] {
             if !dense {
@@ -321,7 +315,7 @@ mod tests {
             assert_eq!(g.dense.is_some(), dense);
             let mut hits = 0;
             for q in &queries {
-                let want = full(&pts, q);
+                let want = full_scan(&pts, q, r);
                 assert_eq!(g.nearest_within(q), want, "{q:?}");
                 assert_eq!(g.any_within(q), want.is_some(), "{q:?}");
                 hits += want.is_some() as usize;
@@ -358,14 +352,7 @@ mod tests {
                 prop_assert!(g.build(&p, r));
                 for (a, b, c) in &qs {
                     let q = [*a as f32 * scale * 0.5, *b as f32 * scale * 0.5, *c as f32 * scale * 0.5];
-                    let mut want: Option<(u32, f32)> = None;
-                    for (i, x) in p.iter().enumerate() {
-                        let (dx, dy, dz) = (x[0] - q[0], x[1] - q[1], x[2] - q[2]);
-                        let d2 = (dx * dx + dy * dy) + dz * dz;
-                        if d2 < r * r && want.is_none_or(|(_, bd)| d2 < bd) {
-                            want = Some((i as u32, d2));
-                        }
-                    }
+                    let want = full_scan(&p, &q, r);
                     prop_assert_eq!(g.nearest_within(&q), want);
                     prop_assert_eq!(g.any_within(&q), want.is_some());
                 }
