@@ -34,6 +34,8 @@ pub struct RadiusGrid {
     /// `ids[s]`: index in the built slice of the point in sorted slot `s`.
     ids: Vec<u32>,
     keys: Vec<u32>,
+    /// Each built point's cell (build scratch).
+    cells: Vec<[i32; 3]>,
 }
 
 #[inline(always)]
@@ -70,6 +72,7 @@ impl RadiusGrid {
             items: vec![[0.0; 3]; capacity],
             ids: vec![0; capacity],
             keys: vec![0; capacity],
+            cells: vec![[0; 3]; capacity],
         }
     }
 
@@ -100,38 +103,37 @@ impl RadiusGrid {
     /// the grid empty) if there are too many points or the radius is not positive and finite.
     pub fn build(&mut self, points: &[[f32; 3]], radius: f32) -> bool {
         self.dense = None;
-        self.start[..self.mask + 2].fill(0);
-        if points.len() > self.items.len() || !(radius.is_finite() && radius > 0.0) {
-            return false;
+        let ok = points.len() <= self.items.len() && radius.is_finite() && radius > 0.0;
+        if ok {
+            self.inv = 1.0 / (radius as f64 * CELL_SLACK);
+            self.r2 = radius * radius;
         }
-        self.inv = 1.0 / (radius as f64 * CELL_SLACK);
-        self.r2 = radius * radius;
-        if points.is_empty() {
-            return true; // hashed, every bucket empty: no query finds anything
+        if !ok || points.is_empty() {
+            // hashed, every bucket empty: no query finds anything
+            self.start[..self.mask + 2].fill(0);
+            return ok;
         }
+        // one pass: every point's cell, and the cells' box
         let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-        for p in points {
+        for (i, p) in points.iter().enumerate() {
             let (a, b, c) = self.cell_of(p);
+            self.cells[i] = [a, b, c];
             for (i, v) in [a, b, c].into_iter().enumerate() {
                 lo[i] = lo[i].min(v as i64);
                 hi[i] = hi[i].max(v as i64);
             }
         }
-        let n: [i64; 3] = std::array::from_fn(|i| (hi[i] - lo[i] + 1).max(1));
-        let nb = if n
-            .iter()
-            .try_fold(1i64, |acc, &v| acc.checked_mul(v))
-            .is_some_and(|c| c as usize <= DENSE_CELLS)
-        {
-            self.dense = Some((lo, n));
-            let cells = (n[0] * n[1] * n[2]) as usize;
-            self.start[..cells + 1].fill(0);
-            cells
-        } else {
-            self.mask + 1
+        let n: [i64; 3] = std::array::from_fn(|i| hi[i] - lo[i] + 1);
+        let nb = match n.iter().try_fold(1i64, |acc, &v| acc.checked_mul(v)) {
+            Some(cells) if cells as usize <= DENSE_CELLS => {
+                self.dense = Some((lo, n));
+                cells as usize
+            }
+            _ => self.mask + 1,
         };
-        for (i, p) in points.iter().enumerate() {
-            let (a, b, c) = self.cell_of(p);
+        self.start[..nb + 1].fill(0);
+        for i in 0..points.len() {
+            let [a, b, c] = self.cells[i];
             let k = self.key(a, b, c);
             self.keys[i] = k as u32;
             self.start[k + 1] += 1;
