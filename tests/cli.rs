@@ -417,9 +417,34 @@ fn eval_first_seed_runs_the_seeds_it_names() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout).to_string();
-    assert!(table.contains("seeds 5..6,"), "{table}");
+    assert!(table.contains("seeds 5..6, request seeds per object and task,"), "{table}");
     let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!((rep["first_seed"].as_u64(), rep["seeds"].as_u64()), (Some(5), Some(1)));
+    assert_eq!(rep["seeding"], "per object and task");
+    // `--shared-seeds` (the seed itself in every request, as before 2026-12-17) answers other
+    // requests: the same run's rows differ
+    let shared = dir.join("shared.json");
+    let o = eval_cmd(&[
+        "--only",
+        "test-mug-00",
+        "--first-seed",
+        "5",
+        "--seeds",
+        "1",
+        "--samples",
+        "1",
+        "--shared-seeds",
+        "--json",
+        shared.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sh: serde_json::Value = serde_json::from_slice(&std::fs::read(&shared).unwrap()).unwrap();
+    assert_eq!(sh["seeding"], "shared");
+    let consistency = |r: &serde_json::Value| {
+        r["rows"].as_array().unwrap().iter().find(|r| r["selection"] == "consistency").cloned()
+    };
+    let (a, b) = (consistency(&rep).unwrap(), consistency(&sh).unwrap());
+    assert_ne!(a["nearest_gt_cm"], b["nearest_gt_cm"], "{a}\n{b}");
     let rows = rep["rows"].as_array().unwrap();
     let answered = rows
         .iter()

@@ -194,6 +194,12 @@ pub enum Command {
         /// (each part described by another part's texts), row "shuffled part texts".
         #[arg(long)]
         language_ablation: bool,
+        /// Send the seed itself as every request's seed, as evaluations before 2026-12-17 did
+        /// (to reproduce their reports). Without it each object × task draws its own request
+        /// seed from the seed, so that the requests are independent (docs/RESULTS.md, "Seeds of
+        /// the evaluation").
+        #[arg(long)]
+        shared_seeds: bool,
         #[command(flatten)]
         engine: EngineArgs,
     },

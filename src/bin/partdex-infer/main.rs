@@ -111,6 +111,7 @@ fn run(command: Command) -> ExitCode {
             sampler,
             json,
             language_ablation,
+            shared_seeds,
             engine,
         } => with_engine(&engine, |eng| {
             let refine = partdex::engine::RefineOptions {
@@ -132,6 +133,7 @@ fn run(command: Command) -> ExitCode {
                 refine,
                 sampler: sampler.options(0),
                 language_ablation,
+                shared_seeds,
             };
             eval(eng, &o, &steps, json)
         }),

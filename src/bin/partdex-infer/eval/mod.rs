@@ -5,7 +5,8 @@
 //! `{name, file, category, split, tasks: {task: part_label}}`) and one `[G, 61]` f32 tensor of
 //! ground-truth grasps per `{name}/{task}`.
 //!
-//! For every object × task × seed the engine answers one request; the answer is measured twice:
+//! For every object × task × seed the engine answers one request (its seed drawn from the run's
+//! seed, the object and the task: [`request_seed`]); the answer is measured twice:
 //! as the engine selects it (geometric consistency, docs/MODEL.md, "Consistency and selection") and with a *random part* instead (the
 //! paper's ablation: a part drawn from the seed among the used parts, its first sample). The
 //! ground-truth grasps themselves are measured too, as the reference row. Metrics
@@ -55,6 +56,8 @@ pub const CONTACT_M: f32 = 0.005;
 pub const INTERIOR_M: f32 = 0.025;
 /// Voxel edge of the object solids (m).
 pub const VOXEL_M: f32 = 0.003;
+/// Stream tag of the request seeds ([`request_seed`]).
+const TAG_REQUEST: u64 = 0x72_6571_7565_7374; // "request"
 /// Stream tag of the random-part ablation's draw.
 const TAG_RANDOM_PART: u64 = 0x72_616e_6470; // "randp"
 
@@ -102,6 +105,23 @@ pub struct EvalOptions {
     /// its part labels rotated by one, so that every part is described by another part's
     /// texts of the category; if the texts carry the part knowledge, it selects worse.
     pub language_ablation: bool,
+    /// Send the run's seed itself as every request's seed (`--shared-seeds`), as evaluations
+    /// before 2026-12-17 did: then all objects and tasks of one seed start from the same noise,
+    /// their answers are correlated, and the table's spread is much larger than its request
+    /// count suggests (docs/RESULTS.md, "Seeds of the evaluation"). Off: [`request_seed`].
+    pub shared_seeds: bool,
+}
+
+/// The engine request seed of the run's seed `seed` for the object × task `pair_key`
+/// (FNV-1a of `"{object}/{task}"`): `stream_seed(seed, "request", pair_key, 0)`, or `seed`
+/// itself with `shared`. Distinct pairs get unrelated seeds, so one run's requests are
+/// independent noise draws; the same run, object and task always get the same seed.
+pub fn request_seed(seed: u64, pair_key: u64, shared: bool) -> u64 {
+    if shared {
+        seed
+    } else {
+        stream_seed(seed, TAG_REQUEST, pair_key, 0)
+    }
 }
 
 /// Sums of one (split, selection) cell of the table.
@@ -197,6 +217,9 @@ pub struct Report {
     pub seeds: u64,
     /// The first seed (seeds `first_seed..first_seed + seeds`).
     pub first_seed: u64,
+    /// How requests are seeded: `per object and task` ([`request_seed`]) or `shared`
+    /// (`--shared-seeds`).
+    pub seeding: &'static str,
     /// Samples per part.
     pub samples: usize,
     /// Objects evaluated.
@@ -337,6 +360,7 @@ pub fn run(
         trained_on: model.trained_on.clone(),
         seeds: o.seeds,
         first_seed: o.first_seed,
+        seeding: if o.shared_seeds { "shared" } else { "per object and task" },
         samples: o.samples,
         objects: n_objects,
         displacement_free_fall_cm: physics::free_fall_m() * 1e2,
@@ -428,10 +452,11 @@ impl Evaluation<'_> {
         Ok(line)
     }
 
-    /// The request settings of `seed` (unrefined; [`Evaluation::answer`] sets each row's).
-    fn params(&self, seed: u64) -> RequestParams {
+    /// The request settings of the run's `seed` for the object × task `pair_key` (unrefined;
+    /// [`Evaluation::answer`] sets each row's).
+    fn params(&self, seed: u64, pair_key: u64) -> RequestParams {
         RequestParams {
-            seed,
+            seed: request_seed(seed, pair_key, self.o.shared_seeds),
             samples_per_part: self.o.samples,
             lambda: self.o.lambda,
             min_part_points: DEFAULT_MIN_PART_POINTS,
@@ -464,8 +489,9 @@ impl Evaluation<'_> {
         task: &str,
     ) -> Result<usize, String> {
         let mut flagged = 0;
+        let pair_key = fnv1a(&format!("{}/{task}", obj.name));
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
-            let params = self.params(seed);
+            let params = self.params(seed, pair_key);
             match self.engine.infer(&object.request(task, params), &mut self.resp) {
                 Ok(()) => {}
                 // a view so sparse that no part has enough points: refused, which a robot
@@ -508,7 +534,7 @@ impl Evaluation<'_> {
         let mut picked: [Vec<[f32; 61]>; 5] = Default::default();
         let mut ok = [0usize; 5];
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
-            let params = self.params(seed);
+            let params = self.params(seed, pair_key);
             let choices = self
                 .answer(object, task, params, pair_key)
                 .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
@@ -852,13 +878,14 @@ pub fn markdown(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "model `{}` ({}); {} objects, seeds {}..{}, {} samples per part, sampler {}; Grasp \
-         Displace over {:.2} s (free fall {:.1} cm)\n",
+        "model `{}` ({}); {} objects, seeds {}..{}, request seeds {}, {} samples per part, sampler \
+         {}; Grasp Displace over {:.2} s (free fall {:.1} cm)\n",
         r.model_id,
         r.trained_on,
         r.objects,
         r.first_seed,
         r.first_seed + r.seeds,
+        r.seeding,
         r.samples,
         r.sampler,
         physics::STEPS as f64 * physics::STEP_S as f64,
@@ -983,6 +1010,26 @@ pub fn steps_summary(reports: &[Report]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One run's seed gives each object × task its own request seed (so that a seed's requests
+    /// are not one noise draw shared by every object: before, every request of seed s had seed
+    /// s), always the same one; `--shared-seeds` sends the seed itself.
+    #[test]
+    fn each_object_and_task_draws_its_own_request_seed() {
+        let keys: Vec<u64> = ["test-mug-00/use", "test-mug-01/use", "test-mug-00/hold"]
+            .iter()
+            .map(|k| fnv1a(k))
+            .collect();
+        for seed in [0u64, 4, 7] {
+            let s: Vec<u64> = keys.iter().map(|&k| request_seed(seed, k, false)).collect();
+            assert!(s[0] != s[1] && s[0] != s[2] && s[1] != s[2], "{s:?}");
+            assert!(s.iter().all(|&x| x != seed), "{s:?}");
+            assert_eq!(s[0], request_seed(seed, keys[0], false));
+            assert!(keys.iter().all(|&k| request_seed(seed, k, true) == seed));
+        }
+        // distinct run seeds stay distinct for one pair
+        assert_ne!(request_seed(4, keys[0], false), request_seed(5, keys[0], false));
+    }
 
     /// Grasp Displace through [`Scene::measure`] on a shipped mug: its ground-truth grasps hold
     /// it (a few mm at most), the same grasps 30 cm away let it fall freely, and measuring again
