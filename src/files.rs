@@ -14,11 +14,13 @@ use crate::hand::HandModel;
 use crate::model::{Model, ModelError, WeightStorage};
 use crate::weights::{LoadOptions, ModelWeights};
 
-/// Default model: the `compact` config trained on the synthetic task-oriented grasps
-/// (`tools/make_dataset.py`, `tools/train.py`; `docs/RESULTS.md`), stored f16.
-pub const DEFAULT_WEIGHTS: &str = "weights/partdex-compact-synth.safetensors";
+/// Default model: the `compact` config trained on the synthetic task-oriented grasps of the
+/// 18-category world with partial views (`tools/make_dataset.py --world wide`, `tools/train.py`;
+/// `docs/RESULTS.md`, "The default model"), stored f16. The six-category model it replaced is
+/// `weights/partdex-compact-synth.safetensors`.
+pub const DEFAULT_WEIGHTS: &str = "weights/partdex-compact-wide.safetensors";
 /// Model id of the default model.
-pub const DEFAULT_MODEL_ID: &str = "partdex-compact-synth";
+pub const DEFAULT_MODEL_ID: &str = "partdex-compact-wide";
 /// Default description bank.
 pub const DEFAULT_BANK: &str = "weights/descriptions-minilm.safetensors";
 /// Default hand.

@@ -24,7 +24,7 @@ pub const DATA_ENV: &str = "PARTDEX_DATA";
 /// Environment variable naming the config file.
 pub const CONFIG_ENV: &str = "PARTDEX_CONFIG";
 /// The default model's file name in the data directory.
-pub const DEFAULT_WEIGHTS_FILE: &str = "partdex-compact-synth.safetensors";
+pub const DEFAULT_WEIGHTS_FILE: &str = "partdex-compact-wide.safetensors";
 /// The default bank's file name in the data directory.
 pub const DEFAULT_BANK_FILE: &str = "descriptions-minilm.safetensors";
 /// The default hand's file name in the data directory.

@@ -496,8 +496,18 @@ fn eval_on_partial_views_counts_the_hidden_task_parts_and_the_flags() {
     assert_eq!(row("shuffled part texts")["requests"], 2);
     // measured on the complete mug: the simulation's collider is the complete object's (the
     // same box count as the complete split's test-mug-01), not the view's
-    let whole =
-        eval_cmd(&["--only", "test-mug-01", "--seeds", "1", "--samples", "1", "--steps", "5"]);
+    let whole = eval_cmd(&[
+        "--set",
+        "weights/eval",
+        "--only",
+        "test-mug-01",
+        "--seeds",
+        "1",
+        "--samples",
+        "1",
+        "--steps",
+        "5",
+    ]);
     assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
     let boxes = |log: &str| {
         let at = log.find(" boxes, Grasp Displace").unwrap();

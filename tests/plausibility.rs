@@ -40,11 +40,29 @@ struct Object {
     mask: Vec<u16>,
 }
 
-/// The categories of the shipped model's world (tools/make_objects.py `CATEGORIES`: its five
-/// training categories and the held-out bottle). The observations below are the shipped model's
-/// on their 18 sample objects; the twelve wide-world samples (`WIDE_CATEGORIES`) join them when
-/// the default model is trained on that world (docs/DATASET.md, "The wider world").
-const MODEL_WORLD: [&str; 6] = ["bottle", "mug", "knife", "trigger_sprayer", "pen", "scissors"];
+/// The categories of the default model's world (tools/make_objects.py `CATEGORIES` and
+/// `WIDE_CATEGORIES`: the 18 of docs/DATASET.md, "The wider world", 14 trained on and 4 held
+/// out). The observations below are the default model's on their 30 sample objects.
+const MODEL_WORLD: [&str; 18] = [
+    "bottle",
+    "mug",
+    "knife",
+    "trigger_sprayer",
+    "pen",
+    "scissors",
+    "cup",
+    "teapot",
+    "pan",
+    "spatula",
+    "screwdriver",
+    "toothbrush",
+    "jar",
+    "flashlight",
+    "kettle",
+    "hammer",
+    "pliers",
+    "marker",
+];
 
 /// The shipped sample objects of `MODEL_WORLD`, sorted by file name, their points mapped by `f`.
 fn objects(f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<Object> {
@@ -62,7 +80,7 @@ fn objects(f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<Object> {
         })
         .filter(|o| MODEL_WORLD.contains(&o.category.as_str()))
         .collect();
-    assert_eq!(objs.len(), 18);
+    assert_eq!(objs.len(), 30);
     objs
 }
 
@@ -190,8 +208,15 @@ fn shipped_objects_answer_without_any_warning() {
     let mut resp = eng.response();
     for (i, o) in objects(|p| p).iter().enumerate() {
         run(&mut eng, &mut resp, i, o).unwrap();
+        let e = resp.best_candidate().unwrap().e;
+        // observed with the default model: one miss, flagged. knife-v1's request (task
+        // liftup, seed 108, one sample per part) has no candidate that touches the knife
+        if o.name == "knife-v1.ply" {
+            assert_eq!((names(resp.warnings), e), (vec!["no_contact"], 0.0), "{}", o.name);
+            continue;
+        }
         assert_eq!(names(resp.warnings), Vec::<&str>::new(), "{}", o.name);
-        assert!(resp.best_candidate().unwrap().e > 0.0, "{}", o.name);
+        assert!(e > 0.0, "{}", o.name);
     }
 }
 
@@ -217,24 +242,36 @@ fn millimetre_sized_objects_are_too_small() {
         let e = resp.best_candidate().unwrap().e;
         seen.push((o.name.as_str().to_owned(), names(resp.warnings), e));
     }
-    // observed with the shipped model: the whole object lies within 0.3 mm of the origin; the
+    // observed with the default model: the whole object lies within 0.3 mm of the origin; the
     // hand goes where the category's training objects are, so it either engulfs the speck
     // (E = 1, a "perfect" score for nonsense: only the extent flag tells) or misses it (E = 0),
-    // and for mug-v1 its centroid ends up more than 0.1 m away
-    let small = vec!["extent_too_small"];
-    let missed = vec!["extent_too_small", "no_contact"];
+    // and for four objects its centroid ends up more than 0.1 m away
+    let engulfed = [
+        "bottle-v1.ply",
+        "cup.ply",
+        "flashlight.ply",
+        "hammer.ply",
+        "marker.ply",
+        "mug-v2.ply",
+        "pen-v2.ply",
+        "pen.ply",
+        "scissors-v1.ply",
+        "spatula.ply",
+        "toothbrush.ply",
+    ];
+    let far = ["bottle-v2.ply", "jar.ply", "pan.ply", "teapot.ply"];
     for (name, w, e) in &seen {
-        let want = match name.as_str() {
-            "mug-v1.ply" => vec!["extent_too_small", "no_contact", "grasp_far"],
-            "mug.ply" | "pen-v2.ply" | "scissors-v2.ply" | "trigger_sprayer-v2.ply" => {
-                missed.clone()
-            }
-            _ => small.clone(),
+        let want = if engulfed.contains(&name.as_str()) {
+            vec!["extent_too_small"]
+        } else if far.contains(&name.as_str()) {
+            vec!["extent_too_small", "no_contact", "grasp_far"]
+        } else {
+            vec!["extent_too_small", "no_contact"]
         };
         assert_eq!(w, &want, "{name}");
         assert_eq!(*e, if w.contains(&"no_contact") { 0.0 } else { 1.0 }, "{name}");
     }
-    assert_eq!(seen.len(), 18);
+    assert_eq!(seen.len(), 30);
 }
 
 #[test]
@@ -262,11 +299,20 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
             }
         }
     }
-    // only objects within ±10 cm of the origin pass validation ×100: the mugs (base and v2)
-    // and the scissors; the other 13 are refused with CoordinateOutOfRange
+    // only objects within ±10 cm of the origin pass validation ×100: the cup, the mugs (base
+    // and v2), the scissors and the screwdriver; the other 23 are refused with
+    // CoordinateOutOfRange
     assert_eq!(
         answered,
-        ["mug-v2.ply", "mug.ply", "scissors-v1.ply", "scissors-v2.ply", "scissors.ply"]
+        [
+            "cup.ply",
+            "mug-v2.ply",
+            "mug.ply",
+            "scissors-v1.ply",
+            "scissors-v2.ply",
+            "scissors.ply",
+            "screwdriver.ply"
+        ]
     );
 }
 

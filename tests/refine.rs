@@ -165,7 +165,7 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
     use partdex::object::RequestParams;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let files = EngineFiles {
-        weights: root.join("weights/partdex-compact-synth.safetensors").display().to_string(),
+        weights: root.join(partdex::files::DEFAULT_WEIGHTS).display().to_string(),
         bank: root.join("weights/descriptions-minilm.safetensors"),
         hand: root.join("weights/hand-standin-right.safetensors"),
         storage: partdex::model::WeightStorage::F32,

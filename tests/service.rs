@@ -96,7 +96,7 @@ fn serve_with_a_config_from_outside_the_checkout_answers_and_stops_on_sigterm() 
     fill_data(
         &dir,
         [
-            "partdex-compact-synth.safetensors",
+            "partdex-compact-wide.safetensors",
             "descriptions-minilm.safetensors",
             "hand-standin-right.safetensors",
         ],
@@ -112,7 +112,7 @@ fn serve_with_a_config_from_outside_the_checkout_answers_and_stops_on_sigterm() 
     let line = |k: &str| text.lines().find(|l| l.starts_with(k)).unwrap_or("").to_string();
     assert!(line("config").contains("partdex.toml") && line("config").contains("(flag)"), "{text}");
     assert!(line("data dir").starts_with("data dir  data  (config)"), "{text}");
-    assert!(line("model").contains("data/partdex-compact-synth.safetensors"), "{text}");
+    assert!(line("model").contains("data/partdex-compact-wide.safetensors"), "{text}");
     assert!(line("model").contains("default name in the data dir"), "{text}");
     // the environment names the config too, and a flag beats the config's data dir
     let out = command(&dir, &["paths", "--data-dir", "/nowhere"])
@@ -122,7 +122,7 @@ fn serve_with_a_config_from_outside_the_checkout_answers_and_stops_on_sigterm() 
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("partdex.toml  (env)") && text.contains("/nowhere  (flag)"), "{text}");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("/nowhere/partdex-compact-synth"), "{err}");
+    assert!(!out.status.success() && err.contains("/nowhere/partdex-compact-wide"), "{err}");
 
     let d = spawn(&dir, &["serve", "--config", "partdex.toml"]);
     let client = Client::connect(&p, T).unwrap();

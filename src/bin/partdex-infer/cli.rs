@@ -32,7 +32,7 @@ pub struct EngineArgs {
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
     /// Model file, or `synth:CONFIG:SEED` for the seeded init of a preset (paper, tiny, compact)
-    /// [default: DATA_DIR/partdex-compact-synth.safetensors].
+    /// [default: DATA_DIR/partdex-compact-wide.safetensors].
     #[arg(long)]
     pub weights: Option<String>,
     /// Description bank [default: DATA_DIR/descriptions-minilm.safetensors].
@@ -154,52 +154,8 @@ pub enum Command {
     /// Evaluate the model on the held-out set (part selection, contact, penetration, diversity,
     /// distance to ground truth) against random part selection; prints a Markdown table.
     Eval {
-        /// The set folder (PLY objects + ground-truth.safetensors, from tools/make_dataset.py).
-        #[arg(long, default_value = crate::eval::DEFAULT_SET)]
-        set: PathBuf,
-        /// Seeds per object and task (first-seed..first-seed + n).
-        #[arg(long, default_value_t = 4)]
-        seeds: u64,
-        /// The first seed: `--first-seed 4 --seeds 4` evaluates seeds 4..8, a fresh noise
-        /// realisation to check a number chosen on seeds 0..4.
-        #[arg(long, default_value_t = 0)]
-        first_seed: u64,
-        /// Samples per part.
-        #[arg(long, default_value_t = 4)]
-        samples: usize,
-        /// λ of the consistency measure (m).
-        #[arg(long, default_value_t = 0.005)]
-        lambda: f32,
-        /// Only objects whose name contains this.
-        #[arg(long)]
-        only: Option<String>,
-        /// Refinement iterations of the two refined rows (docs/ENGINE.md, "Refinement").
-        #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_ITERS)]
-        refine_iters: usize,
-        /// Candidates refined in the two refined rows (the best by raw E of the selected part;
-        /// 0 = all of that part's).
-        #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
-        refine_top: usize,
-        /// Sampler steps, comma-separated (0 = the model's T): the whole evaluation runs once
-        /// per entry, then a quality-against-steps summary; e.g. `--steps 100,50,20,10,5
-        /// --sampler ddim`.
-        #[arg(long, default_value = "0")]
-        steps: String,
         #[command(flatten)]
-        sampler: crate::once::SamplerArgs,
-        /// Also write the report as JSON here (an array of reports for several steps).
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Add the language ablation: every request again with its part labels rotated by one
-        /// (each part described by another part's texts), row "shuffled part texts".
-        #[arg(long)]
-        language_ablation: bool,
-        /// Send the seed itself as every request's seed, as evaluations before 2026-12-17 did
-        /// (to reproduce their reports). Without it each object × task draws its own request
-        /// seed from the seed, so that the requests are independent (docs/RESULTS.md, "Seeds of
-        /// the evaluation").
-        #[arg(long)]
-        shared_seeds: bool,
+        eval: EvalArgs,
         #[command(flatten)]
         engine: EngineArgs,
     },
@@ -262,4 +218,85 @@ pub enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
+}
+
+/// The flags of `eval` (docs/RESULTS.md, "Evaluation").
+#[derive(Args, Clone)]
+pub struct EvalArgs {
+    /// The set folder (PLY objects + ground-truth.safetensors, from tools/make_dataset.py).
+    #[arg(long, default_value = crate::eval::DEFAULT_SET)]
+    pub set: PathBuf,
+    /// Seeds per object and task (first-seed..first-seed + n).
+    #[arg(long, default_value_t = 4)]
+    pub seeds: u64,
+    /// The first seed: `--first-seed 4 --seeds 4` evaluates seeds 4..8, a fresh noise
+    /// realisation to check a number chosen on seeds 0..4.
+    #[arg(long, default_value_t = 0)]
+    pub first_seed: u64,
+    /// Samples per part.
+    #[arg(long, default_value_t = 4)]
+    pub samples: usize,
+    /// λ of the consistency measure (m).
+    #[arg(long, default_value_t = 0.005)]
+    pub lambda: f32,
+    /// Only objects whose name contains this.
+    #[arg(long)]
+    pub only: Option<String>,
+    /// Refinement iterations of the two refined rows (docs/ENGINE.md, "Refinement").
+    #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_ITERS)]
+    pub refine_iters: usize,
+    /// Candidates refined in the two refined rows (the best by raw E of the selected part;
+    /// 0 = all of that part's).
+    #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
+    pub refine_top: usize,
+    /// Sampler steps, comma-separated (0 = the model's T): the whole evaluation runs once
+    /// per entry, then a quality-against-steps summary; e.g. `--steps 100,50,20,10,5
+    /// --sampler ddim`.
+    #[arg(long, default_value = "0")]
+    pub steps: String,
+    #[command(flatten)]
+    pub sampler: crate::once::SamplerArgs,
+    /// Also write the report as JSON here (an array of reports for several steps).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Add the language ablation: every request again with its part labels rotated by one
+    /// (each part described by another part's texts), row "shuffled part texts".
+    #[arg(long)]
+    pub language_ablation: bool,
+    /// Send the seed itself as every request's seed, as evaluations before 2026-12-17 did
+    /// (to reproduce their reports). Without it each object × task draws its own request
+    /// seed from the seed, so that the requests are independent (docs/RESULTS.md, "Seeds of
+    /// the evaluation").
+    #[arg(long)]
+    pub shared_seeds: bool,
+}
+
+impl EvalArgs {
+    /// The evaluation's options and the sampler steps of its runs (0 = the model's T);
+    /// refuses a seed range past u64 and malformed steps.
+    pub fn options(&self) -> Result<(crate::eval::EvalOptions, Vec<usize>), String> {
+        let steps = crate::bench::parse_steps(&self.steps)?;
+        let (first_seed, seeds) = (self.first_seed, self.seeds);
+        if first_seed.checked_add(seeds).is_none() {
+            return Err(format!("--first-seed {first_seed} + --seeds {seeds} overflows u64"));
+        }
+        let refine = partdex::engine::RefineOptions {
+            iters: self.refine_iters,
+            top: self.refine_top,
+            ..Default::default()
+        };
+        let o = crate::eval::EvalOptions {
+            set: self.set.clone(),
+            seeds,
+            first_seed,
+            samples: self.samples,
+            lambda: self.lambda,
+            filter: self.only.clone(),
+            refine,
+            sampler: self.sampler.options(0),
+            language_ablation: self.language_ablation,
+            shared_seeds: self.shared_seeds,
+        };
+        Ok((o, steps))
+    }
 }

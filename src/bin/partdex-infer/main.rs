@@ -98,44 +98,9 @@ fn run(command: Command) -> ExitCode {
                 .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
         }),
         Command::Bench { bench: b, engine } => bench::command(&b, &engine),
-        Command::Eval {
-            set,
-            seeds,
-            first_seed,
-            samples,
-            lambda,
-            only,
-            refine_iters,
-            refine_top,
-            steps,
-            sampler,
-            json,
-            language_ablation,
-            shared_seeds,
-            engine,
-        } => with_engine(&engine, |eng| {
-            let refine = partdex::engine::RefineOptions {
-                iters: refine_iters,
-                top: refine_top,
-                ..Default::default()
-            };
-            let steps = bench::parse_steps(&steps)?;
-            if first_seed.checked_add(seeds).is_none() {
-                return Err(format!("--first-seed {first_seed} + --seeds {seeds} overflows u64"));
-            }
-            let o = eval::EvalOptions {
-                set,
-                seeds,
-                first_seed,
-                samples,
-                lambda,
-                filter: only,
-                refine,
-                sampler: sampler.options(0),
-                language_ablation,
-                shared_seeds,
-            };
-            eval(eng, &o, &steps, json)
+        Command::Eval { eval: args, engine } => with_engine(&engine, |eng| {
+            let (o, steps) = args.options()?;
+            eval(eng, &o, &steps, args.json.clone())
         }),
         Command::Serve {
             config,

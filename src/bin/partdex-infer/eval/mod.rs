@@ -1,6 +1,7 @@
 //! `partdex-infer eval`: the model's grasps on a held-out set, measured on the stand-in hand.
 //!
-//! The set (`weights/eval/`, written by `tools/make_dataset.py`) is a folder of PLY objects and
+//! The set ([`DEFAULT_SET`] `weights/eval-wide/`, written by `tools/make_dataset.py --world wide`;
+//! the six-category world's `weights/eval/`) is a folder of PLY objects and
 //! `ground-truth.safetensors`: metadata `format = "partdex-eval/1"`, `objects` (JSON list of
 //! `{name, file, category, split, tasks: {task: part_label}}`) and one `[G, 61]` f32 tensor of
 //! ground-truth grasps per `{name}/{task}`.
@@ -47,8 +48,10 @@ use partdex::rng::{stream_seed, Xoshiro256pp};
 use partdex::tensor_file::TensorFile;
 use partdex_kernels::neighbors::RadiusGrid;
 
-/// Default location of the evaluation set.
-pub const DEFAULT_SET: &str = "weights/eval";
+/// Default location of the evaluation set: the default model's test split (the 18-category
+/// world's held-out objects and categories, docs/DATASET.md, "The wider world"); the
+/// six-category model's is `weights/eval`.
+pub const DEFAULT_SET: &str = "weights/eval-wide";
 /// Contact distance of the contact metrics (m).
 pub const CONTACT_M: f32 = 0.005;
 /// No point inside the stand-in hand is farther than this from its surface points (m): the
