@@ -18,7 +18,7 @@ fn shipped_bank_has_every_sample_category() {
     assert_eq!(b.text_encoder, "all-MiniLM-L6-v2");
     assert_eq!(b.text_dim, 384);
     let cats: Vec<&str> = b.categories().collect();
-    // the six of the shipped model and the twelve of the wider world (docs/DATASET.md)
+    // the six of the six-category model and the twelve of the wider world (docs/DATASET.md)
     assert_eq!(
         cats,
         [

@@ -361,7 +361,9 @@ fn eval_prints_the_table_writes_json_and_rates_the_ground_truth() {
 fn eval_reports_each_category_and_they_add_up_to_the_split() {
     let dir = common::scratch_dir("eval-categories");
     let json = dir.join("eval.json");
-    let args = ["--only=-00", "--seeds", "1", "--samples", "1", "--steps", "5"];
+    // the six-category world's set (6 objects; the default set has 18 with -00)
+    let args =
+        ["--set", "weights/eval", "--only=-00", "--seeds", "1", "--samples", "1", "--steps", "5"];
     let o = eval_cmd(&[&args[..], &["--json", json.to_str().unwrap()]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout).to_string();

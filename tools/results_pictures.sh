@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Pictures of docs/RESULTS.md: `partdex-infer once` on shipped sample objects with the default
-# model (seed 0, default samples, default refinement): one PNG per object × task in docs/results/
+# Pictures of docs/RESULTS.md: `partdex-infer once` on shipped sample objects with the
+# six-category model (weights/partdex-compact-synth.safetensors, the default until 2026-12-17; seed 0, default samples, default refinement): one PNG per object × task in docs/results/
 # (and the same candidate before refinement for three of them), and a Markdown row
 # of the selected part and every candidate's E on stdout.
 # Usage: bash tools/results_pictures.sh   (after cargo build --release)
@@ -12,7 +12,7 @@ mkdir -p "$out"
 tmp=$(mktemp -d)
 for pair in mug:use mug:hold knife:use scissors:use pen:hold trigger_sprayer:hold bottle:hold bottle:use; do
   obj=${pair%%:*}; task=${pair##*:}
-  "$bin" once "weights/objects/$obj.ply" --task "$task" --out "$tmp/$obj-$task" > "$tmp/$obj-$task.json" 2>/dev/null
+  "$bin" once "weights/objects/$obj.ply" --task "$task" --weights weights/partdex-compact-synth.safetensors --out "$tmp/$obj-$task" > "$tmp/$obj-$task.json" 2>/dev/null
   case "$pair" in mug:hold|bottle:use) ;; *) cp "$tmp/$obj-$task/grasp.png" "$out/$obj-$task.png" ;; esac
   # before/after refinement (docs/ENGINE.md, "Refinement") for three objects
   case "$pair" in mug:use|knife:use|trigger_sprayer:hold)

@@ -576,8 +576,8 @@ pub mod warning {
     pub const MAX_CENTRE_DISTANCE: f32 = 0.2;
     /// Largest plausible distance of the selected hand's vertex centroid from the object's
     /// bounding box (m; 0 inside the box): 0.1, about the open hand's reach from its vertex
-    /// centroid (0.107 for the shipped hand's template); the shipped model's grasps of the
-    /// shipped and test-split objects stay within 0.035.
+    /// centroid (0.107 for the shipped hand's template); the six-category model's grasps of its
+    /// shipped and test-split objects stay within 0.035 (docs/ENGINE.md, "Plausibility warnings").
     pub const MAX_HAND_DISTANCE: f32 = 0.1;
 
     /// (bit, name, description), in bit order.

@@ -343,7 +343,7 @@ def _specs(rng, cats, n, split, base):
 
 
 def world_categories(world: str):
-    """(training categories, held-out categories) of a world: ``six`` — the shipped model's five
+    """(training categories, held-out categories) of a world: ``six`` — the six-category model's five
     training categories and the held-out bottle; ``wide`` — the 14 + 4 categories of
     docs/DATASET.md, "The wider world"."""
     if world == "six":
@@ -413,7 +413,7 @@ def main(argv=None):
     ap.add_argument("--held-out-objects", type=int, default=6)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--world", choices=["six", "wide"], default="six",
-                    help="six: the shipped model's categories; wide: the 18 of docs/DATASET.md, \"The wider world\"")
+                    help="six: the six-category model's categories; wide: the 18 of docs/DATASET.md, \"The wider world\"")
     ap.add_argument("--stats-md", type=Path, default=None)
     ap.add_argument("--workers", type=int, default=2, help="processes (results do not depend on it)")
     ap.add_argument("--only", default=None, help="debug: one category, a few objects, nothing written")

@@ -114,7 +114,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "with --resume: the checkpoint if there is one")
     ap.add_argument("--curve", type=Path, default=None, help="write the training curve PNG and exit")
     ap.add_argument("--export", type=Path, default=None, help="write the f16 model file from the EMA and exit")
-    ap.add_argument("--model-id", default="partdex-compact-synth")
+    ap.add_argument("--model-id", default="partdex-compact-synth",
+                    help="model id of --export (the six-category model's by default; the default "
+                         "model was exported with partdex-compact-wide)")
     args = ap.parse_args(argv)
     if args.init_from and args.warm_start:
         ap.error("--init-from (continue a run from its exported piece) and --warm-start (a new run "

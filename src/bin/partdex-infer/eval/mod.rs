@@ -9,7 +9,8 @@
 //! For every object × task × seed the engine answers one request (its seed drawn from the run's
 //! seed, the object and the task: [`request_seed`]); the answer is measured twice:
 //! as the engine selects it (geometric consistency, docs/MODEL.md, "Consistency and selection") and with a *random part* instead (the
-//! paper's ablation: a part drawn from the seed among the used parts, its first sample). The
+//! paper's ablation: a part drawn from the request seed and the object × task among the used
+//! parts, its first sample). The
 //! ground-truth grasps themselves are measured too, as the reference row. Metrics
 //! (definitions in `docs/RESULTS.md`):
 //! - part-selection accuracy: the selected part is the task's part (strict), or a part whose
@@ -577,7 +578,7 @@ impl Evaluation<'_> {
 
     /// Answer the request for `task` with `params` in [`MODES`] order: the engine's unrefined
     /// answer, its two refined answers (score E, score E − penetration), the random-part
-    /// ablation of the unrefined candidates (a part drawn from the seed among the used parts,
+    /// ablation of the unrefined candidates (a part drawn from the request seed among the used parts,
     /// its first sample) and, with `language_ablation`, the unrefined answer with the part
     /// labels rotated; each as (part, grasp, refinement µs, request µs). The unrefined request
     /// runs last: its response stays in `self.resp`.
