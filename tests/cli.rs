@@ -404,43 +404,23 @@ fn eval_reports_each_category_and_they_add_up_to_the_split() {
 #[test]
 fn eval_first_seed_runs_the_seeds_it_names() {
     let dir = common::scratch_dir("eval-first-seed");
-    let json = dir.join("eval.json");
-    let o = eval_cmd(&[
-        "--only",
-        "test-mug-00",
-        "--first-seed",
-        "5",
-        "--seeds",
-        "1",
-        "--samples",
-        "1",
-        "--json",
-        json.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    // one mug, seed 5 only; `extra` flags, the JSON report into `name`
+    let run = |extra: &[&str], name: &str| {
+        let json = dir.join(name);
+        let args = ["--only", "test-mug-00", "--first-seed", "5", "--seeds", "1", "--samples", "1"];
+        let o = eval_cmd(&[&args[..], extra, &["--json", json.to_str().unwrap()]].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let rep: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        (String::from_utf8_lossy(&o.stdout).to_string(), rep)
+    };
+    let (table, rep) = run(&[], "eval.json");
     assert!(table.contains("seeds 5..6, request seeds per object and task,"), "{table}");
-    let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     assert_eq!((rep["first_seed"].as_u64(), rep["seeds"].as_u64()), (Some(5), Some(1)));
     assert_eq!(rep["seeding"], "per object and task");
     // `--shared-seeds` (the seed itself in every request, as before 2026-12-17) answers other
     // requests: the same run's rows differ
-    let shared = dir.join("shared.json");
-    let o = eval_cmd(&[
-        "--only",
-        "test-mug-00",
-        "--first-seed",
-        "5",
-        "--seeds",
-        "1",
-        "--samples",
-        "1",
-        "--shared-seeds",
-        "--json",
-        shared.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sh: serde_json::Value = serde_json::from_slice(&std::fs::read(&shared).unwrap()).unwrap();
+    let (_, sh) = run(&["--shared-seeds"], "shared.json");
     assert_eq!(sh["seeding"], "shared");
     let consistency = |r: &serde_json::Value| {
         r["rows"].as_array().unwrap().iter().find(|r| r["selection"] == "consistency").cloned()
