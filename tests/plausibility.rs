@@ -40,31 +40,9 @@ struct Object {
     mask: Vec<u16>,
 }
 
-/// The categories of the default model's world (tools/make_objects.py `CATEGORIES` and
-/// `WIDE_CATEGORIES`: the 18 of docs/DATASET.md, "The wider world", 14 trained on and 4 held
-/// out). The observations below are the default model's on their 30 sample objects.
-const MODEL_WORLD: [&str; 18] = [
-    "bottle",
-    "mug",
-    "knife",
-    "trigger_sprayer",
-    "pen",
-    "scissors",
-    "cup",
-    "teapot",
-    "pan",
-    "spatula",
-    "screwdriver",
-    "toothbrush",
-    "jar",
-    "flashlight",
-    "kettle",
-    "hammer",
-    "pliers",
-    "marker",
-];
-
-/// The shipped sample objects of `MODEL_WORLD`, sorted by file name, their points mapped by `f`.
+/// The 30 shipped sample objects (all 18 categories of the default model's world, docs/DATASET.md,
+/// "The wider world"), sorted by file name, their points mapped by `f`. The observations below
+/// are the default model's.
 fn objects(f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<Object> {
     let objs: Vec<Object> = plys("weights/objects")
         .iter()
@@ -78,7 +56,6 @@ fn objects(f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<Object> {
                 mask: pc.part_mask.clone().unwrap(),
             }
         })
-        .filter(|o| MODEL_WORLD.contains(&o.category.as_str()))
         .collect();
     assert_eq!(objs.len(), 30);
     objs

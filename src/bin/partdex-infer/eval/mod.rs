@@ -493,7 +493,7 @@ impl Evaluation<'_> {
         task: &str,
     ) -> Result<usize, String> {
         let mut flagged = 0;
-        let pair_key = fnv1a(&format!("{}/{task}", obj.name));
+        let pair_key = pair_key(obj, task);
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
             let params = self.params(seed, pair_key);
             match self.engine.infer(&object.request(task, params), &mut self.resp) {
@@ -534,7 +534,7 @@ impl Evaluation<'_> {
             record(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &m);
         }
         record_diversity(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &gt_grasps);
-        let pair_key = fnv1a(&format!("{}/{task}", obj.name));
+        let pair_key = pair_key(obj, task);
         let mut picked: [Vec<[f32; 61]>; 5] = Default::default();
         let mut ok = [0usize; 5];
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
@@ -820,7 +820,13 @@ fn add_diversity(c: &mut Cell, (dt, dtau): (f64, f64)) {
 
 type Cells = BTreeMap<(String, &'static str), Cell>;
 
-/// FNV-1a of a string: the random-part draw depends on the object and task, not only the seed.
+/// The key of an object × task, FNV-1a of `"{object}/{task}"`: the request seed
+/// ([`request_seed`]) and the random-part draw depend on it.
+fn pair_key(obj: &SetObject, task: &str) -> u64 {
+    fnv1a(&format!("{}/{task}", obj.name))
+}
+
+/// FNV-1a of a string (64-bit, over the UTF-8 bytes).
 fn fnv1a(s: &str) -> u64 {
     s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
 }
