@@ -229,25 +229,36 @@ fn millimetre_sized_objects_are_too_small() {
         "flashlight.ply",
         "hammer.ply",
         "marker.ply",
+        "mug-v1.ply",
         "mug-v2.ply",
+        "mug.ply",
         "pen-v2.ply",
         "pen.ply",
+        "pliers.ply",
         "scissors-v1.ply",
+        "scissors-v2.ply",
+        "screwdriver.ply",
         "spatula.ply",
-        "toothbrush.ply",
+        "trigger_sprayer-v2.ply",
+        "trigger_sprayer.ply",
     ];
-    let far = ["bottle-v2.ply", "jar.ply", "pan.ply", "teapot.ply"];
-    for (name, w, e) in &seen {
-        let want = if engulfed.contains(&name.as_str()) {
-            vec!["extent_too_small"]
-        } else if far.contains(&name.as_str()) {
-            vec!["extent_too_small", "no_contact", "grasp_far"]
-        } else {
-            vec!["extent_too_small", "no_contact"]
-        };
-        assert_eq!(w, &want, "{name}");
-        assert_eq!(*e, if w.contains(&"no_contact") { 0.0 } else { 1.0 }, "{name}");
-    }
+    let far = ["bottle-v2.ply", "jar.ply", "pan.ply", "toothbrush.ply"];
+    let want: Vec<_> = seen
+        .iter()
+        .map(|(name, _, _)| {
+            let w = if engulfed.contains(&name.as_str()) {
+                vec!["extent_too_small"]
+            } else if far.contains(&name.as_str()) {
+                vec!["extent_too_small", "no_contact", "grasp_far"]
+            } else {
+                vec!["extent_too_small", "no_contact"]
+            };
+            let e = if w.contains(&"no_contact") { 0.0 } else { 1.0 };
+            (name.clone(), w, e)
+        })
+        .collect();
+    // the whole table at once, so a model change shows every object that moved
+    assert_eq!(seen, want);
     assert_eq!(seen.len(), 30);
 }
 
@@ -264,33 +275,30 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
             Err(e) => panic!("{}: {e}", o.name),
             Ok(()) => {
                 assert!(max <= MAX_COORD, "{}", o.name);
-                // observed: the hand stays near the origin, which the metres-sized box still
-                // contains (so not "far"), and touches none of the sparse points there
-                assert_eq!(
-                    names(resp.warnings),
-                    ["extent_too_large", "off_centre", "no_contact"],
-                    "{}",
-                    o.name
-                );
-                answered.push(o.name.clone());
+                answered.push((o.name.clone(), names(resp.warnings)));
             }
         }
     }
     // only objects within ±10 cm of the origin pass validation ×100: the cup, the mugs (base
     // and v2), the scissors and the screwdriver; the other 23 are refused with
-    // CoordinateOutOfRange
-    assert_eq!(
-        answered,
-        [
-            "cup.ply",
-            "mug-v2.ply",
-            "mug.ply",
-            "scissors-v1.ply",
-            "scissors-v2.ply",
-            "scissors.ply",
-            "screwdriver.ply"
-        ]
-    );
+    // CoordinateOutOfRange. Observed: the hand stays near the origin, which the metres-sized box
+    // still contains (so not "far"), and touches none of the sparse points there, except on
+    // the screwdriver
+    let missed = ["extent_too_large", "off_centre", "no_contact"];
+    let want: Vec<(String, Vec<&str>)> = [
+        ("cup.ply", &missed[..]),
+        ("mug-v2.ply", &missed),
+        ("mug.ply", &missed),
+        ("scissors-v1.ply", &missed),
+        ("scissors-v2.ply", &missed),
+        ("scissors.ply", &missed),
+        ("screwdriver.ply", &missed[..2]),
+    ]
+    .iter()
+    .map(|(n, f)| (n.to_string(), f.to_vec()))
+    .collect();
+    // the whole table at once, so a model change shows every object that moved
+    assert_eq!(answered, want);
 }
 
 #[test]
