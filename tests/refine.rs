@@ -200,3 +200,46 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
         assert_eq!(best.contact, 0.0, "{task}: the refined hand touches its part");
     }
 }
+
+/// The penetration-aware choice among the refined candidates does not give up contact: on the
+/// shipped scissors (`once --task use`'s request: seed 0, 8 samples per part, default
+/// refinement) three of the chosen part's four refined candidates touch none of it (E = 0) and
+/// the fourth covers it at a few mm depth. The answer is that fourth hand, not a hand 2 cm off
+/// the part (before the fix: E = 0, flagged `no_contact`; docs/ENGINE.md, "Refinement").
+#[test]
+fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
+    use partdex::engine::{RefineOptions, Score};
+    use partdex::files::load_engine;
+    use partdex::object::RequestParams;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let files = partdex::files::EngineFiles {
+        weights: root.join(partdex::files::DEFAULT_WEIGHTS).display().to_string(),
+        bank: root.join("weights/descriptions-minilm.safetensors"),
+        hand: root.join("weights/hand-standin-right.safetensors"),
+        storage: partdex::model::WeightStorage::F32,
+        caps: partdex::engine::Capacities::default(),
+        allow_encoder_mismatch: false,
+    };
+    let mut eng = load_engine(&files).unwrap();
+    let pc = partdex::ply::read_ply(&root.join("weights/objects/scissors.ply")).unwrap();
+    let obj = pc.object(None).unwrap();
+    let mut resp = eng.response();
+    let params = RequestParams {
+        seed: 0,
+        samples_per_part: 8,
+        lambda: 0.005,
+        min_part_points: 64,
+        refine: RefineOptions::DEFAULT,
+        sampler: partdex::engine::SamplerOptions::PAPER,
+    };
+    assert_eq!(RefineOptions::DEFAULT.score, Score::PenetrationAware);
+    eng.infer(&obj.request("use", params), &mut resp).unwrap();
+    let best = *resp.best_candidate().unwrap();
+    let refined: Vec<_> = resp.candidates.iter().filter(|c| c.refined > 0).collect();
+    assert!(refined.iter().all(|c| c.part == best.part), "{refined:?}");
+    // the case this test is about: a refined candidate with E > 0 beside ones with E = 0
+    assert!(refined.iter().any(|c| c.e == 0.0), "{refined:?}");
+    assert!(refined.iter().any(|c| c.e > 0.0), "{refined:?}");
+    assert!(best.e > 0.0, "{best:?} among {refined:?}");
+    assert_eq!(resp.warnings & partdex::engine::warning::NO_CONTACT, 0);
+}

@@ -62,8 +62,10 @@ pub enum Score {
     /// The highest geometric consistency E (the paper's rule), ties to the lowest index.
     Consistency,
     /// The highest `E − penetration / PENETRATION_SCALE` (see
-    /// [`crate::refine::PENETRATION_SCALE_M`]) among the candidates that touch their part: a
-    /// hand pushed into its part loses. The default ([`RefineOptions::DEFAULT`]).
+    /// [`crate::refine::PENETRATION_SCALE_M`]) among the candidates with E > 0 and, of those,
+    /// the ones that touch their part (each preference applies when some candidate meets it): a
+    /// hand pushed into its part loses, a hand off its part never wins over one on it. The
+    /// default ([`RefineOptions::DEFAULT`]).
     #[default]
     PenetrationAware,
 }

@@ -313,8 +313,9 @@ fn refine_order(ws: &mut Workspace, top: usize) -> usize {
 
 /// The selected candidate (docs/MODEL.md, "Consistency and selection"). Refinement off: the
 /// highest E, ties to the lowest index. On: among the refined (measured) candidates, the
-/// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those that
-/// touch their part, contact 0, when any does), ties to the lowest index.
+/// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those with
+/// E > 0 when any has it, and of those, among the ones that touch their part, contact 0, when
+/// any does), ties to the lowest index.
 pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
     let b = ws.cand.len();
     if !req.refine.active() {
@@ -324,13 +325,16 @@ pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
         Score::Consistency => ws.e[c],
         Score::PenetrationAware => ws.e[c] - ws.measures[c].penetration / PENETRATION_SCALE_M,
     };
-    // the penetration-aware score prefers the candidates that touch their part (contact 0)
-    let touching = req.refine.score == Score::PenetrationAware
-        && (0..b).any(|c| ws.measures[c].penetration >= 0.0 && ws.measures[c].contact == 0.0);
-    let eligible = |c: usize| {
-        let m = &ws.measures[c];
-        m.penetration >= 0.0 && (!touching || m.contact == 0.0)
-    };
+    // the penetration-aware score prefers the candidates that touch their part (contact 0),
+    // and never trades consistency for depth: a hand with E = 0 (near none of its part's
+    // points) competes only when no measured hand has E > 0. Each preference narrows the set
+    // only where it keeps a candidate, so the set is never empty while one is measured.
+    let aware = req.refine.score == Score::PenetrationAware;
+    let measured = |c: usize| ws.measures[c].penetration >= 0.0;
+    let consistent = aware && (0..b).any(|c| measured(c) && ws.e[c] > 0.0);
+    let pool = |c: usize| measured(c) && (!consistent || ws.e[c] > 0.0);
+    let touching = aware && (0..b).any(|c| pool(c) && ws.measures[c].contact == 0.0);
+    let eligible = |c: usize| pool(c) && (!touching || ws.measures[c].contact == 0.0);
     let mut best: Option<usize> = None;
     for c in (0..b).filter(|&c| eligible(c)) {
         if best.is_none_or(|bc| score(c) > score(bc)) {
