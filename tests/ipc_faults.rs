@@ -9,6 +9,8 @@ mod common;
 
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::daemon::{default_files, prefix, serial, spawn, spawn_with, tiny_files};
@@ -47,6 +49,21 @@ fn tiny(r: &mut GraspRequest, req: &common::model::OwnedRequest, seed: u64, samp
 /// abandon it or kill the daemon.
 fn heavy(r: &mut GraspRequest) {
     fill(r, &cloud("mug.ply"), "use", 11, 8);
+}
+
+/// Waits (up to 60 s, against a hang) for a heartbeat of the daemon at `p` that reports a
+/// request being computed (`working_ms` > 0): then the blockers' requests are in.
+fn wait_until_working(p: &str) {
+    let c = Client::connect(p, T).expect("watcher connect");
+    let start = Instant::now();
+    loop {
+        let hb = c.health(Duration::from_secs(5)).expect("health");
+        if hb.is_some_and(|h| h.health.working_ms > 0) {
+            return;
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "the blockers' requests never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// Child process of `abandoned_requests_never_reach_another_client`: connects, reports, waits
@@ -111,17 +128,27 @@ fn abandoned_requests_never_reach_another_client() {
                 line.clear();
                 assert!(out.read_line(&mut line).expect("child output") > 0, "child died");
             }
-            // queued: another controller's slow request runs first, so the abandoned request
-            // waits in the queue; otherwise the abandoned request is the one being computed
-            let blocker = queued.then(|| {
-                let p = p.clone();
-                std::thread::spawn(move || {
-                    let c = Client::connect(&p, T).expect("blocker connect");
-                    c.call(T, heavy).map(|r| r.best_e).expect("blocker answered")
+            // queued: two other controllers send slow requests back to back, so one of theirs
+            // is computed and another waits whenever the abandoned request arrives, and the
+            // abandoned request waits in the queue; otherwise it is the one being computed
+            let stop = Arc::new(AtomicBool::new(false));
+            let blockers: Vec<_> = (0..if queued { 2 } else { 0 })
+                .map(|_| {
+                    let (p, stop) = (p.clone(), stop.clone());
+                    std::thread::spawn(move || {
+                        let c = Client::connect(&p, T).expect("blocker connect");
+                        let mut answered = 0;
+                        while !stop.load(Ordering::Relaxed) {
+                            let e = c.call(T, heavy).map(|r| r.best_e).expect("blocker answered");
+                            assert!(e.is_finite());
+                            answered += 1;
+                        }
+                        answered
+                    })
                 })
-            });
+                .collect();
             if queued {
-                std::thread::sleep(Duration::from_millis(30));
+                wait_until_working(&p);
             }
             let mut stdin = child.stdin.take().expect("child stdin");
             writeln!(stdin, "go").expect("tell the child to go");
@@ -178,8 +205,9 @@ fn abandoned_requests_never_reach_another_client() {
             drop(stdin);
             let _ = child.kill();
             let _ = child.wait();
-            if let Some(t) = blocker {
-                assert!(t.join().expect("blocker thread").is_finite());
+            stop.store(true, Ordering::Relaxed);
+            for t in blockers {
+                assert!(t.join().expect("blocker thread") >= 1);
             }
         }
     }
