@@ -201,11 +201,12 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
     }
 }
 
-/// The penetration-aware choice among the refined candidates does not give up contact: on the
-/// shipped scissors (`once --task use`'s request: seed 0, 8 samples per part, default
-/// refinement) three of the chosen part's four refined candidates touch none of it (E = 0) and
-/// the fourth covers it at a few mm depth. The answer is that fourth hand, not a hand 2 cm off
-/// the part (before the fix: E = 0, flagged `no_contact`; docs/ENGINE.md, "Refinement").
+/// The penetration-aware choice among the refined candidates does not give up contact: on every
+/// shipped sample object (`once --task use`'s request: seed 0, 8 samples per part, default
+/// refinement), when a refined candidate has E > 0 the answer has E > 0. Before the fix the
+/// shipped scissors (three of the chosen part's four refined candidates touching none of it, the
+/// fourth covering it at 6.7 mm) got a hand 2 cm off the part, flagged `no_contact`, and so did
+/// three other samples (docs/ENGINE.md, "Refinement").
 #[test]
 fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     use partdex::engine::{RefineOptions, Score};
@@ -221,8 +222,6 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
         allow_encoder_mismatch: false,
     };
     let mut eng = load_engine(&files).unwrap();
-    let pc = partdex::ply::read_ply(&root.join("weights/objects/scissors.ply")).unwrap();
-    let obj = pc.object(None).unwrap();
     let mut resp = eng.response();
     let params = RequestParams {
         seed: 0,
@@ -233,13 +232,30 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
         sampler: partdex::engine::SamplerOptions::PAPER,
     };
     assert_eq!(RefineOptions::DEFAULT.score, Score::PenetrationAware);
-    eng.infer(&obj.request("use", params), &mut resp).unwrap();
-    let best = *resp.best_candidate().unwrap();
-    let refined: Vec<_> = resp.candidates.iter().filter(|c| c.refined > 0).collect();
-    assert!(refined.iter().all(|c| c.part == best.part), "{refined:?}");
-    // the case this test is about: a refined candidate with E > 0 beside ones with E = 0
-    assert!(refined.iter().any(|c| c.e == 0.0), "{refined:?}");
-    assert!(refined.iter().any(|c| c.e > 0.0), "{refined:?}");
-    assert!(best.e > 0.0, "{best:?} among {refined:?}");
-    assert_eq!(resp.warnings & partdex::engine::warning::NO_CONTACT, 0);
+    let mut dir: Vec<_> = std::fs::read_dir(root.join("weights/objects"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+        .collect();
+    dir.sort();
+    let mut mixed = Vec::new();
+    for path in &dir {
+        let pc = partdex::ply::read_ply(path).unwrap();
+        let obj = pc.object(None).unwrap();
+        eng.infer(&obj.request("use", params), &mut resp).unwrap();
+        let best = *resp.best_candidate().unwrap();
+        let refined: Vec<_> = resp.candidates.iter().filter(|c| c.refined > 0).collect();
+        assert!(refined.iter().all(|c| c.part == best.part), "{path:?}: {refined:?}");
+        if refined.iter().any(|c| c.e > 0.0) {
+            assert!(best.e > 0.0, "{path:?}: {best:?} among {refined:?}");
+            assert_eq!(resp.warnings & partdex::engine::warning::NO_CONTACT, 0, "{path:?}");
+            if refined.iter().any(|c| c.e == 0.0) {
+                mixed.push(path.file_name().unwrap().to_string_lossy().into_owned());
+            }
+        }
+    }
+    assert_eq!(dir.len(), 30);
+    // the case the fix is about occurs with the shipped model: refined hands with E = 0 beside
+    // one with E > 0 (observed: the scissors among others)
+    assert!(mixed.iter().any(|n| n == "scissors.ply"), "{mixed:?}");
 }
