@@ -61,6 +61,8 @@ MAX_GRASPS = 12
 FINGERS = [("thumb", 13), ("index", 1), ("middle", 4), ("ring", 10), ("pinky", 7)]
 CURL = (1.45, 1.75, 1.2)  # MCP, PIP, DIP flexion (rad) about the local +z at full curl
 CONTACT, STOP_PEN, MAX_PEN, TOUCH, ON_TARGET = 0.003, 0.002, 0.005, 0.005, 0.5
+D_GRASP = 61  # θ (48), β (10), τ (3)
+GRASP_FORMAT = "partdex-grasps/1"
 
 
 def load_targets():
@@ -297,10 +299,24 @@ def synthesize_grasps(hand: Hand, pts, mask, target_bit, rng, m=CANDIDATES):
 _WORKER = {}
 
 
-def _init_worker(hand_path):
+def _init_worker(hand_path, known=None):
     torch.set_num_threads(1)
     _WORKER["hand"] = Hand(hand_path)
     _WORKER["targets"] = load_targets()
+    _WORKER["known"] = known
+
+
+def _known_object(spec):
+    """Object of one spec with its grasps from the grasp file (``--from-grasps``): the same object
+    and the same grasp bits as ``_one_object``, without the optimiser."""
+    name, cat, k, seed, _run_seed = spec
+    known, targets = _WORKER["known"], _WORKER["targets"]
+    pts, mask, labels = make_object_k(cat, k, seed, N_POINTS)
+    obj = {"name": name, "category": cat, "points": pts, "mask": mask, "labels": labels,
+           "k": list(map(float, k)), "seed": int(seed)}
+    grasps = {(name, task): known.get(f"{name}/{task}", np.zeros((0, D_GRASP), np.float32))
+              for task in targets[cat]}
+    return obj, grasps, [], f"{name:<24} from the grasp file"
 
 
 def _one_object(spec):
@@ -365,14 +381,16 @@ def split_specs(seed=7, train_per_cat=30, test_per_cat=4, held_out_objects=6, wo
     return train, test
 
 
-def make_split(hand_path, specs, run_seed, workers, log):
-    """specs: list of (name, category, k, seed). Returns objects, grasps and statistics."""
+def make_split(hand_path, specs, run_seed, workers, log, known=None):
+    """specs: list of (name, category, k, seed). Returns objects, grasps and statistics (none when
+    the grasps come from ``known``, a grasp file's ``{name}/{task}`` arrays)."""
     import multiprocessing as mp
 
     objects, grasps, stats = [], {}, []
     jobs = [(*sp, run_seed) for sp in specs]
-    with mp.get_context("fork").Pool(workers, initializer=_init_worker, initargs=(hand_path,)) as pool:
-        for obj, g, st, line in pool.imap(_one_object, jobs):
+    work = _one_object if known is None else _known_object
+    with mp.get_context("fork").Pool(workers, initializer=_init_worker, initargs=(hand_path, known)) as pool:
+        for obj, g, st, line in pool.imap(work, jobs):
             objects.append(obj)
             grasps.update(g)
             stats += st
@@ -403,6 +421,64 @@ def summarise(stats, split):
     return "\n".join(lines)
 
 
+# The grasp file: the optimiser's output (hours on 2 cores), committed so that the training data can
+# be rebuilt in minutes (docs/DATASET.md, "The grasp file")
+
+def grasp_meta(args, train, test) -> dict:
+    """What a grasp file must have been made with to serve these arguments."""
+    return {"format": GRASP_FORMAT, "generator": "tools/make_dataset.py", "world": args.world,
+            "seed": str(args.seed), "train_objects": str(len(train)), "test_objects": str(len(test)),
+            "hand": args.hand.name}
+
+
+def write_grasps(path: Path, grasps: dict, meta: dict, log) -> None:
+    """Every (object, task)'s grasps as ``{name}/{task}`` f32 [n, 61] (none for n = 0)."""
+    tensors = {f"{name}/{task}": np.ascontiguousarray(g, dtype=np.float32)
+               for (name, task), g in sorted(grasps.items()) if len(g)}
+    n = sum(len(g) for g in tensors.values())
+    save_st(tensors, str(path), metadata={**meta, "grasps": str(n)})
+    log(f"wrote {path}: {len(tensors)} (object, task) arrays, {n} grasps, f32 [n, {D_GRASP}]; "
+        + ", ".join(f"{k}={v}" for k, v in sorted(meta.items())))
+
+
+def read_grasps(path: Path, want: dict) -> dict:
+    """A grasp file's arrays, after checking that its metadata matches ``want``."""
+    from safetensors import safe_open
+    from safetensors.numpy import load_file
+
+    with safe_open(str(path), framework="np") as f:
+        meta = f.metadata() or {}
+    for key, value in want.items():
+        if meta.get(key) != value:
+            raise SystemExit(f"{path}: metadata {key} is {meta.get(key)!r}, these arguments need {value!r}")
+    arrays = load_file(str(path))
+    for key, a in arrays.items():
+        if a.dtype != np.float32 or a.ndim != 2 or a.shape[1] != D_GRASP:
+            raise SystemExit(f"{path}: tensor {key} is {a.dtype} {list(a.shape)}, expected f32 [n, {D_GRASP}]")
+    return arrays
+
+
+def check_grasps(args, train, test, log) -> int:
+    """Run the optimiser on a slice (the first ``--check-objects`` of each split) and compare its
+    grasps with the grasp file bit for bit: 0 when equal, 1 (naming the arrays) otherwise."""
+    known = read_grasps(args.check_grasps, grasp_meta(args, train, test))
+    specs = train[:args.check_objects] + test[:args.check_objects]
+    _, grasps, _ = make_split(args.hand, specs, args.seed, args.workers, log)
+    bad = []
+    for (name, task), g in sorted(grasps.items()):
+        ref = known.get(f"{name}/{task}", np.zeros((0, D_GRASP), np.float32))
+        g = np.ascontiguousarray(g, dtype=np.float32)
+        if g.shape != ref.shape or g.tobytes() != ref.tobytes():
+            bad.append(f"{name}/{task} ({list(g.shape)} vs {list(ref.shape)} in the file)")
+    n = sum(len(g) for g in grasps.values())
+    if bad:
+        print(f"grasp file {args.check_grasps} differs from the optimiser on: " + ", ".join(bad))
+        return 1
+    print(f"grasp file {args.check_grasps}: {len(specs)} objects, {len(grasps)} (object, task) pairs, "
+          f"{n} grasps equal bit for bit")
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=TOOLS / "data")
@@ -417,6 +493,14 @@ def main(argv=None):
     ap.add_argument("--stats-md", type=Path, default=None)
     ap.add_argument("--workers", type=int, default=2, help="processes (results do not depend on it)")
     ap.add_argument("--only", default=None, help="debug: one category, a few objects, nothing written")
+    ap.add_argument("--grasps-out", type=Path, default=None,
+                    help="also write every object's grasps (f32, bit for bit) to this grasp file")
+    ap.add_argument("--from-grasps", type=Path, default=None,
+                    help="take the grasps from this grasp file instead of the optimiser (minutes, not hours)")
+    ap.add_argument("--check-grasps", type=Path, default=None,
+                    help="run the optimiser on the first --check-objects objects of each split and compare "
+                         "with this grasp file bit for bit; nothing written")
+    ap.add_argument("--check-objects", type=int, default=1)
     args = ap.parse_args(argv)
     targets = load_targets()
     t0 = time.time()
@@ -432,10 +516,15 @@ def main(argv=None):
         return 0
     train, test = split_specs(args.seed, args.train_per_cat, args.test_per_cat, args.held_out_objects, args.world)
     held_cats = set(world_categories(args.world)[1])
+    if args.check_grasps:
+        return check_grasps(args, train, test, log)
+    known = read_grasps(args.from_grasps, grasp_meta(args, train, test)) if args.from_grasps else None
     log(f"train: {len(train)} objects")
-    tr_objs, tr_grasps, tr_stats = make_split(args.hand, train, args.seed, args.workers, log)
+    tr_objs, tr_grasps, tr_stats = make_split(args.hand, train, args.seed, args.workers, log, known)
     log(f"test: {len(test)} objects")
-    te_objs, te_grasps, te_stats = make_split(args.hand, test, args.seed, args.workers, log)
+    te_objs, te_grasps, te_stats = make_split(args.hand, test, args.seed, args.workers, log, known)
+    if args.grasps_out:
+        write_grasps(args.grasps_out, {**tr_grasps, **te_grasps}, grasp_meta(args, train, test), log)
 
     args.out.mkdir(parents=True, exist_ok=True)
     arrays, index = {}, []
@@ -471,6 +560,10 @@ def main(argv=None):
     save_st(gt, str(args.eval_out / "ground-truth.safetensors"),
             metadata={"format": "partdex-eval/1", "objects": json.dumps(meta_objs, separators=(",", ":")),
                       "generator": "tools/make_dataset.py", "seed": str(args.seed)})
+    if known is not None:
+        log(f"rebuilt from {args.from_grasps}: {sum(len(g) for g in tr_grasps.values())} training grasps, "
+            f"{sum(len(g) for g in te_grasps.values())} test grasps (no statistics: the optimiser did not run)")
+        return 0
     md = ["## Statistics (generated by `tools/make_dataset.py`)", "",
           f"Seed {args.seed}; {len(tr_objs)} training objects, {len(te_objs)} test objects; "
           f"{sum(len(g) for g in tr_grasps.values())} training grasps, "

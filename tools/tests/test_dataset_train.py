@@ -321,3 +321,76 @@ def test_preparation_in_parallel_gives_the_serial_bits(tmp_path):
     parallel = data._to_cache(list(data._in_parallel(data._object_job, obj_jobs, workers=2)))
     assert _same(serial, parallel)
     assert not _same(serial[0]["clouds"], serial[1]["clouds"])  # the two draws differ
+
+
+def test_grasp_file_rebuilds_the_dataset_and_checks_a_slice(tmp_path):
+    """``--grasps-out`` keeps the optimiser's grasps bit for bit; ``--from-grasps`` rebuilds the
+    same dataset and eval split from them without the optimiser; ``--check-grasps`` re-runs the
+    optimiser on a slice and fails on a changed bit or on a file made with other arguments."""
+    from safetensors.numpy import load_file
+
+    from partdex_ref.st import save as save_st
+
+    small = ["--world", "six", "--train-per-cat", "1", "--test-per-cat", "0", "--held-out-objects", "1"]
+    g = tmp_path / "grasps.safetensors"
+    run = lambda name, *extra: make_dataset.main(  # noqa: E731
+        small + ["--out", str(tmp_path / name), "--eval-out", str(tmp_path / f"eval-{name}"), *extra])
+    assert run("made", "--grasps-out", str(g)) == 0
+    assert run("rebuilt", "--from-grasps", str(g)) == 0
+    made, rebuilt = (np.load(tmp_path / n / "dataset.npz") for n in ("made", "rebuilt"))
+    assert sorted(made.files) == sorted(rebuilt.files) and any("/grasps/" in k for k in made.files)
+    for key in made.files:
+        assert made[key].dtype == rebuilt[key].dtype and made[key].tobytes() == rebuilt[key].tobytes(), key
+    assert (tmp_path / "made/index.json").read_text() == (tmp_path / "rebuilt/index.json").read_text()
+    for f in (tmp_path / "eval-made").iterdir():
+        assert f.read_bytes() == (tmp_path / "eval-rebuilt" / f.name).read_bytes(), f.name
+    check = small + ["--check-objects", "1", "--check-grasps"]
+    assert make_dataset.main(check + [str(g)]) == 0
+    # one changed bit in the slice's first array fails the check, naming the array
+    arrays = load_file(str(g))
+    first = sorted(k for k in arrays if k.startswith("train-mug-00/"))[0]
+    arrays[first] = arrays[first].copy()
+    arrays[first].view(np.uint32)[0, 0] ^= 1
+    bad = tmp_path / "bad.safetensors"
+    from safetensors import safe_open
+
+    with safe_open(str(g), framework="np") as f:
+        meta = f.metadata()
+    save_st(arrays, str(bad), metadata=meta)
+    assert make_dataset.main(check + [str(bad)]) == 1
+    # a file made with another seed is refused, naming the field
+    with pytest.raises(SystemExit, match="seed"):
+        make_dataset.main(small + ["--seed", "8", "--out", str(tmp_path / "x"), "--from-grasps", str(g)])
+
+
+def test_task_or_off_pairing_conditions_and_moves_the_hand_off_the_object():
+    """``--pairing task-or-off``: the conditioning part is the task's with the given share and
+    another one otherwise; a non-task part's grasps are moved off the object (no object point
+    within 5 cm of the moved hand, so E = 0 on every part) with θ and β unchanged; the uniform
+    pairing draws the same random numbers as ever."""
+    labels = ["body", "handle", "rim", "base"]
+    gen = np.random.default_rng(0)
+    assert {data._conditioning_part(labels, "handle", gen, 1.0) for _ in range(50)} == {"handle"}
+    picks = [data._conditioning_part(labels, "handle", gen, 0.0) for _ in range(300)]
+    assert "handle" not in picks and set(picks) == {"body", "rim", "base"}
+    share = np.mean([data._conditioning_part(labels, "handle", gen, 0.5) == "handle" for _ in range(2000)])
+    assert abs(share - 0.5) < 0.05
+    assert data._conditioning_part(["handle"], "handle", gen, 0.0) == "handle"  # no other part
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    assert [data._conditioning_part(labels, "handle", a, None) for _ in range(20)] == \
+        [labels[int(b.integers(len(labels)))] for _ in range(20)]
+
+    hand = make_dataset.Hand(HAND)
+    pts, mask, labels = make_object_k("mug", (1.0, 1.0, 1.0), 4242, 3000)
+    g, _ = make_dataset.synthesize_grasps(hand, pts, mask, labels.index("handle"), np.random.default_rng(9))
+    g = torch.from_numpy(g).float()
+    obj = torch.from_numpy(pts).float()
+    verts, _ = hand.model.forward(g)
+    assert torch.cdist(verts, obj[None].expand(len(g), -1, -1)).amin(dim=(1, 2)).max() < 0.005  # on it
+    centres = verts.mean(dim=1)
+    moved = data.off_part(g, centres, obj.mean(dim=0))
+    assert torch.equal(moved[:, :58], g[:, :58])
+    step_len = (moved[:, 58:] - g[:, 58:]).norm(dim=1)
+    assert torch.allclose(step_len, torch.full_like(step_len, data.OFF_DISTANCE), atol=1e-6)
+    verts_off, _ = hand.model.forward(moved)
+    assert torch.cdist(verts_off, obj[None].expand(len(g), -1, -1)).amin() > 0.05

@@ -31,8 +31,10 @@ steps); ``--consistent-only`` keeps only the ground-truth grasps that the consis
 assigns to their own part; ``--decay-minutes`` decays the rates linearly at the end;
 ``--partial-views V --partial-share p`` renders V single-view partial clouds of every training
 object (``partial_view.py``; cached in ``{data}/views-{config}-v{V}.pt``) and lets the share p of
-the draws see one of them (one that shows the task's part) instead of the complete cloud. The shipped
-model's phases are in docs/RESULTS.md.
+the draws see one of them (one that shows the task's part) instead of the complete cloud;
+``--pairing task-or-off`` conditions a share ``--task-part-share`` of the draws on the task's part
+and the others on another part with the grasps moved off the object (docs/DATASET.md, "Pairings").
+The shipped model's phases are in docs/RESULTS.md.
 
 The noise schedule is the paper's (linear β 1e-4 → 1e-2 over T = 100, ᾱ_T = 0.60) unless a new
 run names another end (``--beta-end``); the checkpoint keeps it and the export writes it into the
@@ -100,6 +102,12 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="single-view partial clouds rendered per training object (docs/DATASET.md, \"Partial views\")")
     ap.add_argument("--partial-share", type=float, default=0.0,
                     help="share of the draws that see a partial view (of those showing the task's part)")
+    ap.add_argument("--pairing", choices=["any", "task-or-off"], default="any",
+                    help="conditioning part of a draw: any part, its grasps the task's (the shipped runs); or the "
+                         "task's part (share --task-part-share) with its grasps, else another part with the grasps "
+                         "moved off the object (docs/DATASET.md, \"Pairings\")")
+    ap.add_argument("--task-part-share", type=float, default=0.5,
+                    help="--pairing task-or-off: share of the draws conditioned on the task's part")
     ap.add_argument("--ckpt-minutes", type=float, default=5.0)
     ap.add_argument("--eval-every", type=int, default=250)
     ap.add_argument("--seed", type=int, default=0)
@@ -148,6 +156,8 @@ def load_data(args, cfg: dict, log) -> TrainingData:
     note = data.dataset_text(objects)
     if consistent is not None:
         data.keep_consistent(objects, consistent)
+    if args.pairing == "task-or-off":
+        data.add_hand_centres(objects, args.hand)
     train, held = data.grasp_refs(objects, True), data.grasp_refs(objects, False)
     log(f"{len(train)} training grasps on {sum(o.split == 'train' for o in objects)} objects, "
         f"{len(held)} held-out grasps")
@@ -163,6 +173,8 @@ def phase_text(args, n_train: int) -> str:
             + (f", partial views in {args.partial_share:.0%} of draws ({args.partial_views} per object)"
                if args.partial_share else "")
             + (f", consistent ground truth only ({n_train} grasps)" if args.consistent_only else "")
+            + (f", pairing task-or-off (task's part in {args.task_part_share:.0%} of draws, other parts' grasps "
+               f"moved {data.OFF_DISTANCE:g} m off)" if args.pairing == "task-or-off" else "")
             + f", EMA {args.ema}")
 
 
@@ -216,7 +228,7 @@ def train(args, run_dir: Path, log) -> int:
     phase = phase_text(args, len(d.train))
     if not state.phases or state.phases[-1][1] != phase:
         state.phases.append([state.step, phase])
-    held_rows = run.held_out_batch(d.objects, d.texts, d.held)
+    held_rows = run.held_out_batch(d.objects, d.texts, d.held, run.task_part_share(args))
 
     def checkpoint():
         run.save(state, ckpt_path, args.config, d.note)

@@ -46,6 +46,8 @@ class TrainObject:
     part_clouds: dict  # part label -> [Cloud] per resample (parts of ≥ MIN_PART_POINTS points)
     grasps: dict  # task -> [n, d_x] f32
     views: list = None  # [View] single-view partial clouds (``--partial-views``; training objects)
+    centre: torch.Tensor = None  # [3] (``add_hand_centres``, for ``--pairing task-or-off``)
+    hand_centres: dict = None  # task -> [n, 3] posed hands' centres (``add_hand_centres``)
 
     @property
     def name(self) -> str:
@@ -392,8 +394,11 @@ def grasp_refs(objects, train_split: bool) -> list:
             for t, g in o.grasps.items() for gi in range(len(g))]
 
 
+OFF_DISTANCE = 0.10  # m: how far ``--pairing task-or-off`` moves a non-task part's grasps out
+
+
 def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: int, group: int,
-               partial_share: float = 0.0) -> list:
+               partial_share: float = 0.0, task_part_share: Optional[float] = None) -> list:
     """A batch of ``batch`` grasps in ``batch // group`` draws ([Draw]): a draw is one (object,
     task, conditioning part, resampled clouds, description variants) with ``group`` of that
     (object, task)'s ground-truth grasps, so each encoder runs once per draw. The conditioning
@@ -403,36 +408,85 @@ def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: 
     object's partial views instead, among those that show the task's part (its ground truth is
     on that part: a view that hides it would teach grasps of an unseen part); the conditioning
     part is then one the view shows. With 0 the draws are those of a run without views, bit for
-    bit (no extra random numbers)."""
+    bit (no extra random numbers).
+
+    With ``task_part_share`` (``--pairing task-or-off``), the conditioning part is the task's
+    part with that probability and otherwise one of the others, uniformly; a draw conditioned on
+    another part gets its grasps moved ``OFF_DISTANCE`` out (``off_part``), so only the task's
+    part draws a hand onto the object and the part's text and geometry carry the choice. With
+    None the pairing is the uniform one above, bit for bit."""
     rows = []
     for p in gen.integers(len(samples), size=max(1, batch // group)):
         ref = samples[p]
         o = objects[ref.obj]
+        target = o.entry["tasks"][ref.task]
         if partial_share > 0 and o.views and gen.random() < partial_share:
-            target = o.entry["tasks"][ref.task]
             shown = [v for v in o.views if target in v.part_clouds]
             if shown:
                 v = shown[int(gen.integers(len(shown)))]
-                labels = list(v.part_clouds.keys())
-                label = labels[int(gen.integers(len(labels)))]
+                label = _conditioning_part(list(v.part_clouds.keys()), target, gen, task_part_share)
                 obj, part = v.object_cloud, v.part_clouds[label]
-                rows.append(_draw(o, ref, label, obj, part, texts, gen, group))
+                rows.append(_draw(o, ref, label, obj, part, texts, gen, group, task_part_share, target))
                 continue
-        labels = list(o.part_clouds.keys())
-        label = labels[int(gen.integers(len(labels)))]
+        label = _conditioning_part(list(o.part_clouds.keys()), target, gen, task_part_share)
         obj = o.object_clouds[int(gen.integers(len(o.object_clouds)))]
         part = o.part_clouds[label][int(gen.integers(len(o.part_clouds[label])))]
-        rows.append(_draw(o, ref, label, obj, part, texts, gen, group))
+        rows.append(_draw(o, ref, label, obj, part, texts, gen, group, task_part_share, target))
     return rows
 
 
-def _draw(o, ref, label, obj, part, texts, gen, group) -> Draw:
+def _conditioning_part(labels: list, target: str, gen: np.random.Generator, task_part_share) -> str:
+    """The conditioning part of one draw: uniform over ``labels`` (``task_part_share`` None), or
+    the task's part ``target`` with probability ``task_part_share`` and another one otherwise."""
+    if task_part_share is None:
+        return labels[int(gen.integers(len(labels)))]
+    others = [lb for lb in labels if lb != target]
+    if target in labels and (not others or gen.random() < task_part_share):
+        return target
+    return others[int(gen.integers(len(others)))]
+
+
+def off_part(g: torch.Tensor, hand_centres: torch.Tensor, centre: torch.Tensor,
+             distance: float = OFF_DISTANCE) -> torch.Tensor:
+    """Grasps [n, 61] with their translation τ (the last 3) moved ``distance`` m along the line
+    from the object's ``centre`` [3] to each posed hand's centre ``hand_centres`` [n, 3] (+z
+    where they coincide): the same hand, moved out away from the object (docs/DATASET.md,
+    "Pairings")."""
+    out = g.clone()
+    d = hand_centres - centre
+    norm = d.norm(dim=1, keepdim=True)
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=g.dtype).expand_as(d)
+    u = torch.where(norm > 1e-6, d / norm.clamp_min(1e-6), up)
+    out[:, 58:61] += distance * u
+    return out
+
+
+def add_hand_centres(objects, hand_path: Path) -> None:
+    """Each object's ``hand_centres`` (task -> [n, 3], the mean of the posed stand-in hand's
+    vertices for every ground-truth grasp) and ``centre`` (mean of its first object cloud), which
+    ``off_part`` moves along."""
+    from partdex_ref.hand import HandModel
+    from partdex_ref.io import read_hand
+
+    _, arrays = read_hand(str(hand_path))
+    model = HandModel(arrays, dtype=torch.float64)
+    with torch.no_grad():
+        for o in objects:
+            o.centre = o.object_clouds[0].xyz.mean(dim=0)
+            o.hand_centres = {t: model.forward(g)[0].mean(dim=1).to(g.dtype) if len(g) else g[:, :3]
+                              for t, g in o.grasps.items()}
+
+
+def _draw(o, ref, label, obj, part, texts, gen, group, task_part_share=None, target=None) -> Draw:
     """One draw's descriptions and grasps (the random numbers in the order of the first runs)."""
     cat_text = texts.draw(f"cat/{o.category}/{ref.task}", gen)
     part_text = texts.draw(f"part/{o.category}/{label}", gen)
     g = o.grasps[ref.task]
     gi = torch.from_numpy(gen.integers(len(g), size=group))
-    return Draw(g[gi], obj, part, cat_text, part_text)
+    grasps = g[gi]
+    if task_part_share is not None and label != target:
+        grasps = off_part(grasps, o.hand_centres[ref.task][gi], o.centre)
+    return Draw(grasps, obj, part, cat_text, part_text)
 
 
 def dataset_text(objects) -> str:

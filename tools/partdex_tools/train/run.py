@@ -142,11 +142,20 @@ def save(state: RunState, path: Path, config_name: str, data_note: str) -> None:
                 "trained_on": trained_on(data_note, s.step, s.phases)}, path)
 
 
-def held_out_batch(objects, texts, held_refs) -> list:
+def task_part_share(args):
+    """``make_batch``'s ``task_part_share`` of a run's arguments: None for ``--pairing any``."""
+    return args.task_part_share if getattr(args, "pairing", "any") == "task-or-off" else None
+
+
+def held_out_batch(objects, texts, held_refs, task_part_share=None) -> list:
     """The fixed held-out batch: fixed pairing, t and ε, so its loss is comparable across steps
-    (always in draws of HELD_GROUP, whatever --group is, so that phases are comparable)."""
+    (always in draws of HELD_GROUP, whatever --group is, so that phases are comparable; a phase
+    with ``--pairing task-or-off`` draws it with that pairing, so its loss compares within such
+    phases only)."""
     hgen = np.random.default_rng(12345)
-    return make_batch(objects, texts, held_refs, hgen, HELD_BATCH, HELD_GROUP) if held_refs else []
+    if not held_refs:
+        return []
+    return make_batch(objects, texts, held_refs, hgen, HELD_BATCH, HELD_GROUP, task_part_share=task_part_share)
 
 
 def held_out_loss(state: RunState, schedule, held_rows) -> str:
@@ -158,7 +167,7 @@ def held_out_loss(state: RunState, schedule, held_rows) -> str:
 def train_step(state: RunState, schedule, objects, texts, train_refs, args):
     """One optimiser step on a fresh batch, and the EMA after it; returns the loss."""
     rows = make_batch(objects, texts, train_refs, state.gen, args.batch, args.group,
-                      getattr(args, "partial_share", 0.0))
+                      getattr(args, "partial_share", 0.0), task_part_share(args))
     loss = batch_loss(state.model, schedule, rows, state.gen_t)
     state.opt.zero_grad(set_to_none=True)
     loss.backward()
