@@ -458,24 +458,34 @@ def read_grasps(path: Path, want: dict) -> dict:
     return arrays
 
 
+CHECK_TOLERANCE = 1e-6  # the optimiser's floats differ across CPUs in the last bits (≤ 2.3e-8 seen)
+
+
 def check_grasps(args, train, test, log) -> int:
     """Run the optimiser on a slice (the first ``--check-objects`` of each split) and compare its
-    grasps with the grasp file bit for bit: 0 when equal, 1 (naming the arrays) otherwise."""
+    grasps with the grasp file: the same number of grasps for every (object, task) and every
+    value within ``CHECK_TOLERANCE``. 0 when they agree, 1 (naming the arrays) otherwise. The
+    same machine reproduces the bits; another CPU's vector paths may move the last ones."""
     known = read_grasps(args.check_grasps, grasp_meta(args, train, test))
     specs = train[:args.check_objects] + test[:args.check_objects]
     _, grasps, _ = make_split(args.hand, specs, args.seed, args.workers, log)
-    bad = []
+    bad, worst, same = [], 0.0, 0
     for (name, task), g in sorted(grasps.items()):
         ref = known.get(f"{name}/{task}", np.zeros((0, D_GRASP), np.float32))
         g = np.ascontiguousarray(g, dtype=np.float32)
-        if g.shape != ref.shape or g.tobytes() != ref.tobytes():
+        if g.shape != ref.shape:
             bad.append(f"{name}/{task} ({list(g.shape)} vs {list(ref.shape)} in the file)")
+            continue
+        diff = float(np.abs(g - ref).max()) if len(g) else 0.0
+        worst, same = max(worst, diff), same + (g.tobytes() == ref.tobytes())
+        if not diff <= CHECK_TOLERANCE:
+            bad.append(f"{name}/{task} (max |difference| {diff:.3g})")
     n = sum(len(g) for g in grasps.values())
     if bad:
         print(f"grasp file {args.check_grasps} differs from the optimiser on: " + ", ".join(bad))
         return 1
-    print(f"grasp file {args.check_grasps}: {len(specs)} objects, {len(grasps)} (object, task) pairs, "
-          f"{n} grasps equal bit for bit")
+    print(f"grasp file {args.check_grasps}: {len(specs)} objects, {len(grasps)} (object, task) pairs, {n} grasps "
+          f"agree ({same} pairs bit for bit, max |difference| {worst:.3g} ≤ {CHECK_TOLERANCE:g})")
     return 0
 
 
@@ -499,7 +509,7 @@ def main(argv=None):
                     help="take the grasps from this grasp file instead of the optimiser (minutes, not hours)")
     ap.add_argument("--check-grasps", type=Path, default=None,
                     help="run the optimiser on the first --check-objects objects of each split and compare "
-                         "with this grasp file bit for bit; nothing written")
+                         "with this grasp file (same counts, values within 1e-6); nothing written")
     ap.add_argument("--check-objects", type=int, default=1)
     args = ap.parse_args(argv)
     targets = load_targets()

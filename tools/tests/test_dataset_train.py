@@ -326,7 +326,8 @@ def test_preparation_in_parallel_gives_the_serial_bits(tmp_path):
 def test_grasp_file_rebuilds_the_dataset_and_checks_a_slice(tmp_path):
     """``--grasps-out`` keeps the optimiser's grasps bit for bit; ``--from-grasps`` rebuilds the
     same dataset and eval split from them without the optimiser; ``--check-grasps`` re-runs the
-    optimiser on a slice and fails on a changed bit or on a file made with other arguments."""
+    optimiser on a slice and fails on a value moved beyond its tolerance or on a file made with
+    other arguments."""
     from safetensors.numpy import load_file
 
     from partdex_ref.st import save as save_st
@@ -346,11 +347,11 @@ def test_grasp_file_rebuilds_the_dataset_and_checks_a_slice(tmp_path):
         assert f.read_bytes() == (tmp_path / "eval-rebuilt" / f.name).read_bytes(), f.name
     check = small + ["--check-objects", "1", "--check-grasps"]
     assert make_dataset.main(check + [str(g)]) == 0
-    # one changed bit in the slice's first array fails the check, naming the array
+    # a value moved by 1e-5 in the slice's first array fails the check (the tolerance is 1e-6)
     arrays = load_file(str(g))
     first = sorted(k for k in arrays if k.startswith("train-mug-00/"))[0]
     arrays[first] = arrays[first].copy()
-    arrays[first].view(np.uint32)[0, 0] ^= 1
+    arrays[first][0, 0] += 1e-5
     bad = tmp_path / "bad.safetensors"
     from safetensors import safe_open
 
