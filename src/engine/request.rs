@@ -64,8 +64,8 @@ pub enum Score {
     /// The highest `E − penetration / PENETRATION_SCALE` (see
     /// [`crate::refine::PENETRATION_SCALE_M`]) among the candidates with E > 0 and, of those,
     /// the ones that touch their part (each preference applies when some candidate meets it): a
-    /// hand pushed into its part loses, a hand off its part never wins over one on it. The
-    /// default ([`RefineOptions::DEFAULT`]).
+    /// hand pushed into its part loses, and a hand with E = 0 never wins over one with E > 0.
+    /// The default ([`RefineOptions::DEFAULT`]).
     #[default]
     PenetrationAware,
 }

@@ -426,9 +426,11 @@ def summarise(stats, split):
 
 def grasp_meta(args, train, test) -> dict:
     """What a grasp file must have been made with to serve these arguments."""
+    import hashlib
+
     return {"format": GRASP_FORMAT, "generator": "tools/make_dataset.py", "world": args.world,
             "seed": str(args.seed), "train_objects": str(len(train)), "test_objects": str(len(test)),
-            "hand": args.hand.name}
+            "hand_sha256": hashlib.sha256(Path(args.hand).read_bytes()).hexdigest()}
 
 
 def write_grasps(path: Path, grasps: dict, meta: dict, log) -> None:
@@ -441,8 +443,10 @@ def write_grasps(path: Path, grasps: dict, meta: dict, log) -> None:
         + ", ".join(f"{k}={v}" for k, v in sorted(meta.items())))
 
 
-def read_grasps(path: Path, want: dict) -> dict:
-    """A grasp file's arrays, after checking that its metadata matches ``want``."""
+def read_grasps(path: Path, want: dict, specs=None) -> dict:
+    """A grasp file's arrays, after checking that its metadata matches ``want``, that it holds
+    the number of grasps its metadata says and, given the object ``specs``, no array of an
+    object or task they do not have."""
     from safetensors import safe_open
     from safetensors.numpy import load_file
 
@@ -455,6 +459,16 @@ def read_grasps(path: Path, want: dict) -> dict:
     for key, a in arrays.items():
         if a.dtype != np.float32 or a.ndim != 2 or a.shape[1] != D_GRASP:
             raise SystemExit(f"{path}: tensor {key} is {a.dtype} {list(a.shape)}, expected f32 [n, {D_GRASP}]")
+    n = sum(len(a) for a in arrays.values())
+    if str(n) != meta.get("grasps"):
+        raise SystemExit(f"{path}: holds {n} grasps, its metadata says {meta.get('grasps')!r}")
+    if specs is not None:
+        targets = load_targets()
+        known = {f"{name}/{task}" for name, cat, *_ in specs for task in targets[cat]}
+        extra = sorted(set(arrays) - known)
+        if extra:
+            raise SystemExit(f"{path}: tensor {extra[0]} (and {len(extra) - 1} more) names no object and task "
+                             "of these arguments")
     return arrays
 
 
@@ -466,7 +480,7 @@ def check_grasps(args, train, test, log) -> int:
     grasps with the grasp file: the same number of grasps for every (object, task) and every
     value within ``CHECK_TOLERANCE``. 0 when they agree, 1 (naming the arrays) otherwise. The
     same machine reproduces the bits; another CPU's vector paths may move the last ones."""
-    known = read_grasps(args.check_grasps, grasp_meta(args, train, test))
+    known = read_grasps(args.check_grasps, grasp_meta(args, train, test), train + test)
     specs = train[:args.check_objects] + test[:args.check_objects]
     _, grasps, _ = make_split(args.hand, specs, args.seed, args.workers, log)
     bad, worst, same = [], 0.0, 0
@@ -526,9 +540,11 @@ def main(argv=None):
         return 0
     train, test = split_specs(args.seed, args.train_per_cat, args.test_per_cat, args.held_out_objects, args.world)
     held_cats = set(world_categories(args.world)[1])
+    if args.check_grasps and (args.from_grasps or args.grasps_out):
+        raise SystemExit("--check-grasps writes nothing: it takes neither --from-grasps nor --grasps-out")
     if args.check_grasps:
         return check_grasps(args, train, test, log)
-    known = read_grasps(args.from_grasps, grasp_meta(args, train, test)) if args.from_grasps else None
+    known = read_grasps(args.from_grasps, grasp_meta(args, train, test), train + test) if args.from_grasps else None
     log(f"train: {len(train)} objects")
     tr_objs, tr_grasps, tr_stats = make_split(args.hand, train, args.seed, args.workers, log, known)
     log(f"test: {len(test)} objects")

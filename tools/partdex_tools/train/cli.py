@@ -149,6 +149,8 @@ class TrainingData:
 def load_data(args, cfg: dict, log) -> TrainingData:
     if args.partial_share and not args.partial_views:
         raise SystemExit("--partial-share needs --partial-views")
+    if not 0.0 <= args.task_part_share <= 1.0:
+        raise SystemExit(f"--task-part-share {args.task_part_share}: a share, in [0, 1]")
     # the consistency filter's workers fork before the prepared clouds are loaded, not after
     consistent = data.consistent_grasps(args.data, args.hand, log) if args.consistent_only else None
     objects = data.prepare(args.data, args.config, cfg, args.resamples, log, args.partial_views)
