@@ -51,14 +51,18 @@ fn heavy(r: &mut GraspRequest) {
     fill(r, &cloud("mug.ply"), "use", 11, 8);
 }
 
-/// Waits (up to 60 s, against a hang) for a heartbeat of the daemon at `p` that reports a
-/// request being computed (`working_ms` > 0): then the blockers' requests are in.
-fn wait_until_working(p: &str) {
+/// Waits (up to 60 s, against a hang) for a heartbeat of the daemon at `p`, sent after
+/// `since_us` (Unix µs: the health service keeps its last sample for new subscribers, which
+/// may be a previous round's), that reports a request being computed (`working_ms` > 0) and
+/// one waiting (`queued` ≥ 1): then the blockers' requests are in.
+fn wait_until_working(p: &str, since_us: u64) {
     let c = Client::connect(p, T).expect("watcher connect");
     let start = Instant::now();
     loop {
         let hb = c.health(Duration::from_secs(5)).expect("health");
-        if hb.is_some_and(|h| h.health.working_ms > 0) {
+        if hb.is_some_and(|h| {
+            h.health.sent_unix_us > since_us && h.health.working_ms > 0 && h.health.queued >= 1
+        }) {
             return;
         }
         assert!(start.elapsed() < Duration::from_secs(60), "the blockers' requests never started");
@@ -132,6 +136,7 @@ fn abandoned_requests_never_reach_another_client() {
             // is computed and another waits whenever the abandoned request arrives, and the
             // abandoned request waits in the queue; otherwise it is the one being computed
             let stop = Arc::new(AtomicBool::new(false));
+            let since_us = partdex::ipc::heartbeat::unix_us();
             let blockers: Vec<_> = (0..if queued { 2 } else { 0 })
                 .map(|_| {
                     let (p, stop) = (p.clone(), stop.clone());
@@ -148,7 +153,7 @@ fn abandoned_requests_never_reach_another_client() {
                 })
                 .collect();
             if queued {
-                wait_until_working(&p);
+                wait_until_working(&p, since_us);
             }
             let mut stdin = child.stdin.take().expect("child stdin");
             writeln!(stdin, "go").expect("tell the child to go");

@@ -203,10 +203,11 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
 
 /// The penetration-aware choice among the refined candidates does not give up contact: on every
 /// shipped sample object (`once --task use`'s request: seed 0, 8 samples per part, default
-/// refinement), when a refined candidate has E > 0 the answer has E > 0. Before the fix the
-/// shipped scissors (three of the chosen part's four refined candidates touching none of it, the
-/// fourth covering it at 6.7 mm) got a hand 2 cm off the part, flagged `no_contact`, and so did
-/// three other samples (docs/ENGINE.md, "Refinement").
+/// refinement), when a measured candidate has E > 0 the answer has E > 0. Before the fix the
+/// shipped scissors (three of the chosen part's four refined candidates with E = 0, the fourth
+/// with E = 0.32 at 6.7 mm) got a hand 2 cm off the part, flagged `no_contact`, and so did
+/// `trigger_sprayer.ply` (docs/RESULTS.md, "The default model"; the rule: docs/ENGINE.md,
+/// "Refinement").
 #[test]
 fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     use partdex::engine::{RefineOptions, Score};
@@ -244,7 +245,8 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
         let obj = pc.object(None).unwrap();
         eng.infer(&obj.request("use", params), &mut resp).unwrap();
         let best = *resp.best_candidate().unwrap();
-        let refined: Vec<_> = resp.candidates.iter().filter(|c| c.refined > 0).collect();
+        // the measured candidates, among which the answer is chosen
+        let refined: Vec<_> = resp.candidates.iter().filter(|c| c.penetration >= 0.0).collect();
         assert!(refined.iter().all(|c| c.part == best.part), "{path:?}: {refined:?}");
         if refined.iter().any(|c| c.e > 0.0) {
             assert!(best.e > 0.0, "{path:?}: {best:?} among {refined:?}");
