@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from partdex_tools import build_bank, describe
+from partdex_tools import build_bank, describe, same_floats
 from partdex_ref.io import read_bank
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,7 +34,37 @@ def test_bank_keys_metadata_and_regeneration(tmp_path):
     assert all(k == k.lower() for k in entries) and all(v.shape[1] == 384 and v.shape[0] >= 3 for v in entries.values())
     out = tmp_path / "bank.safetensors"
     build_bank.main(["--out", str(out)])
-    assert out.read_bytes() == SHIPPED.read_bytes()
+    # the same bytes on the machine that made it; the last bits may move on another CPU
+    same, what = same_floats.compare(str(SHIPPED), str(out))
+    assert same, what
+
+
+def test_same_floats_accepts_last_bit_moves_and_refuses_real_changes(tmp_path):
+    from partdex_ref.st import save
+
+    rng = np.random.default_rng(0)
+    base = {"a": rng.normal(size=(8, 16)).astype(np.float16), "b": rng.normal(size=(4,)).astype(np.float32)}
+    paths = {}
+
+    def write(name, tensors, meta=None):
+        paths[name] = str(tmp_path / f"{name}.safetensors")
+        save(tensors, paths[name], metadata=meta or {"m": "1"})
+
+    write("base", base)
+    write("copy", dict(base))
+    assert same_floats.compare(paths["base"], paths["copy"]) == (True, "the same bytes")
+    nudged = {k: np.nextafter(v, np.inf) for k, v in base.items()}  # every value one ulp up
+    write("nudged", nudged)
+    assert same_floats.compare(paths["base"], paths["nudged"])[0]
+    for name, tensors, meta in [
+        ("moved", {**base, "a": base["a"] + np.float16(0.05) * np.abs(base["a"]).max()}, None),
+        ("renamed", {"a": base["a"], "c": base["b"]}, None),
+        ("retyped", {**base, "b": base["b"].astype(np.float64)}, None),
+        ("meta", base, {"m": "2"}),
+    ]:
+        write(name, tensors, meta)
+        same, what = same_floats.compare(paths["base"], paths[name])
+        assert not same, (name, what)
 
 
 def test_embeddings_distinguish_descriptions():
