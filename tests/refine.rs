@@ -160,19 +160,10 @@ fn refinement_pushes_a_penetrating_hand_out_and_keeps_it_on_the_part() {
 /// same part, and still touches it.
 #[test]
 fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
-    use partdex::engine::{Capacities, RefineOptions, Score};
-    use partdex::files::{load_engine, EngineFiles};
+    use partdex::engine::{RefineOptions, Score};
     use partdex::object::RequestParams;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let files = EngineFiles {
-        weights: root.join(partdex::files::DEFAULT_WEIGHTS).display().to_string(),
-        bank: root.join("weights/descriptions-minilm.safetensors"),
-        hand: root.join("weights/hand-standin-right.safetensors"),
-        storage: partdex::model::WeightStorage::F32,
-        caps: Capacities::default(),
-        allow_encoder_mismatch: false,
-    };
-    let mut eng = load_engine(&files).unwrap();
+    let mut eng = shipped_engine();
     let pc = partdex::ply::read_ply(&root.join("weights/objects/mug.ply")).unwrap();
     let obj = pc.object(None).unwrap();
     let mut resp = eng.response();
@@ -201,6 +192,20 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
     }
 }
 
+/// The shipped model, bank and stand-in hand, weights in f32.
+fn shipped_engine() -> partdex::engine::Engine {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let files = partdex::files::EngineFiles {
+        weights: root.join(partdex::files::DEFAULT_WEIGHTS).display().to_string(),
+        bank: root.join("weights/descriptions-minilm.safetensors"),
+        hand: root.join("weights/hand-standin-right.safetensors"),
+        storage: partdex::model::WeightStorage::F32,
+        caps: partdex::engine::Capacities::default(),
+        allow_encoder_mismatch: false,
+    };
+    partdex::files::load_engine(&files).unwrap()
+}
+
 /// The penetration-aware choice among the refined candidates does not give up contact: on every
 /// shipped sample object (`once --task use`'s request: seed 0, 8 samples per part, default
 /// refinement), when a measured candidate has E > 0 the answer has E > 0. Before the fix the
@@ -211,18 +216,9 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
 #[test]
 fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     use partdex::engine::{RefineOptions, Score};
-    use partdex::files::load_engine;
     use partdex::object::RequestParams;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let files = partdex::files::EngineFiles {
-        weights: root.join(partdex::files::DEFAULT_WEIGHTS).display().to_string(),
-        bank: root.join("weights/descriptions-minilm.safetensors"),
-        hand: root.join("weights/hand-standin-right.safetensors"),
-        storage: partdex::model::WeightStorage::F32,
-        caps: partdex::engine::Capacities::default(),
-        allow_encoder_mismatch: false,
-    };
-    let mut eng = load_engine(&files).unwrap();
+    let mut eng = shipped_engine();
     let mut resp = eng.response();
     let params = RequestParams {
         seed: 0,

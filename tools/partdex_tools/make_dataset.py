@@ -311,12 +311,20 @@ def _known_object(spec):
     and the same grasp bits as ``_one_object``, without the optimiser."""
     name, cat, k, seed, _run_seed = spec
     known, targets = _WORKER["known"], _WORKER["targets"]
+    grasps = {(name, task): _known_grasps(known, name, task) for task in targets[cat]}
+    return _object(name, cat, k, seed), grasps, [], f"{name:<24} from the grasp file"
+
+
+def _object(name, cat, k, seed) -> dict:
+    """The procedural object of one spec with its part mask (no random numbers but its seed's)."""
     pts, mask, labels = make_object_k(cat, k, seed, N_POINTS)
-    obj = {"name": name, "category": cat, "points": pts, "mask": mask, "labels": labels,
-           "k": list(map(float, k)), "seed": int(seed)}
-    grasps = {(name, task): known.get(f"{name}/{task}", np.zeros((0, D_GRASP), np.float32))
-              for task in targets[cat]}
-    return obj, grasps, [], f"{name:<24} from the grasp file"
+    return {"name": name, "category": cat, "points": pts, "mask": mask, "labels": labels,
+            "k": list(map(float, k)), "seed": int(seed)}
+
+
+def _known_grasps(known: dict, name: str, task: str) -> np.ndarray:
+    """A grasp file's grasps of (object, task): f32 [n, 61], none when the file has no array."""
+    return known.get(f"{name}/{task}", np.zeros((0, D_GRASP), np.float32))
 
 
 def _one_object(spec):
@@ -326,9 +334,8 @@ def _one_object(spec):
     hand, targets = _WORKER["hand"], _WORKER["targets"]
     rng = np.random.default_rng([run_seed, seed])
     t0 = time.time()
-    pts, mask, labels = make_object_k(cat, k, seed, N_POINTS)
-    obj = {"name": name, "category": cat, "points": pts, "mask": mask, "labels": labels,
-           "k": list(map(float, k)), "seed": int(seed)}
+    obj = _object(name, cat, k, seed)
+    pts, mask, labels = obj["points"], obj["mask"], obj["labels"]
     grasps, stats, lines = {}, [], []
     for task, part in targets[cat].items():
         bit = labels.index(part)
@@ -485,7 +492,7 @@ def check_grasps(args, train, test, log) -> int:
     _, grasps, _ = make_split(args.hand, specs, args.seed, args.workers, log)
     bad, worst, same = [], 0.0, 0
     for (name, task), g in sorted(grasps.items()):
-        ref = known.get(f"{name}/{task}", np.zeros((0, D_GRASP), np.float32))
+        ref = _known_grasps(known, name, task)
         g = np.ascontiguousarray(g, dtype=np.float32)
         if g.shape != ref.shape:
             bad.append(f"{name}/{task} ({list(g.shape)} vs {list(ref.shape)} in the file)")
