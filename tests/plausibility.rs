@@ -180,21 +180,31 @@ fn objects_of_the_training_distribution_trip_no_object_check() {
 }
 
 #[test]
-fn shipped_objects_answer_without_any_warning() {
+fn shipped_objects_trip_no_check_and_their_misses_are_flagged() {
     let mut eng = engine();
     let mut resp = eng.response();
+    let mut seen = Vec::new();
     for (i, o) in objects(|p| p).iter().enumerate() {
         run(&mut eng, &mut resp, i, o).unwrap();
         let e = resp.best_candidate().unwrap().e;
-        // observed with the default model: one miss, flagged. knife-v1's request (task
-        // liftup, seed 108, one sample per part) has no candidate that touches the knife
-        if o.name == "knife-v1.ply" {
-            assert_eq!((names(resp.warnings), e), (vec!["no_contact"], 0.0), "{}", o.name);
-            continue;
-        }
-        assert_eq!(names(resp.warnings), Vec::<&str>::new(), "{}", o.name);
-        assert!(e > 0.0, "{}", o.name);
+        seen.push((o.name.clone(), names(resp.warnings), e > 0.0));
     }
+    // observed with the default model: every answer touches its object and trips no check,
+    // except the misses listed here, each flagged. These requests have one or two samples per
+    // part and no refinement, so a miss is one whose few candidates all touch nothing (piece 7
+    // was trained to place the hands of the parts a task does not call for off the object, so
+    // there the task's part's one or two samples are the only chances)
+    let misses = ["bottle-v1.ply", "knife-v1.ply", "pen-v1.ply", "trigger_sprayer-v2.ply"];
+    let want: Vec<_> = seen
+        .iter()
+        .map(|(name, _, _)| {
+            let miss = misses.contains(&name.as_str());
+            (name.clone(), if miss { vec!["no_contact"] } else { vec![] }, !miss)
+        })
+        .collect();
+    // the whole table at once, so a model change shows every object that moved
+    assert_eq!(seen, want);
+    assert_eq!(seen.len(), 30);
 }
 
 #[test]
@@ -220,40 +230,44 @@ fn millimetre_sized_objects_are_too_small() {
         seen.push((o.name.as_str().to_owned(), names(resp.warnings), e));
     }
     // observed with the default model: the whole object lies within 0.3 mm of the origin; the
-    // hand goes where the category's training objects are, so it either engulfs the speck
-    // (E = 1, a "perfect" score for nonsense: only the extent flag tells) or misses it (E = 0),
-    // and for four objects its centroid ends up more than 0.1 m away
-    let engulfed = [
-        "bottle-v1.ply",
-        "cup.ply",
-        "flashlight.ply",
-        "hammer.ply",
+    // hand goes where the category's training objects are, so it engulfs the speck (E = 1, a
+    // "perfect" score for nonsense: only the extent flag tells), covers half of it (the
+    // hammer) or misses it (E = 0), and for fifteen objects its centroid ends up more than
+    // 0.1 m away (piece 7 was trained to hold the hands of the parts a task does not call for
+    // 0.1 m off the object)
+    let engulfed =
+        ["knife.ply", "mug-v2.ply", "pen-v2.ply", "scissors-v2.ply", "trigger_sprayer.ply"];
+    let half = ["hammer.ply"];
+    let far = [
+        "bottle-v2.ply",
+        "bottle.ply",
+        "jar.ply",
+        "kettle.ply",
+        "knife-v1.ply",
+        "knife-v2.ply",
         "marker.ply",
-        "mug-v1.ply",
-        "mug-v2.ply",
-        "mug.ply",
-        "pen-v2.ply",
-        "pen.ply",
-        "pliers.ply",
-        "scissors-v1.ply",
-        "scissors-v2.ply",
-        "screwdriver.ply",
+        "pan.ply",
+        "pen-v1.ply",
+        "scissors.ply",
         "spatula.ply",
+        "teapot.ply",
+        "toothbrush.ply",
+        "trigger_sprayer-v1.ply",
         "trigger_sprayer-v2.ply",
-        "trigger_sprayer.ply",
     ];
-    let far = ["bottle-v2.ply", "jar.ply", "pan.ply", "toothbrush.ply"];
     let want: Vec<_> = seen
         .iter()
         .map(|(name, _, _)| {
-            let w = if engulfed.contains(&name.as_str()) {
-                vec!["extent_too_small"]
-            } else if far.contains(&name.as_str()) {
-                vec!["extent_too_small", "no_contact", "grasp_far"]
+            let n = name.as_str();
+            let (w, e) = if engulfed.contains(&n) {
+                (vec!["extent_too_small"], 1.0)
+            } else if half.contains(&n) {
+                (vec!["extent_too_small"], 0.5)
+            } else if far.contains(&n) {
+                (vec!["extent_too_small", "no_contact", "grasp_far"], 0.0)
             } else {
-                vec!["extent_too_small", "no_contact"]
+                (vec!["extent_too_small", "no_contact"], 0.0)
             };
-            let e = if w.contains(&"no_contact") { 0.0 } else { 1.0 };
             (name.clone(), w, e)
         })
         .collect();
@@ -283,11 +297,11 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
     // and v2), the scissors and the screwdriver; the other 23 are refused with
     // CoordinateOutOfRange. Observed: the hand stays near the origin, which the metres-sized box
     // still contains (so not "far"), and touches none of the sparse points there, except on
-    // the screwdriver
+    // the screwdriver and mug-v2
     let missed = ["extent_too_large", "off_centre", "no_contact"];
     let want: Vec<(String, Vec<&str>)> = [
         ("cup.ply", &missed[..]),
-        ("mug-v2.ply", &missed),
+        ("mug-v2.ply", &missed[..2]),
         ("mug.ply", &missed),
         ("scissors-v1.ply", &missed),
         ("scissors-v2.ply", &missed),

@@ -254,6 +254,7 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     }
     assert_eq!(dir.len(), 30);
     // the case the fix is about occurs with the shipped model: refined hands with E = 0 beside
-    // one with E > 0 (observed: the scissors among others)
-    assert!(mixed.iter().any(|n| n == "scissors.ply"), "{mixed:?}");
+    // one with E > 0 (observed with piece 7: bottle, pliers and the three trigger sprayers; with
+    // piece 6, the model the fix was made on, the scissors among others)
+    assert!(!mixed.is_empty(), "no object has the mixed case any more: {mixed:?}");
 }
