@@ -10,6 +10,7 @@ multiple of 8. The files are ordinary safetensors files.
 from __future__ import annotations
 
 import json
+import os
 import struct
 
 import numpy as np
@@ -44,8 +45,18 @@ def save(tensors: dict, path, metadata: dict = None) -> None:
         header["__metadata__"] = {k: str(metadata[k]) for k in sorted(metadata)}
     text = json.dumps(header, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode()
     text += b" " * (-len(text) % 8)
-    with open(path, "wb") as f:
-        f.write(struct.pack("<Q", len(text)))
-        f.write(text)
-        for b in blobs:
-            f.write(b)
+    # a new file renamed over the old one, never the old one rewritten in place: a process that
+    # maps the old file (the engine and `partdex-infer eval` map tensor files, whose contract
+    # forbids truncating them while open) keeps reading the old bytes
+    path = os.fspath(path)
+    tmp = f"{path}.tmp-{os.getpid()}"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(struct.pack("<Q", len(text)))
+            f.write(text)
+            for b in blobs:
+                f.write(b)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

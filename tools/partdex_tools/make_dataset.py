@@ -23,7 +23,7 @@ wrist-closed mesh. Objects float free (no table), as in hand–object datasets.
 Splits: train = 30 objects of each training category; test = 4 new objects of each training
 category (held-out objects) and 6 of the held-out category ``bottle``.
 
-  tools/.venv/bin/python tools/make_dataset.py [--out tools/data] [--eval-out weights/eval]
+  tools/.venv/bin/python tools/make_dataset.py [--out tools/data] [--eval-out weights/eval|weights/eval-wide]
                                               [--train-per-cat 36] [--stats-md docs/DATASET.md]
 
 Writes ``{out}/dataset.npz`` (training data, not committed), the test split as ``{eval-out}``
@@ -510,10 +510,27 @@ def check_grasps(args, train, test, log) -> int:
     return 0
 
 
+def check_eval_folder(folder: Path, test) -> None:
+    """Refuse (SystemExit, before anything is written) to write the test split ``test`` (specs of
+    ``split_specs``) into ``folder`` when it already holds PLY objects that are not this split's:
+    the folder is another split (e.g. the six-category ``weights/eval`` under ``--world wide``),
+    which writing would overwrite in part and leave mixed with the new one."""
+    if not folder.is_dir():
+        return
+    ours = {f"{name}.ply" for name, *_ in test}
+    stray = sorted(p.name for p in folder.glob("*.ply") if p.name not in ours)
+    if stray:
+        raise SystemExit(f"--eval-out {folder} holds {len(stray)} objects of another split (e.g. {stray[0]}); "
+                         "nothing written: name an empty folder or the split's own (weights/eval for --world six, "
+                         "weights/eval-wide for --world wide)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=TOOLS / "data")
-    ap.add_argument("--eval-out", type=Path, default=ROOT / "weights" / "eval")
+    ap.add_argument("--eval-out", type=Path, default=None,
+                    help="the test split's folder (default: weights/eval for --world six, weights/eval-wide for "
+                         "--world wide); a folder that holds another split's objects is refused")
     ap.add_argument("--hand", type=Path, default=ROOT / "weights" / "hand-standin-right.safetensors")
     ap.add_argument("--train-per-cat", type=int, default=30)
     ap.add_argument("--test-per-cat", type=int, default=4)
@@ -533,6 +550,8 @@ def main(argv=None):
                          "with this grasp file (same counts, values within 1e-6); nothing written")
     ap.add_argument("--check-objects", type=int, default=1)
     args = ap.parse_args(argv)
+    if args.eval_out is None:
+        args.eval_out = ROOT / "weights" / ("eval-wide" if args.world == "wide" else "eval")
     targets = load_targets()
     t0 = time.time()
     log = lambda s: print(f"[{time.time() - t0:7.1f}s] {s}", flush=True)  # noqa: E731
@@ -552,6 +571,7 @@ def main(argv=None):
     if args.check_grasps:
         return check_grasps(args, train, test, log)
     known = read_grasps(args.from_grasps, grasp_meta(args, train, test), train + test) if args.from_grasps else None
+    check_eval_folder(args.eval_out, test)
     log(f"train: {len(train)} objects")
     tr_objs, tr_grasps, tr_stats = make_split(args.hand, train, args.seed, args.workers, log, known)
     log(f"test: {len(test)} objects")

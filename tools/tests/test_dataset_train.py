@@ -1,6 +1,7 @@
 """Synthetic grasp generator and the training loop's shortcuts."""
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -361,7 +362,34 @@ def test_grasp_file_rebuilds_the_dataset_and_checks_a_slice(tmp_path):
     assert make_dataset.main(check + [str(bad)]) == 1
     # a file made with another seed is refused, naming the field
     with pytest.raises(SystemExit, match="seed"):
-        make_dataset.main(small + ["--seed", "8", "--out", str(tmp_path / "x"), "--from-grasps", str(g)])
+        make_dataset.main(small + ["--seed", "8", "--out", str(tmp_path / "x"), "--eval-out", str(tmp_path / "eval-x"),
+                           "--from-grasps", str(g)])
+
+
+def test_an_eval_folder_of_another_split_is_refused_and_left_as_it_was(tmp_path, monkeypatch):
+    """Writing a test split into a folder that holds another split's objects is refused before
+    anything is written (2026-12-21: ``--world wide --from-grasps`` with the then default
+    ``--eval-out weights/eval`` overwrote the six-category split's knife, mug and pen objects and
+    added the wide world's beside them), and ``--world wide`` defaults to its own split."""
+    small = ["--world", "six", "--train-per-cat", "1", "--test-per-cat", "0", "--held-out-objects", "1"]
+    other = tmp_path / "eval"
+    other.mkdir()
+    (other / "novel-kettle-00.ply").write_bytes(b"another split's object")
+    out = tmp_path / "data"
+    with pytest.raises(SystemExit, match="novel-kettle-00.ply"):
+        make_dataset.main(small + ["--out", str(out), "--eval-out", str(other)])
+    assert not out.exists()
+    assert sorted(p.name for p in other.iterdir()) == ["novel-kettle-00.ply"]
+    assert (other / "novel-kettle-00.ply").read_bytes() == b"another split's object"
+    # each world's default folder: the check runs on it and names it (the committed splits are
+    # not touched: the wide world's own folder passes the check, the six-category one is refused)
+    seen = []
+    monkeypatch.setattr(make_dataset, "check_eval_folder", lambda folder, test: seen.append(folder) or sys.exit(3))
+    for world in ("six", "wide"):
+        with pytest.raises(SystemExit):
+            make_dataset.main(["--world", world, "--out", str(out)])
+    assert [p.relative_to(make_dataset.ROOT).as_posix() for p in seen] == ["weights/eval", "weights/eval-wide"]
+    assert not out.exists()
 
 
 def test_task_or_off_pairing_conditions_and_moves_the_hand_off_the_object():

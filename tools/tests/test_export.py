@@ -40,3 +40,26 @@ def test_checkpoint_export(tmp_path):
     assert meta["trained_on"] == "unit test" and json.loads(meta["config"]) == cfg
     assert "obj_encoder.sa.0.mlp.0.bn.num_batches_tracked" not in tensors
     assert np.array_equal(tensors["cond_proj.weight"], m.state_dict()["cond_proj.weight"].numpy())
+
+
+def test_rewriting_a_tensor_file_leaves_a_process_that_maps_it_with_the_old_bytes(tmp_path):
+    """The writer renames a new file over the old one: a reader that maps the old file (the
+    engine and ``partdex-infer eval`` do) keeps its bytes. 2026-12-21: ``make_dataset.py``
+    rewrote ``weights/eval/ground-truth.safetensors`` in place while an eval mapped it, and the
+    eval's ground-truth columns came from the other split. Same-length contents, so the old
+    in-place write would change the mapped bytes instead of truncating them."""
+    import mmap
+
+    from partdex_ref.st import save
+
+    path = tmp_path / "t.safetensors"
+    save({"x": np.zeros(4096, np.float32)}, path, metadata={"v": "1"})
+    with open(path, "rb") as f:
+        mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    before = bytes(mapped)
+    save({"x": np.ones(4096, np.float32)}, path, metadata={"v": "2"})
+    assert bytes(mapped) == before
+    mapped.close()
+    after = path.read_bytes()
+    assert len(after) == len(before) and after != before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.safetensors"]
