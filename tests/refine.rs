@@ -209,10 +209,10 @@ fn shipped_engine() -> partdex::engine::Engine {
 /// The penetration-aware choice among the refined candidates does not give up contact: on every
 /// shipped sample object (`once --task use`'s request: seed 0, 8 samples per part, default
 /// refinement), when a measured candidate has E > 0 the answer has E > 0. Before the fix the
-/// shipped scissors (three of the chosen part's four refined candidates with E = 0, the fourth
-/// with E = 0.32 at 6.7 mm) got a hand 2 cm off the part, flagged `no_contact`, and so did
-/// `trigger_sprayer.ply` (docs/RESULTS.md, "The default model"; the rule: docs/ENGINE.md,
-/// "Refinement").
+/// shipped scissors with piece 6, the default model then (three of the chosen part's four refined
+/// candidates with E = 0, the fourth with E = 0.32 at 6.7 mm) got a hand 2 cm off the part,
+/// flagged `no_contact`, and so did `trigger_sprayer.ply` (docs/RESULTS.md, "Piece 6, the default
+/// from 2026-12-17 to 2026-12-21"; the rule: docs/ENGINE.md, "Refinement").
 #[test]
 fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     use partdex::engine::{RefineOptions, Score};

@@ -45,16 +45,19 @@ def save(tensors: dict, path, metadata: dict = None) -> None:
         header["__metadata__"] = {k: str(metadata[k]) for k in sorted(metadata)}
     text = json.dumps(header, sort_keys=True, separators=(",", ":"), ensure_ascii=False).encode()
     text += b" " * (-len(text) % 8)
-    # a new file renamed over the old one, never the old one rewritten in place: a process that
-    # maps the old file (the engine and `partdex-infer eval` map tensor files, whose contract
-    # forbids truncating them while open) keeps reading the old bytes
+    write_replacing(path, [struct.pack("<Q", len(text)), text, *blobs])
+
+
+def write_replacing(path, parts) -> None:
+    """Write the byte strings ``parts`` to a new file beside ``path`` and rename it over ``path``;
+    the old file is never rewritten in place, so a process that has it open or mapped (the engine
+    and ``partdex-infer eval`` map tensor files, whose contract forbids truncating them while
+    open; ``eval`` reads a split's PLYs one by one) keeps reading the old bytes."""
     path = os.fspath(path)
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         with open(tmp, "wb") as f:
-            f.write(struct.pack("<Q", len(text)))
-            f.write(text)
-            for b in blobs:
+            for b in parts:
                 f.write(b)
         os.replace(tmp, path)
     finally:

@@ -512,9 +512,10 @@ def check_grasps(args, train, test, log) -> int:
 
 def check_eval_folder(folder: Path, test) -> None:
     """Refuse (SystemExit, before anything is written) to write the test split ``test`` (specs of
-    ``split_specs``) into ``folder`` when it already holds PLY objects that are not this split's:
-    the folder is another split (e.g. the six-category ``weights/eval`` under ``--world wide``),
-    which writing would overwrite in part and leave mixed with the new one."""
+    ``split_specs``) into ``folder`` when it already holds PLY objects whose names are not this
+    split's: the folder is another split (e.g. the six-category ``weights/eval`` under ``--world wide``),
+    which writing would overwrite in part and leave mixed with the new one. Names only: a split of
+    the same world and counts made with another ``--seed`` has the same names and is overwritten."""
     if not folder.is_dir():
         return
     ours = {f"{name}.ply" for name, *_ in test}

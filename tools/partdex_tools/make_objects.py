@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from partdex_ref.st import write_replacing
+
 from .paths import ROOT
 
 _cos, _sin = np.vectorize(math.cos, otypes=[float]), np.vectorize(math.sin, otypes=[float])
@@ -428,15 +430,14 @@ def write_ply(path: Path, pts, mask, category, labels, binary: bool, comments=()
     head += [f"comment part {n} {lab}" for n, lab in enumerate(labels)]
     head += [f"element vertex {len(pts)}", "property float x", "property float y", "property float z",
              "property ushort part_mask", "end_header"]
-    with open(path, "wb") as f:
-        f.write(("\n".join(head) + "\n").encode())
-        if binary:
-            rec = np.zeros(len(pts), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("m", "<u2")])
-            rec["x"], rec["y"], rec["z"], rec["m"] = pts[:, 0], pts[:, 1], pts[:, 2], mask
-            f.write(rec.tobytes())
-        else:
-            for p, m in zip(pts, mask):
-                f.write(f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {int(m)}\n".encode())
+    parts = [("\n".join(head) + "\n").encode()]
+    if binary:
+        rec = np.zeros(len(pts), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("m", "<u2")])
+        rec["x"], rec["y"], rec["z"], rec["m"] = pts[:, 0], pts[:, 1], pts[:, 2], mask
+        parts.append(rec.tobytes())
+    else:
+        parts += [f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {int(m)}\n".encode() for p, m in zip(pts, mask)]
+    write_replacing(path, parts)
 
 
 def read_ply(path):
