@@ -381,13 +381,14 @@ def test_an_eval_folder_of_another_split_is_refused_and_left_as_it_was(tmp_path,
     assert not out.exists()
     assert sorted(p.name for p in other.iterdir()) == ["novel-kettle-00.ply"]
     assert (other / "novel-kettle-00.ply").read_bytes() == b"another split's object"
-    # the committed splits pass the check for their own world's split and are refused for the
-    # other's (the generator's default arguments: seed 7, 30 / 4 / 6 objects)
-    for world, own, other in (("six", "eval", "eval-wide"), ("wide", "eval-wide", "eval")):
-        test = make_dataset.split_specs(7, 30, 4, 6, world)[1]
-        make_dataset.check_eval_folder(make_dataset.ROOT / "weights" / own, test)
+    # the committed splits pass the check for their own world's split (the generator's default
+    # arguments) and are refused for the other's
+    weights = make_dataset.ROOT / "weights"
+    for world, own, crossed in (("six", "eval", "eval-wide"), ("wide", "eval-wide", "eval")):
+        test = make_dataset.split_specs(world=world)[1]
+        make_dataset.check_eval_folder(weights / own, test)
         with pytest.raises(SystemExit, match="another split"):
-            make_dataset.check_eval_folder(make_dataset.ROOT / "weights" / other, test)
+            make_dataset.check_eval_folder(weights / crossed, test)
     # each world's default folder is the one checked (and so the one written)
     seen = []
     monkeypatch.setattr(make_dataset, "check_eval_folder", lambda folder, test: seen.append(folder) or sys.exit(3))

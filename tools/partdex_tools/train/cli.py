@@ -104,8 +104,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="share of the draws that see a partial view (of those showing the task's part)")
     ap.add_argument("--pairing", choices=["any", "task-or-off"], default="any",
                     help="conditioning part of a draw: any part, its grasps the task's (the six-category model, "
-                         "pieces 1-6 of the wide one); or the task's part (share --task-part-share) with its grasps, else another part with the grasps "
-                         "moved off the object (docs/DATASET.md, \"Pairings\")")
+                         "pieces 1-6 of the wide one); or the task's part (share --task-part-share) with its grasps, "
+                         "else another part with the grasps moved off the object (docs/DATASET.md, \"Pairings\")")
     ap.add_argument("--task-part-share", type=float, default=0.5,
                     help="--pairing task-or-off: share of the draws conditioned on the task's part")
     ap.add_argument("--ckpt-minutes", type=float, default=5.0)
