@@ -535,8 +535,8 @@ impl Evaluation<'_> {
         }
         record_diversity(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &gt_grasps);
         let pair_key = pair_key(obj, task);
-        let mut picked: [Vec<[f32; 61]>; 5] = Default::default();
-        let mut ok = [0usize; 5];
+        let mut picked: [Vec<[f32; 61]>; ANSWERS] = Default::default();
+        let mut ok = [0usize; ANSWERS];
         for seed in self.o.first_seed..self.o.first_seed + self.o.seeds {
             let params = self.params(seed, pair_key);
             let choices = self
@@ -588,8 +588,8 @@ impl Evaluation<'_> {
         task: &str,
         params: RequestParams,
         pair_key: u64,
-    ) -> Result<[Choice; 5], InferError> {
-        let mut out: [Choice; 5] = [None; 5];
+    ) -> Result<[Choice; ANSWERS], InferError> {
+        let mut out: [Choice; ANSWERS] = [None; ANSWERS];
         if self.o.language_ablation && object.part_labels.len() > 1 {
             let mut shuffled = object.clone();
             shuffled.part_labels.rotate_left(1); // part n described as part n + 1
@@ -630,6 +630,15 @@ impl Evaluation<'_> {
             .iter()
             .find(|c| c.part == rand_part && c.sample == 0)
             .map(|c| (c.part, c.grasp, 0, 0));
+        // the part rules over the same unrefined candidates (docs/RESULTS.md, "Part rules")
+        let e: Vec<f32> = resp.candidates.iter().map(|c| c.e).collect();
+        let k = params.samples_per_part;
+        for (mode, pick) in [
+            (PART_MEAN, partdex::select::select_part_mean(&e, k)),
+            (PART_VOTES, partdex::select::select_part_votes(&e, k)),
+        ] {
+            out[mode] = pick.and_then(|i| resp.candidates.get(i)).map(|c| (c.part, c.grasp, 0, 0));
+        }
         Ok(out)
     }
 }
@@ -639,13 +648,18 @@ type Choice = Option<(u16, [f32; 61], u32, u32)>;
 
 /// Selection modes, in table order: the engine's unrefined answer (the paper's pipeline), its
 /// refined answers selected by E and by E − penetration (docs/ENGINE.md, "Refinement"), the
+/// unrefined candidates' part chosen by the part rules instead of the highest E (the part with
+/// the highest mean E, or with the most samples touching it, then its best E:
+/// [`partdex::select::select_part_mean`], [`partdex::select::select_part_votes`]), the
 /// random-part ablation, the language ablation (unrefined, part texts rotated; with
 /// `--language-ablation`), and the ground-truth grasps themselves (the data's own quality under
 /// the same measures).
-const MODES: [&str; 6] = [
+const MODES: [&str; 8] = [
     "consistency",
     "refined",
     "refined, E − pen.",
+    "part mean E",
+    "part votes",
     "random part",
     "shuffled part texts",
     "ground truth",
@@ -654,9 +668,13 @@ const MODES: [&str; 6] = [
 const CONSISTENCY: usize = 0;
 const REFINED: usize = 1;
 const REFINED_PEN: usize = 2;
-const RANDOM_PART: usize = 3;
-const SHUFFLED_TEXT: usize = 4;
-const GROUND_TRUTH: usize = 5;
+const PART_MEAN: usize = 3;
+const PART_VOTES: usize = 4;
+const RANDOM_PART: usize = 5;
+const SHUFFLED_TEXT: usize = 6;
+const GROUND_TRUTH: usize = 7;
+/// Selections an engine answer fills ([`Evaluation::answer`]): every mode but the ground truth.
+const ANSWERS: usize = GROUND_TRUTH;
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
 fn ground_truth(st: &TensorFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
