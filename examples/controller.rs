@@ -10,13 +10,13 @@
 //! `examples/controller.py` in `tools/tests/test_controller.py`). A third positional argument is
 //! the prefix too. Refinement (docs/IPC.md, "Refinement options"; default: the daemon's
 //! defaults): `--no-refine`, or any of `--refine-iters N`, `--refine-top K`,
-//! `--score consistency|penetration-aware` (explicit options, the others from
-//! `RefineOptions::DEFAULT`). Sampler (docs/IPC.md, "Sampler options"; default: the paper's
-//! 100-step DDPM): `--steps N`, `--sampler ddpm|ddim`, `--eta F`.
+//! `--score consistency|penetration-aware`, `--part-rule max-e|votes` (explicit options, the
+//! others from `RefineOptions::DEFAULT`). Sampler (docs/IPC.md, "Sampler options"; default:
+//! the paper's 100-step DDPM): `--steps N`, `--sampler ddpm|ddim`, `--eta F`.
 
 use std::time::{Duration, Instant};
 
-use partdex::engine::{RefineOptions, SamplerKind, SamplerOptions, Score};
+use partdex::engine::{PartRule, RefineOptions, SamplerKind, SamplerOptions, Score};
 use partdex::ipc::types::{read_str, task_part, timing, GraspRequest, GraspResponse};
 use partdex::ipc::Client;
 
@@ -98,6 +98,13 @@ fn parse_args() -> Result<Args, String> {
                     s => return Err(format!("--score: unknown score {s}")),
                 }
             }
+            "--part-rule" => {
+                a.refine.explicit().part = match value("--part-rule")?.as_str() {
+                    "max-e" => PartRule::MaxE,
+                    "votes" => PartRule::Votes,
+                    s => return Err(format!("--part-rule: unknown part rule {s}")),
+                }
+            }
             "--steps" => a.sampler.steps = number(value("--steps")?, "--steps")? as usize,
             "--sampler" => {
                 let v = value("--sampler")?;
@@ -121,7 +128,8 @@ fn parse_args() -> Result<Args, String> {
     }
     if a.refine.off && a.refine.explicit.is_some() {
         return Err(
-            "--no-refine cannot be combined with --refine-iters/--refine-top/--score".into()
+            "--no-refine cannot be combined with --refine-iters/--refine-top/--score/--part-rule"
+                .into(),
         );
     }
     Ok(a)
@@ -145,7 +153,7 @@ fn json(seed: u64, r: &GraspResponse) -> serde_json::Value {
         "best_vertices": bits(r.best_vertices.as_flattened()),
         "variant": r.variant,
         "warnings": r.warnings,
-        "refine": [r.refine_iters, r.refine_top, r.score],
+        "refine": [r.refine_iters, r.refine_top, r.score, r.part_rule],
         "sampler": [r.sampler, r.steps],
         "task_part": [r.task_part_status, r.task_part, r.task_part_points],
         "candidates": r.candidates[..n]

@@ -24,12 +24,15 @@ REFINE_OFF = 1
 REFINE_EXPLICIT = 2
 SCORE_CONSISTENCY = 0
 SCORE_PENETRATION_AWARE = 1
+PART_RULE_MAX_E = 0
+PART_RULE_VOTES = 1
 SAMPLER_DDPM = 0
 SAMPLER_DDIM = 1
 MAX_REFINE_ITERS = 64
 DEFAULT_REFINE_ITERS = 8
 DEFAULT_REFINE_TOP = 4
 DEFAULT_SCORE = 1
+DEFAULT_PART_RULE = 1
 ADMIN_RELOAD = 1
 ADMIN_OK = 0
 ADMIN_UNKNOWN_COMMAND = 1
@@ -136,7 +139,8 @@ class GraspRequest(ctypes.Structure):
         ("refine_top", ctypes.c_uint16),  # offset 52
         ("steps", ctypes.c_uint16),  # offset 54
         ("sampler", ctypes.c_uint8),  # offset 56
-        ("reserved", ctypes.c_uint8 * 3),  # offset 57
+        ("part_rule", ctypes.c_uint8),  # offset 57
+        ("reserved", ctypes.c_uint8 * 2),  # offset 58
         ("eta", ctypes.c_float),  # offset 60
         ("category", ctypes.c_uint8 * 32),  # offset 64
         ("task", ctypes.c_uint8 * 32),  # offset 96
@@ -167,7 +171,8 @@ _check(GraspRequest, 115328, 8, [
     ("refine_top", 52),
     ("steps", 54),
     ("sampler", 56),
-    ("reserved", 57),
+    ("part_rule", 57),
+    ("reserved", 58),
     ("eta", 60),
     ("category", 64),
     ("task", 96),
@@ -226,7 +231,8 @@ class GraspResponse(ctypes.Structure):
         ("steps", ctypes.c_uint16),  # offset 50
         ("task_part_status", ctypes.c_uint8),  # offset 52
         ("task_part", ctypes.c_uint8),  # offset 53
-        ("reserved", ctypes.c_uint8 * 2),  # offset 54
+        ("part_rule", ctypes.c_uint8),  # offset 54
+        ("reserved", ctypes.c_uint8 * 1),  # offset 55
         ("task_part_points", ctypes.c_uint32),  # offset 56
         ("error", ctypes.c_uint8 * 128),  # offset 60
         ("model_id", ctypes.c_uint8 * 64),  # offset 188
@@ -267,7 +273,8 @@ _check(GraspResponse, 27120, 8, [
     ("steps", 50),
     ("task_part_status", 52),
     ("task_part", 53),
-    ("reserved", 54),
+    ("part_rule", 54),
+    ("reserved", 55),
     ("task_part_points", 56),
     ("error", 60),
     ("model_id", 188),

@@ -4,7 +4,7 @@
 mod common;
 
 use common::model::{engine, OwnedRequest};
-use partdex::engine::{Engine, RefineOptions, Response, SamplerOptions, Score};
+use partdex::engine::{Engine, RefineOptions, Response, SamplerOptions};
 
 /// Every result byte of a response (timings excluded).
 fn bytes(r: &Response) -> Vec<u8> {
@@ -64,7 +64,7 @@ fn paper_threads_and_repeats() {
 fn refined_threads_and_repeats() {
     for config in ["tiny", "paper"] {
         threads_and_repeats(config, RefineOptions::DEFAULT);
-        let all = RefineOptions { iters: 4, top: 0, score: Score::PenetrationAware };
+        let all = RefineOptions { iters: 4, top: 0, ..RefineOptions::DEFAULT };
         threads_and_repeats(config, all);
     }
 }

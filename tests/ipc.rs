@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::daemon::{default_files, objects, prefix, serial, spawn, tiny_files};
-use partdex::engine::{RefineOptions, Score};
+use partdex::engine::{PartRule, RefineOptions, Score};
 use partdex::files::load_engine;
 use partdex::ipc::types::{read_str, write_str, GraspRequest, Status, MAX_POINTS, SCHEMA_VERSION};
 use partdex::ipc::{Client, ClientError};
@@ -446,6 +446,8 @@ fn refined_answer(
     eng.infer(&q, &mut resp).unwrap();
     let got = &reply.candidates[..reply.n_candidates as usize];
     assert_eq!(got.len(), resp.candidates.len());
+    let best = &resp.candidates[resp.best];
+    assert_eq!((reply.best_part, reply.best_sample), (best.part.into(), best.sample.into()));
     for (a, b) in got.iter().zip(&resp.candidates) {
         let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!((a.part, a.sample, bits(&a.grasp)), (b.part, b.sample, bits(&b.grasp)));
@@ -471,13 +473,17 @@ fn refinement_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
     assert!(off.iter().all(|&c| c == (0, -1.0, -1.0)), "{off:?}");
     // default (the fill's zeros) and explicit options: what the engine does with them, and
     // never more iterations or refined candidates than asked for
-    let explicit = RefineOptions { iters: 2, top: 1, score: Score::PenetrationAware };
+    let explicit =
+        RefineOptions { iters: 2, top: 1, score: Score::PenetrationAware, part: PartRule::MaxE };
+    // the part-vote rule without refinement
+    let votes = RefineOptions { part: PartRule::Votes, ..RefineOptions::OFF };
     for (set, want) in [
         (
             Box::new(|_: &mut GraspRequest| {}) as Box<dyn Fn(&mut GraspRequest)>,
             RefineOptions::DEFAULT,
         ),
         (Box::new(move |r: &mut GraspRequest| r.set_refine(explicit)), explicit),
+        (Box::new(move |r: &mut GraspRequest| r.set_refine(votes)), votes),
     ] {
         let got = refined_answer(&client, &mut eng, set, want);
         assert!(got.iter().all(|c| c.0 as usize <= want.iters), "{want:?}: {got:?}");
@@ -486,7 +492,7 @@ fn refinement_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
     let req = common::model::OwnedRequest::from_fixture("tiny");
     const MAX: usize = partdex::engine::request::MAX_REFINE_ITERS;
     type Edit = fn(&mut GraspRequest);
-    let bad: [(Edit, String); 4] = [
+    let bad: [(Edit, String); 6] = [
         (|r| r.refine = 7, "refine is not 0 (default), 1 (off) or 2".into()),
         (
             |r| (r.refine, r.refine_iters) = (2, MAX as u16 + 1),
@@ -494,6 +500,8 @@ fn refinement_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
         ),
         (|r| (r.refine, r.score) = (2, 9), "score is not 0 (consistency) or 1".into()),
         (|r| r.refine_top = 3, "refine_top must be 0 unless refine is 2".into()),
+        (|r| (r.refine, r.part_rule) = (2, 4), "part_rule is not 0 (max E) or 1".into()),
+        (|r| r.part_rule = 1, "part_rule must be 0 unless refine is 2".into()),
     ];
     for (edit, text) in &bad {
         match client.call(T, |r| {

@@ -119,6 +119,12 @@ fn infer_does_not_allocate_after_warm_up() {
             iters: 6,
             top: 0,
             score: partdex::engine::Score::PenetrationAware,
+            part: partdex::engine::PartRule::MaxE,
+        },
+        // the part-vote rule alone, unrefined
+        partdex::engine::RefineOptions {
+            part: partdex::engine::PartRule::Votes,
+            ..partdex::engine::RefineOptions::OFF
         },
     ] {
         let refined = Request { refine, ..req };
@@ -126,7 +132,8 @@ fn infer_does_not_allocate_after_warm_up() {
         let r = eng.infer(&refined, &mut resp);
         ON.store(false, Ordering::SeqCst);
         r.unwrap();
-        assert!(resp.candidates.iter().any(|c| c.penetration >= 0.0), "{refine:?}: not measured");
+        let measured = resp.candidates.iter().any(|c| c.penetration >= 0.0);
+        assert_eq!(measured, refine.active(), "{refine:?}: measured only when refining");
         assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "{refine:?}: allocations");
     }
     // nor do the few-step samplers (docs/MODEL.md, "Samplers"; never run before on this

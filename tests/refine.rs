@@ -176,10 +176,13 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
             refine,
             sampler: partdex::engine::SamplerOptions::PAPER,
         };
-        // unrefined answer, measured (iters 0 + the penetration-aware score measures the top)
-        eng.infer(&obj.request(task, params(RefineOptions::OFF)), &mut resp).unwrap();
+        // unrefined answer under the default part rule, measured (iters 0 + the
+        // penetration-aware score measures the top)
+        let part = RefineOptions::DEFAULT.part;
+        let raw_options = RefineOptions { part, ..RefineOptions::OFF };
+        eng.infer(&obj.request(task, params(raw_options)), &mut resp).unwrap();
         let raw = *resp.best_candidate().unwrap();
-        let measure = RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware };
+        let measure = RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware, part };
         eng.infer(&obj.request(task, params(measure)), &mut resp).unwrap();
         let raw_m = resp.candidates.iter().find(|c| (c.part, c.sample) == (raw.part, raw.sample));
         let raw_pen = raw_m.unwrap().penetration;
@@ -257,4 +260,61 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     // one with E > 0 (observed with piece 7: bottle, pliers and the three trigger sprayers; with
     // piece 6, the model the fix was made on, the scissors among others)
     assert!(!mixed.is_empty(), "no object has the mixed case any more: {mixed:?}");
+}
+
+/// The answer's part is the part rule's choice on the raw candidates, end to end through the
+/// engine: on every shipped sample object (seed 0, 8 samples per part) the unrefined answer is
+/// `select` (max E) or `select_part_votes` over the response's raw E, and the default refined
+/// answer stays on the votes' part. Where the two rules choose different parts (the shipped pens:
+/// the nib's single best sample against the grip's votes) the requests differ only in the rule.
+#[test]
+fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
+    use partdex::engine::{PartRule, RefineOptions};
+    use partdex::object::RequestParams;
+    use partdex::select::{select, select_part_votes};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut eng = shipped_engine();
+    let mut resp = eng.response();
+    let k = 8;
+    let params = |refine| RequestParams {
+        seed: 0,
+        samples_per_part: k,
+        lambda: 0.005,
+        min_part_points: 64,
+        refine,
+        sampler: partdex::engine::SamplerOptions::PAPER,
+    };
+    assert_eq!(RefineOptions::DEFAULT.part, PartRule::Votes);
+    assert_eq!(RefineOptions::OFF.part, PartRule::MaxE);
+    let mut dir: Vec<_> = std::fs::read_dir(root.join("weights/objects"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+        .collect();
+    dir.sort();
+    let mut differ = Vec::new();
+    for path in &dir {
+        let pc = partdex::ply::read_ply(path).unwrap();
+        let obj = pc.object(None).unwrap();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        let votes_raw = RefineOptions { part: PartRule::Votes, ..RefineOptions::OFF };
+        eng.infer(&obj.request("use", params(votes_raw)), &mut resp).unwrap();
+        let e: Vec<f32> = resp.candidates.iter().map(|c| c.e).collect();
+        let by_votes = select_part_votes(&e, k).unwrap();
+        assert_eq!(resp.best, by_votes, "{name}: votes over the raw E");
+        let votes_part = resp.candidates[by_votes].part;
+        eng.infer(&obj.request("use", params(RefineOptions::OFF)), &mut resp).unwrap();
+        let raw: Vec<f32> = resp.candidates.iter().map(|c| c.e).collect();
+        assert_eq!(raw, e, "{name}: the same raw candidates");
+        assert_eq!(resp.best, select(&e).unwrap(), "{name}: max E over the raw E");
+        let max_part = resp.candidates[resp.best].part;
+        eng.infer(&obj.request("use", params(RefineOptions::DEFAULT)), &mut resp).unwrap();
+        let best = resp.best_candidate().unwrap();
+        assert_eq!(best.part, votes_part, "{name}: the refined answer stays on the votes' part");
+        if max_part != votes_part {
+            differ.push(name);
+        }
+    }
+    // the rules are not the same rule on these objects (else the test could not tell them apart)
+    assert!(!differ.is_empty(), "no shipped object where max E and votes choose differently");
 }

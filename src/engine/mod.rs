@@ -22,8 +22,8 @@ pub use crate::limits::{
     MAX_CANDIDATES_CAP, MAX_PARTS, MAX_POINTS_CAP, MAX_SAMPLES_CAP, MAX_THREADS,
 };
 pub use request::{
-    warning, Candidate, InferError, LabelField, PartStatus, RefineOptions, Request, Response,
-    SamplerKind, SamplerOptions, Score, TaskPart, Timings,
+    warning, Candidate, InferError, LabelField, PartRule, PartStatus, RefineOptions, Request,
+    Response, SamplerKind, SamplerOptions, Score, TaskPart, Timings,
 };
 
 use crate::bank::Bank;

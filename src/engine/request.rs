@@ -70,7 +70,24 @@ pub enum Score {
     PenetrationAware,
 }
 
-/// The refinement stage's options of one request (docs/ENGINE.md, "Refinement").
+/// How the answer's part is chosen among the raw (unrefined) candidates (docs/MODEL.md,
+/// "Consistency and selection"). The answer is then that part's best candidate (by E with
+/// refinement off; among its refined candidates by [`Score`] with it on).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PartRule {
+    /// The part of the candidate with the highest E over all candidates, ties to the lowest
+    /// index: the paper's rule, and the unrefined pipeline's ([`RefineOptions::OFF`]).
+    MaxE,
+    /// The part with the most samples whose hand touches it at all (E > 0), ties to the higher
+    /// mean E of its samples, then to the lower part ([`crate::select::select_part_votes`]).
+    /// One sample covering much of a small part no longer outweighs a part that every sample
+    /// holds (docs/RESULTS.md, "Part rules"). The default ([`RefineOptions::DEFAULT`]).
+    #[default]
+    Votes,
+}
+
+/// The refinement stage's options of one request and how its answer is selected (docs/ENGINE.md,
+/// "Refinement").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RefineOptions {
     /// Levenberg–Marquardt iterations per refined candidate, 0..=[`MAX_REFINE_ITERS`]. 0 with
@@ -78,23 +95,29 @@ pub struct RefineOptions {
     /// [`Score::PenetrationAware`] measures the top candidates and selects by that score.
     pub iters: usize,
     /// How many candidates are refined: the `top` best by raw E (ties to the lower index) of
-    /// the part that the raw consistency selects; 0 = all of that part's. The answer is chosen
-    /// among the refined candidates, so the selected part is always the raw selection's.
+    /// the part that [`RefineOptions::part`] chooses on the raw E; 0 = all of that part's. The
+    /// answer is chosen among the refined candidates, so the selected part is always that one.
     pub top: usize,
     /// The selection score.
     pub score: Score,
+    /// How the answer's part is chosen, on the raw E of every candidate; it also says whose
+    /// candidates are refined.
+    pub part: PartRule,
 }
 
 impl RefineOptions {
-    /// No refinement, consistency selection: the pipeline of docs/MODEL.md exactly.
-    pub const OFF: Self = Self { iters: 0, top: 0, score: Score::Consistency };
+    /// No refinement, consistency selection, the paper's part rule: the pipeline of
+    /// docs/MODEL.md exactly.
+    pub const OFF: Self =
+        Self { iters: 0, top: 0, score: Score::Consistency, part: PartRule::MaxE };
     /// The defaults ([`DEFAULT_REFINE_ITERS`], [`DEFAULT_REFINE_TOP`], the penetration-aware
-    /// score: measured in docs/RESULTS.md, it is what brings penetration down while the part
-    /// choice stays the consistency measure's).
+    /// score and the part-vote rule; both measured in docs/RESULTS.md: the score brings
+    /// penetration down within the chosen part, the rule chooses the task's part more often).
     pub const DEFAULT: Self = Self {
         iters: DEFAULT_REFINE_ITERS,
         top: DEFAULT_REFINE_TOP,
         score: Score::PenetrationAware,
+        part: PartRule::Votes,
     };
 
     /// Whether the stage runs (or the candidates are measured for a penetration-aware score).

@@ -5,7 +5,8 @@
 //! depends on the thread count.
 
 use super::request::{
-    warning, Candidate, InferError, PartStatus, Request, Response, SamplerOptions, Score, TaskPart,
+    warning, Candidate, InferError, PartRule, PartStatus, Request, Response, SamplerOptions, Score,
+    TaskPart,
 };
 use super::validate::TextInputs;
 use super::workspace::{CandidateId, Workspace};
@@ -251,7 +252,7 @@ pub(super) fn refine(
         return Ok(());
     }
     let _span = tracing::debug_span!("refine").entered();
-    let k = refine_order(ws, req.refine.top);
+    let k = refine_order(ws, req);
     let Workspace { per_thread, refine_jobs, order, grasp, cand, part_idx, .. } = ws;
     for (job, &c) in refine_jobs.iter_mut().zip(&order[..k]) {
         job.c = c;
@@ -292,12 +293,25 @@ pub(super) fn refine(
     Ok(())
 }
 
-/// Fill `ws.order` with the candidates of the part that the raw consistency selects (the part
-/// of the first maximum of raw E), by raw E, best first, ties to the lower index; returns how
-/// many of them the stage takes (`top`, all of the part's when 0).
-fn refine_order(ws: &mut Workspace, top: usize) -> usize {
-    let b = ws.cand.len();
-    let part = ws.cand[crate::select::select(&ws.e[..b]).unwrap_or(0)].part;
+/// The raw selection: the candidate that `rule` chooses on the raw E of every candidate (the
+/// candidates of each usable part are `samples` consecutive entries, docs/MODEL.md,
+/// "Consistency and selection"); 0 when none can be chosen (no candidates, or a NaN, which the
+/// denoising stage refuses before this point).
+fn raw_choice(ws: &Workspace, rule: PartRule, samples: usize) -> usize {
+    let e = &ws.e[..ws.cand.len()];
+    match rule {
+        PartRule::MaxE => crate::select::select(e),
+        PartRule::Votes => crate::select::select_part_votes(e, samples),
+    }
+    .unwrap_or(0)
+}
+
+/// Fill `ws.order` with the candidates of the part that the request's part rule chooses on the
+/// raw E, by raw E, best first, ties to the lower index; returns how many of them the stage
+/// takes (`top`, all of the part's when 0).
+fn refine_order(ws: &mut Workspace, req: &Request<'_>) -> usize {
+    let (b, top) = (ws.cand.len(), req.refine.top);
+    let part = ws.cand[raw_choice(ws, req.refine.part, req.samples_per_part)].part;
     ws.order.clear();
     ws.order.extend((0..b).filter(|&c| ws.cand[c].part == part));
     let e = &ws.e;
@@ -319,7 +333,7 @@ fn refine_order(ws: &mut Workspace, top: usize) -> usize {
 pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
     let b = ws.cand.len();
     if !req.refine.active() {
-        return crate::select::select(&ws.e[..b]).unwrap_or(0);
+        return raw_choice(ws, req.refine.part, req.samples_per_part);
     }
     let score = |c: usize| match req.refine.score {
         Score::Consistency => ws.e[c],

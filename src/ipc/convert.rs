@@ -151,7 +151,7 @@ pub fn sampler_options(r: &GraspRequest) -> Result<SamplerOptions, Refusal> {
 
 /// The refinement options `r` asks for: its `refine` mode and the fields that mode governs
 /// (docs/IPC.md, "Refinement options"). Refused with [`Status::BadParameter`], naming the
-/// field: an unknown mode, an unknown score, more than [`MAX_REFINE_ITERS`] iterations, or an
+/// field: an unknown mode, an unknown score or part rule, more than [`MAX_REFINE_ITERS`] iterations, or an
 /// option field set (non-zero) while the mode is "default" or "off", where it would be ignored.
 pub fn refine_options(r: &GraspRequest) -> Result<RefineOptions, Refusal> {
     let bad = |field, reason, limit| {
@@ -169,18 +169,24 @@ pub fn refine_options(r: &GraspRequest) -> Result<RefineOptions, Refusal> {
             let Some(score) = score_of_code(r.score) else {
                 return bad("score", "is not 0 (consistency) or 1 (penetration-aware)", None);
             };
+            let Some(part) = part_rule_of_code(r.part_rule) else {
+                return bad("part_rule", "is not 0 (max E) or 1 (votes)", None);
+            };
             let iters = r.refine_iters as usize;
             if iters > MAX_REFINE_ITERS {
                 return bad("refine_iters", "exceeds", Some(MAX_REFINE_ITERS));
             }
-            return Ok(RefineOptions { iters, top: r.refine_top as usize, score });
+            return Ok(RefineOptions { iters, top: r.refine_top as usize, score, part });
         }
         _ => return bad("refine", "is not 0 (default), 1 (off) or 2 (explicit options)", None),
     };
     let unused = "must be 0 unless refine is 2 (explicit options)";
-    for (field, value) in
-        [("refine_iters", r.refine_iters), ("refine_top", r.refine_top), ("score", r.score.into())]
-    {
+    for (field, value) in [
+        ("refine_iters", r.refine_iters),
+        ("refine_top", r.refine_top),
+        ("score", r.score.into()),
+        ("part_rule", r.part_rule.into()),
+    ] {
         if value != 0 {
             return bad(field, unused, None);
         }
@@ -227,7 +233,8 @@ pub fn begin(out: &mut GraspResponse, client_id: u64, request_id: u64, model_id:
     out.steps = 0;
     out.task_part_status = task_part::UNCHECKED;
     out.task_part = task_part::NONE;
-    out.reserved = [0; 2];
+    out.part_rule = 0;
+    out.reserved = [0; 1];
     out.task_part_points = 0;
     write_str(&mut out.model_id, model_id);
     out.error.fill(0);
@@ -292,6 +299,7 @@ pub fn succeed(out: &mut GraspResponse, refine: &RefineOptions, resp: &Response)
     out.refine_iters = u16::try_from(refine.iters).unwrap_or(u16::MAX);
     out.refine_top = u16::try_from(refine.top).unwrap_or(u16::MAX);
     out.score = score_code(refine.score);
+    out.part_rule = part_rule_code(refine.part);
     out.sampler = sampler_code(resp.sampler.kind);
     out.steps = u16::try_from(resp.sampler.steps).unwrap_or(u16::MAX);
     out.task_part_status = task_part_code(&resp.task_part);
@@ -359,6 +367,7 @@ mod tests {
 
     #[test]
     fn the_engine_receives_the_refinement_options_the_client_sent() {
+        use crate::engine::PartRule::{MaxE, Votes};
         let mut r = request();
         assert_eq!(received(&r), Ok(RefineOptions::DEFAULT)); // all zeros: the defaults
         r.set_refine_off();
@@ -368,9 +377,15 @@ mod tests {
         for o in [
             RefineOptions::OFF,
             RefineOptions::DEFAULT,
-            RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware },
-            RefineOptions { iters: MAX_REFINE_ITERS, top: 1, score: Score::Consistency },
-            RefineOptions { iters: 3, top: 64, score: Score::PenetrationAware },
+            RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware, part: MaxE },
+            RefineOptions {
+                iters: MAX_REFINE_ITERS,
+                top: 1,
+                score: Score::Consistency,
+                part: Votes,
+            },
+            RefineOptions { iters: 3, top: 64, score: Score::PenetrationAware, part: MaxE },
+            RefineOptions { iters: 0, top: 0, score: Score::Consistency, part: Votes },
         ] {
             r.set_refine(o);
             assert_eq!(r.refine, refine_mode::EXPLICIT);
@@ -402,7 +417,7 @@ mod tests {
         const OVER: u16 = MAX_REFINE_ITERS as u16 + 1;
         let over = format!("refine_iters exceeds {MAX_REFINE_ITERS}");
         type Edit = fn(&mut GraspRequest);
-        let cases: [(Edit, &str); 7] = [
+        let cases: [(Edit, &str); 9] = [
             (|r| r.refine = 3, "refine is not 0 (default), 1 (off) or 2"),
             (|r| (r.refine, r.score) = (2, 2), "score is not 0 (consistency) or 1"),
             (|r| (r.refine, r.refine_iters) = (2, OVER), &over),
@@ -410,6 +425,8 @@ mod tests {
             (|r| r.refine_iters = 8, "refine_iters must be 0 unless refine is 2"),
             (|r| (r.refine, r.refine_top) = (1, 4), "refine_top must be 0 unless refine is 2"),
             (|r| r.score = 1, "score must be 0 unless refine is 2"),
+            (|r| (r.refine, r.part_rule) = (2, 2), "part_rule is not 0 (max E) or 1 (votes)"),
+            (|r| r.part_rule = 1, "part_rule must be 0 unless refine is 2"),
         ];
         for (edit, text) in cases {
             let mut r = request();
@@ -422,6 +439,7 @@ mod tests {
 
     #[test]
     fn a_success_carries_the_options_in_force_the_measures_and_every_timing() {
+        use crate::engine::PartRule::Votes;
         let mut resp = Response::with_capacity(2, 0);
         let c = |refined, penetration, contact| Candidate {
             part: 1,
@@ -446,9 +464,10 @@ mod tests {
         };
         let mut out = zeroed::<GraspResponse>();
         begin(&mut out, 1, 2, "m");
-        let refine = RefineOptions { iters: 8, top: 1, score: Score::PenetrationAware };
+        let refine =
+            RefineOptions { iters: 8, top: 1, score: Score::PenetrationAware, part: Votes };
         succeed(&mut out, &refine, &resp);
-        assert_eq!((out.refine_iters, out.refine_top, out.score), (8, 1, 1));
+        assert_eq!((out.refine_iters, out.refine_top, out.score, out.part_rule), (8, 1, 1, 1));
         assert_eq!(out.refine_in_force(), Some(refine));
         let got: Vec<_> = out.candidates[..2]
             .iter()
@@ -459,6 +478,6 @@ mod tests {
         assert_eq!(timing::NAMES[timing::REFINE], "refine");
         // a refusal leaves the echo at zero
         begin(&mut out, 1, 3, "m");
-        assert_eq!((out.refine_iters, out.refine_top, out.score), (0, 0, 0));
+        assert_eq!((out.refine_iters, out.refine_top, out.score, out.part_rule), (0, 0, 0, 0));
     }
 }

@@ -4,13 +4,14 @@
 
 use iceoryx2::prelude::*;
 
-use crate::engine::{RefineOptions, SamplerKind, SamplerOptions, Score};
+use crate::engine::{PartRule, RefineOptions, SamplerKind, SamplerOptions, Score};
 use crate::limits;
 
 /// Version of these layouts; a request with another version is answered with
 /// [`Status::SchemaMismatch`]. Version 3 added the refinement options and measures
 /// (docs/IPC.md, "Refinement options"); version 4 the sampler options (docs/IPC.md, "Sampler
-/// options"); version 5 the task part's presence (docs/IPC.md, "Task part").
+/// options"); version 5 the task part's presence (docs/IPC.md, "Task part") and, in bytes it
+/// had reserved as zero, the part rule (0 = the paper's, so older writers keep their meaning).
 pub const SCHEMA_VERSION: u32 = 5;
 /// Points per request ([`limits::LAYOUT_POINTS`]).
 pub const MAX_POINTS: usize = limits::LAYOUT_POINTS;
@@ -51,6 +52,33 @@ pub mod score {
     pub const CONSISTENCY: u8 = 0;
     /// [`crate::engine::Score::PenetrationAware`]: E less a penetration penalty.
     pub const PENETRATION_AWARE: u8 = 1;
+}
+
+/// Values of [`GraspRequest::part_rule`] and [`GraspResponse::part_rule`] (the engine's
+/// [`crate::engine::PartRule`]). They sit in bytes that schema 5 first reserved as zero, so a
+/// request written without them asks, with explicit options, for the paper's rule it always had.
+pub mod part_rule {
+    /// [`crate::engine::PartRule::MaxE`]: the part of the highest E (the paper's rule).
+    pub const MAX_E: u8 = 0;
+    /// [`crate::engine::PartRule::Votes`]: the part with the most samples touching it.
+    pub const VOTES: u8 = 1;
+}
+
+/// The code of an engine part rule.
+pub fn part_rule_code(p: PartRule) -> u8 {
+    match p {
+        PartRule::MaxE => part_rule::MAX_E,
+        PartRule::Votes => part_rule::VOTES,
+    }
+}
+
+/// The engine part rule of a code, or `None` for a code that is not one of [`part_rule`].
+pub fn part_rule_of_code(c: u8) -> Option<PartRule> {
+    match c {
+        part_rule::MAX_E => Some(PartRule::MaxE),
+        part_rule::VOTES => Some(PartRule::Votes),
+        _ => None,
+    }
 }
 
 /// The code of an engine score.
@@ -179,8 +207,11 @@ pub struct GraspRequest {
     /// Sampler ([`sampler`]): 0 = DDPM (ancestral; strided below T steps), 1 = DDIM. Other
     /// values are refused.
     pub sampler: u8,
+    /// Part rule ([`part_rule`]) with `refine` = 2: 0 = the part of the highest E (the paper's),
+    /// 1 = the part with the most samples touching it; must be 0 otherwise.
+    pub part_rule: u8,
     /// Reserved: written 0, not read.
-    pub reserved: [u8; 3],
+    pub reserved: [u8; 2],
     /// DDIM stochasticity η in [0, 1] (0: deterministic given the seed's x_T); must be 0 for
     /// DDPM.
     pub eta: f32,
@@ -203,6 +234,7 @@ impl GraspRequest {
     pub fn set_refine(&mut self, o: RefineOptions) {
         self.refine = refine_mode::EXPLICIT;
         self.score = score_code(o.score);
+        self.part_rule = part_rule_code(o.part);
         self.refine_iters = u16::try_from(o.iters).unwrap_or(u16::MAX);
         self.refine_top = u16::try_from(o.top).unwrap_or(u16::MAX);
     }
@@ -229,6 +261,7 @@ impl GraspRequest {
     fn set_refine_mode(&mut self, mode: u8) {
         self.refine = mode;
         self.score = 0;
+        self.part_rule = 0;
         self.refine_iters = 0;
         self.refine_top = 0;
     }
@@ -390,8 +423,10 @@ pub struct GraspResponse {
     /// With status `Ok` and a listed target: its index in `part_labels`; [`task_part::NONE`]
     /// otherwise.
     pub task_part: u8,
+    /// With status `Ok`: the part rule in force ([`part_rule`]); 0 otherwise.
+    pub part_rule: u8,
     /// Zero.
-    pub reserved: [u8; 2],
+    pub reserved: [u8; 1],
     /// With status `Ok`: the target part's points in the request (0 when not listed).
     pub task_part_points: u32,
     /// Error text (empty on success), UTF-8, NUL-terminated.
@@ -429,13 +464,14 @@ pub struct GraspResponse {
 
 impl GraspResponse {
     /// The refinement options the engine answered with (`refine_iters`, `refine_top`,
-    /// `score`); meaningful with status `Ok` only. `None` for a score code that is not one of
-    /// [`score`].
+    /// `score`, `part_rule`); meaningful with status `Ok` only. `None` for a score or part-rule
+    /// code that is not one of [`score`], [`part_rule`].
     pub fn refine_in_force(&self) -> Option<RefineOptions> {
         Some(RefineOptions {
             iters: self.refine_iters as usize,
             top: self.refine_top as usize,
             score: score_of_code(self.score)?,
+            part: part_rule_of_code(self.part_rule)?,
         })
     }
 }

@@ -88,7 +88,7 @@ def as_json(seed, r):
         "best_sample": r.best_sample, "best_e": f32_bits(r.best_e),
         "best_grasp": _bits(r.best_grasp), "best_joints": _bits(r.best_joints),
         "best_vertices": _bits(r.best_vertices), "variant": r.variant, "warnings": r.warnings,
-        "refine": [r.refine_iters, r.refine_top, r.score],
+        "refine": [r.refine_iters, r.refine_top, r.score, r.part_rule],
         "sampler": [r.sampler, r.steps],
         "task_part": [r.task_part_status, r.task_part, r.task_part_points],
         "candidates": [[c.part, c.sample, f32_bits(c.e), _bits(c.grasp), c.refined,
@@ -104,7 +104,8 @@ REFINES = [
     ([], None, None),
     (["--no-refine"], ctl.OFF, None),
     (["--refine-iters", "2", "--refine-top", "1", "--score", "penetration-aware"],
-     ctl.Refine(2, 1, ipc.SCORE_PENETRATION_AWARE), None),
+     ctl.Refine(2, 1, ipc.SCORE_PENETRATION_AWARE, ipc.PART_RULE_VOTES), None),
+    (["--part-rule", "max-e"], ctl.DEFAULT_REFINE._replace(part_rule=ipc.PART_RULE_MAX_E), None),
     (["--steps", "10", "--sampler", "ddim"], None, ctl.Sampler(10, ipc.SAMPLER_DDIM, 0.0)),
     (["--no-refine", "--steps", "5", "--sampler", "ddim", "--eta", "0.5"], ctl.OFF,
      ctl.Sampler(5, ipc.SAMPLER_DDIM, 0.5)),
@@ -147,7 +148,9 @@ def test_the_refinement_options_reach_the_engine(daemon):
     cands = off.candidates[:off.n_candidates]
     assert [(x.refined, x.penetration, x.contact) for x in cands] == [(0, -1.0, -1.0)] * 6
     explicit = ctl.Refine(3, 2, ipc.SCORE_PENETRATION_AWARE)
-    for refine, want in [(None, ctl.DEFAULT_REFINE), (explicit, explicit)]:
+    votes = ctl.Refine(0, 0, ipc.SCORE_CONSISTENCY, ipc.PART_RULE_VOTES)
+    assert ctl.DEFAULT_REFINE.part_rule == ipc.PART_RULE_VOTES
+    for refine, want in [(None, ctl.DEFAULT_REFINE), (explicit, explicit), (votes, votes)]:
         r = ask(refine)
         assert ctl.refine_in_force(r) == want  # what the engine ran with
         cands = r.candidates[:r.n_candidates]
@@ -185,6 +188,8 @@ def _reply(c, edit):
      "score is not 0 (consistency) or 1"),
     (lambda r: setattr(r, "refine_iters", 4), ipc.Status.BadParameter,
      "refine_iters must be 0 unless refine is 2"),
+    (lambda r: ctl.set_refine(r, ctl.Refine(1, 1, 0, 3)), ipc.Status.BadParameter,
+     "part_rule is not 0 (max E) or 1 (votes)"),
     (lambda r: setattr(r, "sampler", 2), ipc.Status.BadParameter, "sampler is not 0 (ddpm) or 1"),
     (lambda r: ctl.set_sampler(r, ctl.Sampler(101)), ipc.Status.BadParameter,
      "sampler steps 101 exceed the model's 100 diffusion steps"),

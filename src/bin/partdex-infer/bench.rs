@@ -258,7 +258,7 @@ fn parse_refine(list: &str) -> Result<Vec<(String, RefineOptions)>, String> {
                     if f.next().is_some() {
                         return Err(bad());
                     }
-                    RefineOptions { iters, top, score }
+                    RefineOptions { iters, top, score, ..RefineOptions::DEFAULT }
                 }
             };
             Ok((e.to_string(), o))
@@ -340,7 +340,7 @@ mod tests {
     #[test]
     fn refine_settings_parse_with_their_labels() {
         let got = parse_refine("off, default,16:2,3:0:penetration-aware").unwrap();
-        let o = |iters, top, score| RefineOptions { iters, top, score };
+        let o = |iters, top, score| RefineOptions { iters, top, score, ..RefineOptions::DEFAULT };
         assert_eq!(
             got,
             [

@@ -15,8 +15,8 @@ use partdex::engine::request::{self, warning};
 use partdex::engine::RefineOptions;
 use partdex::ipc::admin::{self, AdminRequest, AdminResponse};
 use partdex::ipc::types::{
-    self, part_status, refine_mode, score, score_code, task_part, timing, CandidateEntry,
-    GraspRequest, GraspResponse, Health,
+    self, part_rule, part_rule_code, part_status, refine_mode, score, score_code, task_part,
+    timing, CandidateEntry, GraspRequest, GraspResponse, Health,
 };
 use partdex::ipc::{ServiceNames, Status, DEFAULT_PREFIX};
 
@@ -101,6 +101,7 @@ fn layouts() -> Vec<Layout> {
             refine_top,
             steps,
             sampler,
+            part_rule,
             reserved,
             eta,
             category,
@@ -126,6 +127,7 @@ fn layouts() -> Vec<Layout> {
             steps,
             task_part_status,
             task_part,
+            part_rule,
             reserved,
             task_part_points,
             error,
@@ -221,12 +223,15 @@ fn constants(out: &mut String) {
         ("REFINE_EXPLICIT", refine_mode::EXPLICIT as usize),
         ("SCORE_CONSISTENCY", score::CONSISTENCY as usize),
         ("SCORE_PENETRATION_AWARE", score::PENETRATION_AWARE as usize),
+        ("PART_RULE_MAX_E", part_rule::MAX_E as usize),
+        ("PART_RULE_VOTES", part_rule::VOTES as usize),
         ("SAMPLER_DDPM", types::sampler::DDPM as usize),
         ("SAMPLER_DDIM", types::sampler::DDIM as usize),
         ("MAX_REFINE_ITERS", request::MAX_REFINE_ITERS),
         ("DEFAULT_REFINE_ITERS", RefineOptions::DEFAULT.iters),
         ("DEFAULT_REFINE_TOP", RefineOptions::DEFAULT.top),
         ("DEFAULT_SCORE", score_code(RefineOptions::DEFAULT.score) as usize),
+        ("DEFAULT_PART_RULE", part_rule_code(RefineOptions::DEFAULT.part) as usize),
         ("ADMIN_RELOAD", admin::command::RELOAD as usize),
         ("ADMIN_OK", admin::outcome::OK as usize),
         ("ADMIN_UNKNOWN_COMMAND", admin::outcome::UNKNOWN_COMMAND as usize),

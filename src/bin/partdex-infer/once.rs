@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use partdex::engine::{
-    Candidate, Engine, PartStatus, RefineOptions, Request, Response, SamplerKind, SamplerOptions,
-    Score,
+    Candidate, Engine, PartRule, PartStatus, RefineOptions, Request, Response, SamplerKind,
+    SamplerOptions, Score,
 };
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
@@ -28,6 +28,33 @@ impl From<ScoreArg> for Score {
     }
 }
 
+/// `--part-rule`: how the answer's part is chosen on the raw E (docs/MODEL.md, "Consistency and
+/// selection").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PartRuleArg {
+    /// The part of the candidate with the highest E (the paper's rule).
+    MaxE,
+    /// The part with the most samples touching it (E > 0), ties by mean E.
+    Votes,
+}
+
+impl From<PartRuleArg> for PartRule {
+    fn from(p: PartRuleArg) -> Self {
+        match p {
+            PartRuleArg::MaxE => PartRule::MaxE,
+            PartRuleArg::Votes => PartRule::Votes,
+        }
+    }
+}
+
+/// The name of a part rule as `--part-rule` spells it (and the JSON reports it).
+pub fn part_rule_name(p: PartRule) -> &'static str {
+    match p {
+        PartRule::MaxE => "max-e",
+        PartRule::Votes => "votes",
+    }
+}
+
 /// The name of a score as `--score` spells it (and the JSON reports it).
 pub fn score_name(s: Score) -> &'static str {
     match s {
@@ -44,15 +71,18 @@ pub struct RefineArgs {
     /// [default: the engine's, RefineOptions::DEFAULT].
     #[arg(long)]
     pub refine_iters: Option<usize>,
-    /// How many candidates are refined, the best by raw E of the part the consistency measure
-    /// selects (0 = all of that part's) [default: the engine's].
+    /// How many candidates are refined, the best by raw E of the part the part rule chooses
+    /// (0 = all of that part's) [default: the engine's].
     #[arg(long)]
     pub refine_top: Option<usize>,
     /// Selection score [default: penetration-aware].
     #[arg(long, value_enum)]
     pub score: Option<ScoreArg>,
-    /// No refinement, consistency selection (the unrefined pipeline).
-    #[arg(long, conflicts_with_all = ["refine_iters", "refine_top", "score"])]
+    /// How the answer's part is chosen on the raw E [default: votes].
+    #[arg(long, value_enum)]
+    pub part_rule: Option<PartRuleArg>,
+    /// No refinement, consistency selection, the paper's part rule (the unrefined pipeline).
+    #[arg(long, conflicts_with_all = ["refine_iters", "refine_top", "score", "part_rule"])]
     pub no_refine: bool,
 }
 
@@ -67,6 +97,7 @@ impl RefineArgs {
             iters: self.refine_iters.unwrap_or(d.iters),
             top: self.refine_top.unwrap_or(d.top),
             score: self.score.map_or(d.score, Score::from),
+            part: self.part_rule.map_or(d.part, PartRule::from),
         }
     }
 }
@@ -223,7 +254,8 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
         "task": req.task,
         "seed": req.seed,
         "description_variant": resp.variant,
-        "refine": {"iters": req.refine.iters, "top": req.refine.top, "score": score_name(req.refine.score)},
+        "refine": {"iters": req.refine.iters, "top": req.refine.top, "score": score_name(req.refine.score),
+            "part_rule": part_rule_name(req.refine.part)},
         "sampler": {"kind": resp.sampler.kind.name(), "steps": resp.sampler.steps, "eta": resp.sampler.eta},
         "best": best.map(|b| {
             let mut v = candidate(b, label(b.part));
