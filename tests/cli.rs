@@ -131,11 +131,21 @@ fn once_reports_the_refinement_its_flags_choose() {
     };
     let d = partdex::engine::RefineOptions::DEFAULT;
     let cases = [
-        (vec![], json!({"iters": d.iters, "top": d.top, "score": "penetration-aware"})),
-        (vec!["--no-refine"], json!({"iters": 0, "top": 0, "score": "consistency"})),
+        (
+            vec![],
+            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "votes"}),
+        ),
+        (
+            vec!["--no-refine"],
+            json!({"iters": 0, "top": 0, "score": "consistency", "part_rule": "max-e"}),
+        ),
         (
             vec!["--refine-iters", "3", "--refine-top", "1", "--score", "penetration-aware"],
-            json!({"iters": 3, "top": 1, "score": "penetration-aware"}),
+            json!({"iters": 3, "top": 1, "score": "penetration-aware", "part_rule": "votes"}),
+        ),
+        (
+            vec!["--part-rule", "max-e"],
+            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "max-e"}),
         ),
     ];
     for (args, refine) in cases {

@@ -191,10 +191,10 @@ fn shipped_objects_trip_no_check_and_their_misses_are_flagged() {
     }
     // observed with the default model: every answer touches its object and trips no check,
     // except the misses listed here, each flagged. These requests have one or two samples per
-    // part and no refinement, so a miss is one whose few candidates all touch nothing (piece 7
-    // was trained to place the hands of the parts a task does not call for off the object, so
-    // there the task's part's one or two samples are the only chances)
-    let misses = ["bottle-v1.ply", "knife-v1.ply", "pen-v1.ply", "trigger_sprayer-v2.ply"];
+    // part and no refinement, so a miss is one whose few candidates all touch nothing (pieces 7
+    // and 8 were trained to place the hands of the parts a task does not call for off the
+    // object, so there the task's part's one or two samples are the only chances)
+    let misses = ["knife-v1.ply", "pen-v1.ply", "pen.ply", "trigger_sprayer-v2.ply"];
     let want: Vec<_> = seen
         .iter()
         .map(|(name, _, _)| {
@@ -231,13 +231,17 @@ fn millimetre_sized_objects_are_too_small() {
     }
     // observed with the default model: the whole object lies within 0.3 mm of the origin; the
     // hand goes where the category's training objects are, so it engulfs the speck (E = 1, a
-    // "perfect" score for nonsense: only the extent flag tells), covers half of it (the
-    // hammer) or misses it (E = 0), and for fifteen objects its centroid ends up more than
-    // 0.1 m away (piece 7 was trained to hold the hands of the parts a task does not call for
-    // 0.1 m off the object)
-    let engulfed =
-        ["knife.ply", "mug-v2.ply", "pen-v2.ply", "scissors-v2.ply", "trigger_sprayer.ply"];
-    let half = ["hammer.ply"];
+    // "perfect" score for nonsense: only the extent flag tells) or misses it (E = 0), and for
+    // fourteen objects its centroid ends up more than 0.1 m away (pieces 7 and 8 were trained to
+    // hold the hands of the parts a task does not call for 0.1 m off the object)
+    let engulfed = [
+        "flashlight.ply",
+        "knife.ply",
+        "mug-v2.ply",
+        "pen-v2.ply",
+        "scissors.ply",
+        "trigger_sprayer.ply",
+    ];
     let far = [
         "bottle-v2.ply",
         "bottle.ply",
@@ -246,13 +250,12 @@ fn millimetre_sized_objects_are_too_small() {
         "knife-v1.ply",
         "knife-v2.ply",
         "marker.ply",
+        "mug.ply",
         "pan.ply",
         "pen-v1.ply",
-        "scissors.ply",
         "spatula.ply",
         "teapot.ply",
         "toothbrush.ply",
-        "trigger_sprayer-v1.ply",
         "trigger_sprayer-v2.ply",
     ];
     let want: Vec<_> = seen
@@ -261,8 +264,6 @@ fn millimetre_sized_objects_are_too_small() {
             let n = name.as_str();
             let (w, e) = if engulfed.contains(&n) {
                 (vec!["extent_too_small"], 1.0)
-            } else if half.contains(&n) {
-                (vec!["extent_too_small"], 0.5)
             } else if far.contains(&n) {
                 (vec!["extent_too_small", "no_contact", "grasp_far"], 0.0)
             } else {
@@ -297,11 +298,11 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
     // and v2), the scissors and the screwdriver; the other 23 are refused with
     // CoordinateOutOfRange. Observed: the hand stays near the origin, which the metres-sized box
     // still contains (so not "far"), and touches none of the sparse points there, except on
-    // the screwdriver and mug-v2
+    // the screwdriver
     let missed = ["extent_too_large", "off_centre", "no_contact"];
     let want: Vec<(String, Vec<&str>)> = [
         ("cup.ply", &missed[..]),
-        ("mug-v2.ply", &missed[..2]),
+        ("mug-v2.ply", &missed),
         ("mug.ply", &missed),
         ("scissors-v1.ply", &missed),
         ("scissors-v2.ply", &missed),

@@ -103,7 +103,7 @@ mod tests {
         assert_eq!(select_part_mean(&e, 4), Some(5));
         assert_eq!(select_part_votes(&e, 4), Some(5));
         // equal votes: the higher mean wins; equal means: the first part
-        let tie = [0.1, 0.1, 0.5, 0.0];
+        let tie = [0.1, 0.0, 0.5, 0.0];
         assert_eq!(select_part_votes(&tie, 2), Some(2));
         assert_eq!(select_part_mean(&[0.2, 0.0, 0.0, 0.2], 2), Some(0));
         // one vote carrying a large share loses to two small ones under votes, not under mean
