@@ -139,7 +139,9 @@ PART_RULES = {"max-e": ipc.PART_RULE_MAX_E, "votes": ipc.PART_RULE_VOTES}
 class Refine(NamedTuple):
     """Explicit refinement options (`partdex::engine::RefineOptions`): iterations per refined
     candidate (0..MAX_REFINE_ITERS), how many candidates are refined (0 = all), the score code,
-    the part rule's code (docs/MODEL.md, "Consistency and selection"; 0 = the paper's max E)."""
+    the part rule's code (docs/MODEL.md, "Consistency and selection"; 0 = the paper's max E).
+    Fields left out take code 0 (consistency, max E), not the daemon's defaults: start from
+    `DEFAULT_REFINE._replace(...)` to change one of those."""
 
     iters: int
     top: int
@@ -147,7 +149,8 @@ class Refine(NamedTuple):
     part_rule: int = ipc.PART_RULE_MAX_E
 
 
-DEFAULT_REFINE = Refine(ipc.DEFAULT_REFINE_ITERS, ipc.DEFAULT_REFINE_TOP, ipc.DEFAULT_SCORE, ipc.DEFAULT_PART_RULE)
+DEFAULT_REFINE = Refine(ipc.DEFAULT_REFINE_ITERS, ipc.DEFAULT_REFINE_TOP, ipc.DEFAULT_SCORE,
+                        ipc.DEFAULT_PART_RULE)
 OFF = "off"
 
 
@@ -160,8 +163,9 @@ def set_refine(req, refine=None):
         req.refine = ipc.REFINE_DEFAULT if refine is None else ipc.REFINE_OFF
         req.score, req.part_rule, req.refine_iters, req.refine_top = 0, 0, 0, 0
         return
-    iters, top, score, part_rule = refine
-    if not (0 <= iters <= 0xFFFF and 0 <= top <= 0xFFFF and 0 <= score <= 0xFF and 0 <= part_rule <= 0xFF):
+    iters, top, score, part_rule = Refine(*refine)  # a plain tuple of 2-4 fields, too
+    if not (0 <= iters <= 0xFFFF and 0 <= top <= 0xFFFF and 0 <= score <= 0xFF
+            and 0 <= part_rule <= 0xFF):
         raise ValueError(f"{refine!r} does not fit the request's refinement fields")
     req.refine, req.score, req.refine_iters, req.refine_top = ipc.REFINE_EXPLICIT, score, iters, top
     req.part_rule = part_rule

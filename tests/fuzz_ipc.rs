@@ -46,7 +46,7 @@ enum Edit {
     Samples(u32),
     Lambda(f32),
     MinPoints(u32),
-    Refine { mode: u8, score: u8, iters: u16, top: u16 },
+    Refine { mode: u8, score: u8, iters: u16, top: u16, part: u8 },
     Sampler { code: u8, steps: u16, eta: f32 },
     Byte { field: u8, index: usize, value: u8 },
     Point { index: usize, axis: usize, value: f32 },
@@ -74,8 +74,15 @@ fn edit() -> impl Strategy<Value = Edit> {
             prop_oneof![0u8..3, any::<u8>()],
             prop_oneof![0u16..3, 60u16..70, any::<u16>()],
             prop_oneof![0u16..3, any::<u16>()],
+            prop_oneof![0u8..3, any::<u8>()],
         )
-            .prop_map(|(mode, score, iters, top)| Edit::Refine { mode, score, iters, top }),
+            .prop_map(|(mode, score, iters, top, part)| Edit::Refine {
+                mode,
+                score,
+                iters,
+                top,
+                part,
+            }),
         (
             prop_oneof![0u8..2, any::<u8>()],
             prop_oneof![0u16..12, 99u16..102, any::<u16>()],
@@ -104,8 +111,9 @@ fn apply(r: &mut GraspRequest, e: &Edit) {
         Edit::Samples(v) => r.samples_per_part = v,
         Edit::Lambda(v) => r.lambda = v,
         Edit::MinPoints(v) => r.min_part_points = v,
-        Edit::Refine { mode, score, iters, top } => {
-            (r.refine, r.score, r.refine_iters, r.refine_top) = (mode, score, iters, top)
+        Edit::Refine { mode, score, iters, top, part } => {
+            (r.refine, r.score, r.refine_iters, r.refine_top) = (mode, score, iters, top);
+            r.part_rule = part;
         }
         Edit::Sampler { code, steps, eta } => (r.sampler, r.steps, r.eta) = (code, steps, eta),
         Edit::Byte { field, index, value } => match field {
@@ -192,6 +200,7 @@ proptest! {
         lambda in any::<f32>(),
         min_points in any::<u32>(),
         refine in any::<(u8, u8, u16, u16)>(),
+        part_rule in any::<u8>(),
         labels in prop::collection::vec(any::<u8>(), 32 * 18),
     ) {
         let mut r = zeroed::<GraspRequest>();
@@ -202,6 +211,7 @@ proptest! {
         r.lambda = lambda;
         r.min_part_points = min_points;
         (r.refine, r.score, r.refine_iters, r.refine_top) = refine;
+        r.part_rule = part_rule;
         r.category.copy_from_slice(&labels[..32]);
         r.task.copy_from_slice(&labels[32..64]);
         for (i, l) in r.part_labels.iter_mut().enumerate() {

@@ -448,6 +448,16 @@ fn refined_answer(
     assert_eq!(got.len(), resp.candidates.len());
     let best = &resp.candidates[resp.best];
     assert_eq!((reply.best_part, reply.best_sample), (best.part.into(), best.sample.into()));
+    if !want.active() {
+        // unrefined: the answer is the rule's choice over the daemon's own raw E
+        let e: Vec<f32> = got.iter().map(|c| c.e).collect();
+        let pick = match want.part {
+            PartRule::MaxE => partdex::select::select(&e),
+            PartRule::Votes => partdex::select::select_part_votes(&e, 2),
+        };
+        let c = &got[pick.unwrap()];
+        assert_eq!((reply.best_part, reply.best_sample), (c.part.into(), c.sample.into()));
+    }
     for (a, b) in got.iter().zip(&resp.candidates) {
         let bits = |g: &[f32]| g.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!((a.part, a.sample, bits(&a.grasp)), (b.part, b.sample, bits(&b.grasp)));

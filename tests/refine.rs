@@ -257,8 +257,9 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     }
     assert_eq!(dir.len(), 30);
     // the case the fix is about occurs with the shipped model: refined hands with E = 0 beside
-    // one with E > 0 (observed with piece 7: bottle, pliers and the three trigger sprayers; with
-    // piece 6, the model the fix was made on, the scissors among others)
+    // one with E > 0 (observed with piece 8, the default since 2026-12-22, and with piece 7:
+    // bottle, pliers and the three trigger sprayers among them; with piece 6, the model the fix
+    // was made on, the scissors among others)
     assert!(!mixed.is_empty(), "no object has the mixed case any more: {mixed:?}");
 }
 
@@ -311,6 +312,11 @@ fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
         eng.infer(&obj.request("use", params(RefineOptions::DEFAULT)), &mut resp).unwrap();
         let best = resp.best_candidate().unwrap();
         assert_eq!(best.part, votes_part, "{name}: the refined answer stays on the votes' part");
+        // and refined under the paper's rule, on the max-E part
+        let max_refined = RefineOptions { part: PartRule::MaxE, ..RefineOptions::DEFAULT };
+        eng.infer(&obj.request("use", params(max_refined)), &mut resp).unwrap();
+        let best = resp.best_candidate().unwrap();
+        assert_eq!(best.part, max_part, "{name}: the refined answer stays on the max-E part");
         if max_part != votes_part {
             differ.push(name);
         }

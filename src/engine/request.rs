@@ -91,8 +91,10 @@ pub enum PartRule {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RefineOptions {
     /// Levenberg–Marquardt iterations per refined candidate, 0..=[`MAX_REFINE_ITERS`]. 0 with
-    /// [`Score::Consistency`] turns the stage off (the unrefined pipeline, bit for bit); 0 with
-    /// [`Score::PenetrationAware`] measures the top candidates and selects by that score.
+    /// [`Score::Consistency`] turns the stage off (with [`PartRule::MaxE`]: the unrefined
+    /// pipeline, bit for bit; with [`PartRule::Votes`]: the unrefined candidates, the votes'
+    /// part); 0 with [`Score::PenetrationAware`] measures the top candidates and selects by
+    /// that score.
     pub iters: usize,
     /// How many candidates are refined: the `top` best by raw E (ties to the lower index) of
     /// the part that [`RefineOptions::part`] chooses on the raw E; 0 = all of that part's. The

@@ -233,9 +233,9 @@ pub(super) fn pose_and_score(
     Ok(())
 }
 
-/// Refine the best `req.refine.top` candidates by raw E (all when 0) of the part the raw
-/// consistency selects, for `req.refine.iters` iterations; re-pose them, re-score their E and
-/// measure them (docs/ENGINE.md, "Refinement");
+/// Refine the best `req.refine.top` candidates by raw E (all when 0) of the part the request's
+/// part rule chooses on the raw E, for `req.refine.iters` iterations; re-pose them, re-score
+/// their E and measure them (docs/ENGINE.md, "Refinement");
 /// whole candidates per thread. Does nothing when the options are off. Fails if a refined hand
 /// or score is not finite.
 pub(super) fn refine(
@@ -326,7 +326,7 @@ fn refine_order(ws: &mut Workspace, req: &Request<'_>) -> usize {
 }
 
 /// The selected candidate (docs/MODEL.md, "Consistency and selection"). Refinement off: the
-/// highest E, ties to the lowest index. On: among the refined (measured) candidates, the
+/// part rule's choice on the raw E ([`raw_choice`]). On: among the refined (measured) candidates, the
 /// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those with
 /// E > 0 when any has it, and of those, among the ones that touch their part, contact 0, when
 /// any does), ties to the lowest index.

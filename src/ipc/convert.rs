@@ -151,8 +151,9 @@ pub fn sampler_options(r: &GraspRequest) -> Result<SamplerOptions, Refusal> {
 
 /// The refinement options `r` asks for: its `refine` mode and the fields that mode governs
 /// (docs/IPC.md, "Refinement options"). Refused with [`Status::BadParameter`], naming the
-/// field: an unknown mode, an unknown score or part rule, more than [`MAX_REFINE_ITERS`] iterations, or an
-/// option field set (non-zero) while the mode is "default" or "off", where it would be ignored.
+/// field: an unknown mode, an unknown score or part rule, more than [`MAX_REFINE_ITERS`]
+/// iterations, or an option field set (non-zero) while the mode is "default" or "off", where it
+/// would be ignored.
 pub fn refine_options(r: &GraspRequest) -> Result<RefineOptions, Refusal> {
     let bad = |field, reason, limit| {
         Err(Refusal {

@@ -190,7 +190,7 @@ pub struct GraspRequest {
     /// Minimum points of a usable part; 0 means the default 64.
     pub min_part_points: u32,
     /// Where the refinement options come from ([`refine_mode`]): 0 = the daemon's defaults,
-    /// 1 = off, 2 = `refine_iters`, `refine_top` and `score` as given. Other values are
+    /// 1 = off, 2 = `refine_iters`, `refine_top`, `score` and `part_rule` as given. Other values are
     /// refused ([`Status::BadParameter`]).
     pub refine: u8,
     /// Selection score ([`score`]) with `refine` = 2; must be 0 otherwise.

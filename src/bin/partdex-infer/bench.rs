@@ -13,7 +13,7 @@ use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
 use crate::cli::EngineArgs;
-use crate::once::{sampler_label, score_name};
+use crate::once::{part_rule_name, sampler_label, score_name};
 
 /// The options of `bench` (its command-line arguments).
 #[derive(Debug, Clone, clap::Args)]
@@ -32,7 +32,8 @@ pub struct BenchArgs {
     pub sweep: String,
     /// Refinement settings to measure, each a row beside the others (comma-separated): `off`,
     /// `default` (the engine's defaults), or `ITERS:TOP[:SCORE]` with SCORE `consistency` or
-    /// `penetration-aware`; e.g. `off,default` shows what refinement costs.
+    /// `penetration-aware` and the engine's default part rule (votes); e.g. `off,default` shows
+    /// what refinement costs.
     #[arg(long, default_value = "default")]
     pub refine: String,
     /// Sampler steps to measure, each a row beside the others (comma-separated; 0 = the
@@ -204,7 +205,7 @@ pub fn to_json(rows: &[BenchRow], machine: serde_json::Value) -> serde_json::Val
             json!({
                 "threads": r.threads, "parts": r.parts, "samples": r.samples, "reps": r.timings.len(),
                 "refine": r.refine_label, "refine_iters": r.refine.iters, "refine_top": r.refine.top,
-                "score": score_name(r.refine.score),
+                "score": score_name(r.refine.score), "part_rule": part_rule_name(r.refine.part),
                 "sampler": r.sampler.kind.name(), "steps": r.sampler.steps, "eta": r.sampler.eta,
                 "total_ms": q(&|t| t.total_us), "encode_ms": q(&|t| t.encode_us), "context_ms": q(&|t| t.context_us),
                 "denoise_ms": q(&|t| t.denoise_us), "select_ms": q(&|t| t.select_us), "refine_ms": q(&|t| t.refine_us),

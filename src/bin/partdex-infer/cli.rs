@@ -249,6 +249,11 @@ pub struct EvalArgs {
     /// 0 = all of that part's).
     #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
     pub refine_top: usize,
+    /// Part rule of the two refined rows [default: the engine's, votes]; `max-e` reproduces
+    /// the refined rows of reports made before the switch (the part-rule choice on seeds 24–25
+    /// included), which kept the paper's part.
+    #[arg(long, value_enum)]
+    pub part_rule: Option<crate::once::PartRuleArg>,
     /// Sampler steps, comma-separated (0 = the model's T): the whole evaluation runs once
     /// per entry, then a quality-against-steps summary; e.g. `--steps 100,50,20,10,5
     /// --sampler ddim`.
@@ -280,10 +285,12 @@ impl EvalArgs {
         if first_seed.checked_add(seeds).is_none() {
             return Err(format!("--first-seed {first_seed} + --seeds {seeds} overflows u64"));
         }
+        let d = partdex::engine::RefineOptions::DEFAULT;
         let refine = partdex::engine::RefineOptions {
             iters: self.refine_iters,
             top: self.refine_top,
-            ..Default::default()
+            part: self.part_rule.map_or(d.part, Into::into),
+            ..d
         };
         let o = crate::eval::EvalOptions {
             set: self.set.clone(),

@@ -100,8 +100,10 @@ pub struct EvalOptions {
     pub lambda: f32,
     /// Keep only objects whose name contains this.
     pub filter: Option<String>,
-    /// Iterations and top of the two refined rows (their scores are fixed: E, and
-    /// E − penetration), docs/ENGINE.md, "Refinement".
+    /// Iterations, top and part rule of the two refined rows (their scores are fixed: E, and
+    /// E − penetration), docs/ENGINE.md, "Refinement". The part rule is the engine's default
+    /// (votes) unless `--part-rule` names another; the unrefined rows keep theirs
+    /// ("consistency": the paper's max E; "part mean E", "part votes").
     pub refine: RefineOptions,
     /// The sampler of every engine request (docs/MODEL.md, "Samplers").
     pub sampler: SamplerOptions,
@@ -174,9 +176,10 @@ pub struct Row {
     /// The category of a per-category row ([`Report::categories`]); none in the split rows.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub category: Option<String>,
-    /// One of the selections of the table: "consistency" (the engine's unrefined answer),
-    /// "refined", "refined, E − pen." (the default answer), "random part", "shuffled part
-    /// texts" or "ground truth".
+    /// One of the selections of the table: "consistency" (the unrefined answer with the paper's
+    /// max-E part rule), "refined", "refined, E − pen." (the default answer: the run's part
+    /// rule, refined), "part mean E", "part votes" (the unrefined candidates' part by those
+    /// rules), "random part", "shuffled part texts" or "ground truth".
     pub selection: String,
     /// Requests.
     pub requests: usize,
@@ -577,10 +580,11 @@ impl Evaluation<'_> {
     }
 
     /// Answer the request for `task` with `params` in [`MODES`] order: the engine's unrefined
-    /// answer, its two refined answers (score E, score E − penetration), the random-part
-    /// ablation of the unrefined candidates (a part drawn from the request seed among the used parts,
-    /// its first sample) and, with `language_ablation`, the unrefined answer with the part
-    /// labels rotated; each as (part, grasp, refinement µs, request µs). The unrefined request
+    /// answer (max E), its two refined answers (the run's part rule; score E, score
+    /// E − penetration), the unrefined candidates' part by the part-mean and part-vote rules,
+    /// the random-part ablation of the unrefined candidates (a part drawn from the request seed
+    /// among the used parts, its first sample) and, with `language_ablation`, the unrefined
+    /// answer with the part labels rotated; each as (part, grasp, refinement µs, request µs). The unrefined request
     /// runs last: its response stays in `self.resp`.
     fn answer(
         &mut self,
