@@ -4,7 +4,8 @@
 # same candidate before refinement), and a Markdown row of the selected part and every
 # candidate's E on stdout. Two sets:
 #   - the six-category model (weights/partdex-compact-synth.safetensors, the default until
-#     2026-12-17) on objects of its own categories ("Pictures (the six-category model)");
+#     2026-12-17) on objects of its own categories, with the paper's max-E part rule it ran
+#     with then ("Pictures (the six-category model)");
 #   - the default model (weights/partdex-compact-wide.safetensors) on the samples of its four
 #     held-out categories and on two partial views ("Pictures (the default model)"), as
 #     docs/results/wide-*.png.
@@ -17,11 +18,12 @@ mkdir -p "$out"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
-# picture WEIGHTS PLY TASK NAME KEEP: runs `once`, copies grasp.png to $out/NAME.png (KEEP has
+# picture WEIGHTS PLY TASK NAME KEEP [ONCE FLAGS...]: runs `once` (with the extra flags), copies grasp.png to $out/NAME.png (KEEP has
 # "png") and grasp-unrefined.png to $out/NAME-unrefined.png (KEEP has "unrefined"), prints the row.
 picture() {
   local weights=$1 ply=$2 task=$3 name=$4 keep=$5
-  "$bin" once "$ply" --task "$task" --weights "$weights" --out "$tmp/$name" > "$tmp/$name.json" 2>/dev/null
+  shift 5
+  "$bin" once "$ply" --task "$task" --weights "$weights" --out "$tmp/$name" "$@" > "$tmp/$name.json" 2>/dev/null
   case "$keep" in *png*) cp "$tmp/$name/grasp.png" "$out/$name.png" ;; esac
   case "$keep" in *unrefined*)
     if [ -f "$tmp/$name/grasp-unrefined.png" ]; then cp "$tmp/$name/grasp-unrefined.png" "$out/$name-unrefined.png"; fi ;;
@@ -40,7 +42,8 @@ echo "six-category model ($six):"
 for pair in mug:use:png,unrefined mug:hold:- knife:use:png,unrefined scissors:use:png pen:hold:png \
             trigger_sprayer:hold:png,unrefined bottle:hold:png bottle:use:-; do
   IFS=: read -r obj task keep <<< "$pair"
-  picture "$six" "weights/objects/$obj.ply" "$task" "$obj-$task" "$keep"
+  # the part rule that model ran with (docs/RESULTS.md, "Pictures (the six-category model)")
+  picture "$six" "weights/objects/$obj.ply" "$task" "$obj-$task" "$keep" --part-rule max-e
 done
 
 wide=weights/partdex-compact-wide.safetensors
