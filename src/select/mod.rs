@@ -69,7 +69,11 @@ fn select_part_by(
     samples: usize,
     score: impl Fn(&[f32]) -> (f64, f64),
 ) -> Option<usize> {
-    if samples == 0 || e.is_empty() || e.len() % samples != 0 || e.iter().any(|v| v.is_nan()) {
+    if samples == 0
+        || e.is_empty()
+        || !e.len().is_multiple_of(samples)
+        || e.iter().any(|v| v.is_nan())
+    {
         return None;
     }
     let mut best: Option<(usize, (f64, f64))> = None;
