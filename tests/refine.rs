@@ -195,6 +195,18 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
     }
 }
 
+/// The 30 shipped sample objects (`weights/objects/*.ply`), in name order.
+fn shipped_samples() -> Vec<std::path::PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut dir: Vec<_> = std::fs::read_dir(root.join("weights/objects"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+        .collect();
+    dir.sort();
+    dir
+}
+
 /// The shipped model, bank and stand-in hand, weights in f32.
 fn shipped_engine() -> partdex::engine::Engine {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -220,7 +232,6 @@ fn shipped_engine() -> partdex::engine::Engine {
 fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     use partdex::engine::{RefineOptions, Score};
     use partdex::object::RequestParams;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut eng = shipped_engine();
     let mut resp = eng.response();
     let params = RequestParams {
@@ -232,12 +243,7 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
         sampler: partdex::engine::SamplerOptions::PAPER,
     };
     assert_eq!(RefineOptions::DEFAULT.score, Score::PenetrationAware);
-    let mut dir: Vec<_> = std::fs::read_dir(root.join("weights/objects"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
-        .collect();
-    dir.sort();
+    let dir = shipped_samples();
     let mut mixed = Vec::new();
     for path in &dir {
         let pc = partdex::ply::read_ply(path).unwrap();
@@ -273,7 +279,6 @@ fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
     use partdex::engine::{PartRule, RefineOptions};
     use partdex::object::RequestParams;
     use partdex::select::{select, select_part_votes};
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut eng = shipped_engine();
     let mut resp = eng.response();
     let k = 8;
@@ -287,12 +292,7 @@ fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
     };
     assert_eq!(RefineOptions::DEFAULT.part, PartRule::Votes);
     assert_eq!(RefineOptions::OFF.part, PartRule::MaxE);
-    let mut dir: Vec<_> = std::fs::read_dir(root.join("weights/objects"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
-        .collect();
-    dir.sort();
+    let dir = shipped_samples();
     let mut differ = Vec::new();
     for path in &dir {
         let pc = partdex::ply::read_ply(path).unwrap();
