@@ -36,12 +36,13 @@ pub const MODEL_ID_BYTES: usize = 64;
 /// cannot both mean "default" and "off".
 pub mod refine_mode {
     /// The daemon's defaults ([`crate::engine::RefineOptions::DEFAULT`]); `refine_iters`,
-    /// `refine_top` and `score` must be 0.
+    /// `refine_top`, `score` and `part_rule` must be 0.
     pub const DEFAULT: u8 = 0;
-    /// No refinement, consistency selection ([`crate::engine::RefineOptions::OFF`], the
-    /// unrefined pipeline); `refine_iters`, `refine_top` and `score` must be 0.
+    /// No refinement, consistency selection, the paper's max-E part rule
+    /// ([`crate::engine::RefineOptions::OFF`], the unrefined pipeline); `refine_iters`,
+    /// `refine_top`, `score` and `part_rule` must be 0.
     pub const OFF: u8 = 1;
-    /// The options in `refine_iters`, `refine_top` and `score`, as given.
+    /// The options in `refine_iters`, `refine_top`, `score` and `part_rule`, as given.
     pub const EXPLICIT: u8 = 2;
 }
 

@@ -7,10 +7,13 @@
 //! ground-truth grasps per `{name}/{task}`.
 //!
 //! For every object × task × seed the engine answers one request (its seed drawn from the run's
-//! seed, the object and the task: [`request_seed`]); the answer is measured twice:
-//! as the engine selects it (geometric consistency, docs/MODEL.md, "Consistency and selection") and with a *random part* instead (the
-//! paper's ablation: a part drawn from the request seed and the object × task among the used
-//! parts, its first sample). The
+//! seed, the object and the task: [`request_seed`]); the answer is measured under every
+//! selection of `MODES` (docs/MODEL.md, "Consistency and selection"): unrefined with the paper's
+//! max-E part rule ("consistency"), refined under the run's part rule (the engine's default,
+//! votes, unless `--part-rule`; "refined, E − pen." is the engine's default answer), the
+//! part-mean and part-vote rules on the unrefined candidates, and a *random part* (the paper's
+//! ablation: a part drawn from the request seed and the object × task among the used parts, its
+//! first sample). The
 //! ground-truth grasps themselves are measured too, as the reference row. Metrics
 //! (definitions in `docs/RESULTS.md`):
 //! - part-selection accuracy: the selected part is the task's part (strict), or a part whose
@@ -238,6 +241,8 @@ pub struct Report {
     pub sampler: String,
     /// Sampler steps that ran (the model's T for the paper's sampler).
     pub steps: usize,
+    /// The part rule of the refined rows (`max-e` or `votes`, as `--part-rule` spells it).
+    pub part_rule: &'static str,
     /// Table rows (over the object × task pairs whose task part the request shows).
     pub rows: Vec<Row>,
     /// Whether the task's part was in each request, and whether the engine said so (docs/
@@ -373,6 +378,7 @@ pub fn run(
         displacement_free_fall_cm: physics::free_fall_m() * 1e2,
         sampler: crate::once::sampler_label(&SamplerOptions { steps: ev.steps, ..o.sampler }),
         steps: ev.steps,
+        part_rule: crate::once::part_rule_name(o.refine.part),
         rows,
         task_part,
         categories,
@@ -911,7 +917,7 @@ pub fn markdown(r: &Report) -> String {
     let _ = writeln!(
         s,
         "model `{}` ({}); {} objects, seeds {}..{}, request seeds {}, {} samples per part, sampler \
-         {}; Grasp Displace over {:.2} s (free fall {:.1} cm)\n",
+         {}, refined rows' part rule {}; Grasp Displace over {:.2} s (free fall {:.1} cm)\n",
         r.model_id,
         r.trained_on,
         r.objects,
@@ -920,6 +926,7 @@ pub fn markdown(r: &Report) -> String {
         r.seeding,
         r.samples,
         r.sampler,
+        r.part_rule,
         physics::STEPS as f64 * physics::STEP_S as f64,
         r.displacement_free_fall_cm
     );
