@@ -161,21 +161,13 @@ fn refinement_pushes_a_penetrating_hand_out_and_keeps_it_on_the_part() {
 #[test]
 fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
     use partdex::engine::{RefineOptions, Score};
-    use partdex::object::RequestParams;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut eng = shipped_engine();
     let pc = partdex::ply::read_ply(&root.join("weights/objects/mug.ply")).unwrap();
     let obj = pc.object(None).unwrap();
     let mut resp = eng.response();
     for task in ["use", "hold"] {
-        let params = |refine| RequestParams {
-            seed: 0,
-            samples_per_part: 4,
-            lambda: 0.005,
-            min_part_points: 64,
-            refine,
-            sampler: partdex::engine::SamplerOptions::PAPER,
-        };
+        let params = |refine| seed0_params(4, refine);
         // unrefined answer under the default part rule, measured (iters 0 + the
         // penetration-aware score measures the top)
         let part = RefineOptions::DEFAULT.part;
@@ -192,6 +184,22 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
         assert_eq!(best.part, raw.part, "{task}: refinement keeps the selected part");
         assert!(best.penetration < 0.5 * raw_pen, "{task}: {raw_pen} -> {}", best.penetration);
         assert_eq!(best.contact, 0.0, "{task}: the refined hand touches its part");
+    }
+}
+
+/// The request settings of `once`'s seed-0 request with `samples` per part and `refine`
+/// (default λ and part size, the paper's sampler).
+fn seed0_params(
+    samples: usize,
+    refine: partdex::engine::RefineOptions,
+) -> partdex::object::RequestParams {
+    partdex::object::RequestParams {
+        seed: 0,
+        samples_per_part: samples,
+        lambda: 0.005,
+        min_part_points: 64,
+        refine,
+        sampler: partdex::engine::SamplerOptions::PAPER,
     }
 }
 
@@ -231,17 +239,9 @@ fn shipped_engine() -> partdex::engine::Engine {
 #[test]
 fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     use partdex::engine::{RefineOptions, Score};
-    use partdex::object::RequestParams;
     let mut eng = shipped_engine();
     let mut resp = eng.response();
-    let params = RequestParams {
-        seed: 0,
-        samples_per_part: 8,
-        lambda: 0.005,
-        min_part_points: 64,
-        refine: RefineOptions::DEFAULT,
-        sampler: partdex::engine::SamplerOptions::PAPER,
-    };
+    let params = seed0_params(8, RefineOptions::DEFAULT);
     assert_eq!(RefineOptions::DEFAULT.score, Score::PenetrationAware);
     let dir = shipped_samples();
     let mut mixed = Vec::new();
@@ -277,19 +277,11 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
 #[test]
 fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
     use partdex::engine::{PartRule, RefineOptions};
-    use partdex::object::RequestParams;
     use partdex::select::{select, select_part_votes};
     let mut eng = shipped_engine();
     let mut resp = eng.response();
     let k = 8;
-    let params = |refine| RequestParams {
-        seed: 0,
-        samples_per_part: k,
-        lambda: 0.005,
-        min_part_points: 64,
-        refine,
-        sampler: partdex::engine::SamplerOptions::PAPER,
-    };
+    let params = |refine| seed0_params(k, refine);
     assert_eq!(RefineOptions::DEFAULT.part, PartRule::Votes);
     assert_eq!(RefineOptions::OFF.part, PartRule::MaxE);
     let dir = shipped_samples();

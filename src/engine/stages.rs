@@ -326,8 +326,8 @@ fn refine_order(ws: &mut Workspace, req: &Request<'_>) -> usize {
 }
 
 /// The selected candidate (docs/MODEL.md, "Consistency and selection"). Refinement off: the
-/// part rule's choice on the raw E ([`raw_choice`]). On: among the refined (measured) candidates, the
-/// highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those with
+/// part rule's choice on the raw E ([`raw_choice`]). On: among the refined (measured)
+/// candidates, the highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those with
 /// E > 0 when any has it, and of those, among the ones that touch their part, contact 0, when
 /// any does), ties to the lowest index.
 pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {

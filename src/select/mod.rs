@@ -45,21 +45,23 @@ pub fn select(e: &[f32]) -> Option<usize> {
 /// highest E (first maximum). A part's mean E estimates how much of it the model's hands for
 /// that part cover on average, so one lucky sample on a small part does not outweigh a part
 /// whose every sample holds it (docs/RESULTS.md, "Part rules", where it is measured; the engine
-/// does not offer it). `None` for an
-/// empty list, `samples == 0`, a length that is not a whole number of groups, or any NaN.
+/// does not offer it). `None` for an empty list, `samples == 0`, a length that is not a whole
+/// number of groups, or any NaN.
 pub fn select_part_mean(e: &[f32], samples: usize) -> Option<usize> {
-    select_part_by(e, samples, |group| {
-        (group.iter().map(|&v| f64::from(v)).sum::<f64>() / group.len() as f64, 0.0)
-    })
+    select_part_by(e, samples, |group| (mean(group), 0.0))
 }
 
 /// Index of the answer under the *part-vote* rule: as [`select_part_mean`], but a part's score
 /// is how many of its samples touch it at all (E > 0), ties broken by the mean E.
 pub fn select_part_votes(e: &[f32], samples: usize) -> Option<usize> {
     select_part_by(e, samples, |group| {
-        let votes = group.iter().filter(|&&v| v > 0.0).count() as f64;
-        (votes, group.iter().map(|&v| f64::from(v)).sum::<f64>() / group.len() as f64)
+        (group.iter().filter(|&&v| v > 0.0).count() as f64, mean(group))
     })
+}
+
+/// Mean of a non-empty group of E, summed in f64 in order.
+fn mean(group: &[f32]) -> f64 {
+    group.iter().map(|&v| f64::from(v)).sum::<f64>() / group.len() as f64
 }
 
 /// The part group with the highest `score` (compared lexicographically, first maximum), then

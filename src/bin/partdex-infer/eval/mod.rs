@@ -590,8 +590,8 @@ impl Evaluation<'_> {
     /// E − penetration), the unrefined candidates' part by the part-mean and part-vote rules,
     /// the random-part ablation of the unrefined candidates (a part drawn from the request seed
     /// among the used parts, its first sample) and, with `language_ablation`, the unrefined
-    /// answer with the part labels rotated; each as (part, grasp, refinement µs, request µs). The unrefined request
-    /// runs last: its response stays in `self.resp`.
+    /// answer with the part labels rotated; each as (part, grasp, refinement µs, request µs).
+    /// The unrefined request runs last: its response stays in `self.resp`.
     fn answer(
         &mut self,
         object: &Object<'_>,
