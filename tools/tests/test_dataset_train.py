@@ -430,3 +430,36 @@ def test_task_or_off_pairing_conditions_and_moves_the_hand_off_the_object():
     assert torch.allclose(step_len, torch.full_like(step_len, data.OFF_DISTANCE), atol=1e-6)
     verts_off, _ = hand.model.forward(moved)
     assert torch.cdist(verts_off, obj[None].expand(len(g), -1, -1)).amin() > 0.05
+
+
+def test_per_task_draws_weigh_every_category_task_alike(tmp_path):
+    """``--draws per-task``: each (category, task) of the references gets the same total
+    probability whatever its number of grasps, and every grasp of a pair alike; ``make_batch``
+    draws with those probabilities, and without weights draws the same random numbers as ever."""
+    from types import SimpleNamespace
+
+    objs = [SimpleNamespace(category="sprayer"), SimpleNamespace(category="sprayer"), SimpleNamespace(category="mug")]
+    refs = ([data.GraspRef(0, "hold", i) for i in range(30)] + [data.GraspRef(1, "hold", i) for i in range(10)]
+            + [data.GraspRef(1, "use", 0), data.GraspRef(1, "use", 1)] + [data.GraspRef(2, "use", i) for i in range(7)])
+    w = data.per_task_weights(objs, refs)
+    assert w.shape == (len(refs),) and abs(w.sum() - 1.0) < 1e-12
+    mass: dict = {}
+    for r, p in zip(refs, w):
+        mass.setdefault((objs[r.obj].category, r.task), []).append(p)
+    assert sorted(mass) == [("mug", "use"), ("sprayer", "hold"), ("sprayer", "use")]
+    for ps in mass.values():
+        assert abs(sum(ps) - 1 / 3) < 1e-12 and max(ps) - min(ps) < 1e-15
+
+    cfg = dict(get_config("tiny"))
+    _tiny_dataset(tmp_path)
+    objects = data.prepare(tmp_path, "tiny", cfg, 1, lambda s: None)
+    refs = data.grasp_refs(objects, True)
+    a = data.make_batch(objects, _Texts(), refs, np.random.default_rng(5), 32, 4)
+    b = data.make_batch(objects, _Texts(), refs, np.random.default_rng(5), 32, 4, 0.0, None, None)
+    assert all(torch.equal(x.grasps, y.grasps) and x.cat_text == y.cat_text for x, y in zip(a, b))
+    only_use = np.array([r.task == "use" for r in refs], dtype=np.float64)
+    rows = data.make_batch(objects, _Texts(), refs, np.random.default_rng(5), 64, 4, weights=only_use / only_use.sum())
+    assert {r.cat_text.rsplit("/", 1)[1] for r in rows} == {"use"}
+    even = data.per_task_weights(objects, refs)
+    picks = np.random.default_rng(3).choice(len(refs), size=4000, p=even)
+    assert abs(np.mean([refs[i].task == "use" for i in picks]) - 0.5) < 0.05

@@ -108,6 +108,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "else another part with the grasps moved off the object (docs/DATASET.md, \"Pairings\")")
     ap.add_argument("--task-part-share", type=float, default=0.5,
                     help="--pairing task-or-off: share of the draws conditioned on the task's part")
+    ap.add_argument("--draws", choices=["per-grasp", "per-task"], default="per-grasp",
+                    help="how a draw's (object, task) is picked: one training grasp uniformly (pieces 1-8), or "
+                         "every (category, task) alike, then one of its grasps (docs/DATASET.md, \"Draws\")")
     ap.add_argument("--ckpt-minutes", type=float, default=5.0)
     ap.add_argument("--eval-every", type=int, default=250)
     ap.add_argument("--seed", type=int, default=0)
@@ -177,6 +180,7 @@ def phase_text(args, n_train: int) -> str:
             + (f", consistent ground truth only ({n_train} grasps)" if args.consistent_only else "")
             + (f", pairing task-or-off (task's part in {args.task_part_share:.0%} of draws, other parts' grasps "
                f"moved {data.OFF_DISTANCE:g} m off)" if args.pairing == "task-or-off" else "")
+            + (", draws per (category, task)" if getattr(args, "draws", "per-grasp") == "per-task" else "")
             + f", EMA {args.ema}")
 
 
@@ -235,8 +239,10 @@ def train(args, run_dir: Path, log) -> int:
     def checkpoint():
         run.save(state, ckpt_path, args.config, d.note)
 
+    weights = data.per_task_weights(d.objects, d.train) if args.draws == "per-task" else None
     with open(run_dir / "loss.csv", "a") as logf:
-        run.train_loop(state, schedule, d.objects, d.texts, d.train, held_rows, args, checkpoint, logf, log)
+        run.train_loop(state, schedule, d.objects, d.texts, d.train, held_rows, args, checkpoint, logf, log,
+                       weights)
     checkpoint()
     log(f"done: {state.step} steps, {state.trained_s / 60:.1f} min; checkpoint {ckpt_path}")
     return 0

@@ -394,11 +394,26 @@ def grasp_refs(objects, train_split: bool) -> list:
             for t, g in o.grasps.items() for gi in range(len(g))]
 
 
+def per_task_weights(objects, refs: list) -> np.ndarray:
+    """``--draws per-task``: the probability of drawing each of ``refs`` ([GraspRef]) such that
+    every (category, task) of them weighs the same, 1 / (number of pairs), whatever number of
+    grasps the generator found for it; within a pair, every grasp alike. [len(refs)] f64, sum 1.
+    (Per grasp, the trigger sprayer's ``use`` has 24 of the 10 842 training grasps and its
+    ``hold`` 302: docs/DATASET.md, "Draws".)"""
+    keys = [(objects[r.obj].category, r.task) for r in refs]
+    counts: dict = {}
+    for k in keys:
+        counts[k] = counts.get(k, 0) + 1
+    w = np.array([1.0 / (len(counts) * counts[k]) for k in keys], dtype=np.float64)
+    return w / w.sum()
+
+
 OFF_DISTANCE = 0.10  # m: how far ``--pairing task-or-off`` moves a non-task part's grasps out
 
 
 def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: int, group: int,
-               partial_share: float = 0.0, task_part_share: Optional[float] = None) -> list:
+               partial_share: float = 0.0, task_part_share: Optional[float] = None,
+               weights: Optional[np.ndarray] = None) -> list:
     """A batch of ``batch`` grasps in ``batch // group`` draws ([Draw]): a draw is one (object,
     task, conditioning part, resampled clouds, description variants) with ``group`` of that
     (object, task)'s ground-truth grasps, so each encoder runs once per draw. The conditioning
@@ -414,9 +429,15 @@ def make_batch(objects, texts: Texts, samples, gen: np.random.Generator, batch: 
     part with that probability and otherwise one of the others, uniformly; a draw conditioned on
     another part gets its grasps moved ``OFF_DISTANCE`` out (``off_part``), so only the task's
     part draws a hand onto the object and the part's text and geometry carry the choice. With
-    None the pairing is the uniform one above, bit for bit."""
+    None the pairing is the uniform one above, bit for bit.
+
+    A draw's (object, task) is that of one of ``samples`` ([GraspRef]), drawn uniformly (every
+    grasp alike, ``weights`` None: the draws of earlier runs, bit for bit) or with the
+    probabilities ``weights`` [len(samples)] (``per_task_weights``)."""
     rows = []
-    for p in gen.integers(len(samples), size=max(1, batch // group)):
+    n = max(1, batch // group)
+    picks = gen.integers(len(samples), size=n) if weights is None else gen.choice(len(samples), size=n, p=weights)
+    for p in picks:
         ref = samples[p]
         o = objects[ref.obj]
         target = o.entry["tasks"][ref.task]

@@ -164,10 +164,11 @@ def held_out_loss(state: RunState, schedule, held_rows) -> str:
         return f"{batch_loss(state.ema, schedule, held_rows, torch.Generator().manual_seed(7)).item():.5f}"
 
 
-def train_step(state: RunState, schedule, objects, texts, train_refs, args):
-    """One optimiser step on a fresh batch, and the EMA after it; returns the loss."""
+def train_step(state: RunState, schedule, objects, texts, train_refs, args, weights=None):
+    """One optimiser step on a fresh batch, and the EMA after it; returns the loss. ``weights``:
+    the draw probabilities of ``train_refs`` (``--draws per-task``), None for every grasp alike."""
     rows = make_batch(objects, texts, train_refs, state.gen, args.batch, args.group,
-                      getattr(args, "partial_share", 0.0), task_part_share(args))
+                      getattr(args, "partial_share", 0.0), task_part_share(args), weights)
     loss = batch_loss(state.model, schedule, rows, state.gen_t)
     state.opt.zero_grad(set_to_none=True)
     loss.backward()
@@ -183,10 +184,12 @@ def decay_rates(opt, base_lrs, left: float) -> None:
         g["lr"] = lr * (0.1 + 0.9 * left)
 
 
-def train_loop(state: RunState, schedule, objects, texts, train_refs, held_rows, args, checkpoint, logf, log):
+def train_loop(state: RunState, schedule, objects, texts, train_refs, held_rows, args, checkpoint, logf, log,
+               weights=None):
     """Steps until ``--minutes`` of training time or ``--max-steps``; logs the loss to ``logf``
     (every 10 steps and at every held-out evaluation), calls ``checkpoint()`` every
-    ``--ckpt-minutes`` of wall time (not at the end: the caller saves)."""
+    ``--ckpt-minutes`` of wall time (not at the end: the caller saves). ``weights``: as
+    ``train_step``'s."""
     last_ckpt = time.time()
     budget = args.minutes * 60
     state.model.train()
@@ -196,7 +199,7 @@ def train_loop(state: RunState, schedule, objects, texts, train_refs, held_rows,
         if args.decay_minutes > 0:
             left = (budget - state.trained_s) / (args.decay_minutes * 60)
             decay_rates(state.opt, base_lrs, min(1.0, max(0.0, left)))
-        loss = train_step(state, schedule, objects, texts, train_refs, args)
+        loss = train_step(state, schedule, objects, texts, train_refs, args, weights)
         state.trained_s += time.time() - t0
         step, held_loss = state.step, ""
         if held_rows and step % args.eval_every == 0:
