@@ -192,7 +192,7 @@ fn shipped_objects_trip_no_check_and_their_misses_are_flagged() {
     // observed with the default model: every answer touches its object and trips no check,
     // except the misses listed here, each flagged. These requests have one or two samples per
     // part and no refinement, so a miss is one whose few candidates all touch nothing (pieces 7
-    // and 8 were trained to place the hands of the parts a task does not call for off the
+    // to 9 were trained to place the hands of the parts a task does not call for off the
     // object, so there the task's part's one or two samples are the only chances)
     let misses = ["knife-v1.ply", "pen-v1.ply", "pen.ply", "trigger_sprayer-v2.ply"];
     let want: Vec<_> = seen
@@ -232,27 +232,18 @@ fn millimetre_sized_objects_are_too_small() {
     // observed with the default model: the whole object lies within 0.3 mm of the origin; the
     // hand goes where the category's training objects are, so it engulfs the speck (E = 1, a
     // "perfect" score for nonsense: only the extent flag tells) or misses it (E = 0), and for
-    // fourteen objects its centroid ends up more than 0.1 m away (pieces 7 and 8 were trained to
+    // twelve objects its centroid ends up more than 0.1 m away (pieces 7 to 9 were trained to
     // hold the hands of the parts a task does not call for 0.1 m off the object)
-    let engulfed = [
-        "flashlight.ply",
-        "knife.ply",
-        "mug-v2.ply",
-        "pen-v2.ply",
-        "scissors.ply",
-        "trigger_sprayer.ply",
-    ];
+    let engulfed = ["bottle.ply", "mug.ply", "pen-v2.ply", "pliers.ply", "scissors-v1.ply"];
     let far = [
         "bottle-v2.ply",
-        "bottle.ply",
-        "jar.ply",
         "kettle.ply",
         "knife-v1.ply",
         "knife-v2.ply",
-        "marker.ply",
-        "mug.ply",
+        "mug-v2.ply",
         "pan.ply",
         "pen-v1.ply",
+        "scissors.ply",
         "spatula.ply",
         "teapot.ply",
         "toothbrush.ply",
@@ -297,8 +288,7 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
     // only objects within ±10 cm of the origin pass validation ×100: the cup, the mugs (base
     // and v2), the scissors and the screwdriver; the other 23 are refused with
     // CoordinateOutOfRange. Observed: the hand stays near the origin, which the metres-sized box
-    // still contains (so not "far"), and touches none of the sparse points there, except on
-    // the screwdriver
+    // still contains (so not "far"), and touches none of the sparse points there
     let missed = ["extent_too_large", "off_centre", "no_contact"];
     let want: Vec<(String, Vec<&str>)> = [
         ("cup.ply", &missed[..]),
@@ -307,7 +297,7 @@ fn centimetres_read_as_metres_are_too_large_or_refused() {
         ("scissors-v1.ply", &missed),
         ("scissors-v2.ply", &missed),
         ("scissors.ply", &missed),
-        ("screwdriver.ply", &missed[..2]),
+        ("screwdriver.ply", &missed),
     ]
     .iter()
     .map(|(n, f)| (n.to_string(), f.to_vec()))

@@ -263,9 +263,9 @@ fn the_penetration_aware_choice_keeps_a_hand_that_touches_its_part() {
     }
     assert_eq!(dir.len(), 30);
     // the case the fix is about occurs with the shipped model: refined hands with E = 0 beside
-    // one with E > 0 (observed with piece 8, the default since 2026-12-22, and with piece 7:
-    // bottle, pliers and the three trigger sprayers among them; with piece 6, the model the fix
-    // was made on, the scissors among others)
+    // one with E > 0 (observed with piece 9, the default since 2026-12-22, and with pieces 7
+    // and 8, where the bottle, pliers and three trigger sprayers were among them; with piece 6,
+    // the model the fix was made on, the scissors among others)
     assert!(!mixed.is_empty(), "no object has the mixed case any more: {mixed:?}");
 }
 
