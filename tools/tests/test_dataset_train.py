@@ -453,13 +453,20 @@ def test_per_task_draws_weigh_every_category_task_alike(tmp_path):
     cfg = dict(get_config("tiny"))
     _tiny_dataset(tmp_path)
     objects = data.prepare(tmp_path, "tiny", cfg, 1, lambda s: None)
+    objects[0].grasps["use"] = objects[0].grasps["use"][:1]  # 5 hold grasps, 1 use grasp
     refs = data.grasp_refs(objects, True)
+    assert [r.task for r in refs].count("use") == 1 and len(refs) == 6
+    # no weights: the (object, task) of each draw is the first integers of the stream, as ever
     a = data.make_batch(objects, _Texts(), refs, np.random.default_rng(5), 32, 4)
-    b = data.make_batch(objects, _Texts(), refs, np.random.default_rng(5), 32, 4, 0.0, None, None)
-    assert all(torch.equal(x.grasps, y.grasps) and x.cat_text == y.cat_text for x, y in zip(a, b))
+    old = np.random.default_rng(5).integers(len(refs), size=8)
+    assert [r.cat_text for r in a] == [f"cat/mug/{refs[p].task}" for p in old]
     only_use = np.array([r.task == "use" for r in refs], dtype=np.float64)
     rows = data.make_batch(objects, _Texts(), refs, np.random.default_rng(5), 64, 4, weights=only_use / only_use.sum())
     assert {r.cat_text.rsplit("/", 1)[1] for r in rows} == {"use"}
-    even = data.per_task_weights(objects, refs)
-    picks = np.random.default_rng(3).choice(len(refs), size=4000, p=even)
-    assert abs(np.mean([refs[i].task == "use" for i in picks]) - 0.5) < 0.05
+
+    def use_share(weights):
+        rows = data.make_batch(objects, _Texts(), refs, np.random.default_rng(3), 3000, 1, weights=weights)
+        return np.mean([r.cat_text.endswith("/use") for r in rows])
+
+    assert abs(use_share(None) - 1 / 6) < 0.03  # per grasp
+    assert abs(use_share(data.per_task_weights(objects, refs)) - 0.5) < 0.03  # per (category, task)
