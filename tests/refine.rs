@@ -316,3 +316,58 @@ fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
     // the rules are not the same rule on these objects (else the test could not tell them apart)
     assert!(!differ.is_empty(), "no shipped object where max E and votes choose differently");
 }
+
+/// Refinement never leaves a candidate standing lower than its raw grasp under the request's
+/// score (docs/ENGINE.md, "Refinement", "Keeping the better grasp"): on every shipped sample
+/// object (`once --task use`'s request: seed 0, 8 samples per part), each measured candidate of
+/// the default answer stands at least as high — E > 0 first, then contact 0, then
+/// `E − penetration / 0.01 m` — as the same candidate measured unrefined, and with the
+/// consistency score its E is at least the raw E. Before the fix the shipped kettle's `use`
+/// (piece 9) had one raw handle sample touching the handle (E = 0.011) that refinement moved off
+/// it (E = 0, 7 mm away), and the answer, a penetration-free hand 2 cm off the handle, was
+/// flagged `no_contact` (docs/RESULTS.md, "The default model").
+#[test]
+fn refinement_never_lowers_a_candidate_s_standing() {
+    use partdex::engine::{Candidate, RefineOptions, Score};
+    let standing = |c: &Candidate| (c.e > 0.0, c.contact == 0.0, c.e - c.penetration / 0.01);
+    let mut eng = shipped_engine();
+    let mut resp = eng.response();
+    let (mut unmoved, mut moved) = (Vec::new(), 0);
+    let measure_only = RefineOptions { iters: 0, ..RefineOptions::DEFAULT };
+    let by_e = RefineOptions { score: Score::Consistency, ..RefineOptions::DEFAULT };
+    for path in &shipped_samples() {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let obj = partdex::ply::read_ply(path).unwrap().object(None).unwrap();
+        eng.infer(&obj.request("use", seed0_params(8, measure_only)), &mut resp).unwrap();
+        let raw = resp.candidates.clone();
+        for options in [RefineOptions::DEFAULT, by_e] {
+            eng.infer(&obj.request("use", seed0_params(8, options)), &mut resp).unwrap();
+            for (c, r) in resp.candidates.iter().zip(&raw) {
+                assert_eq!((c.part, c.sample), (r.part, r.sample), "{name}");
+                assert_eq!(c.penetration >= 0.0, r.penetration >= 0.0, "{name}: the same top");
+                if c.penetration < 0.0 {
+                    continue;
+                }
+                match options.score {
+                    Score::PenetrationAware => {
+                        assert!(standing(c) >= standing(r), "{name}: {c:?} below raw {r:?}")
+                    }
+                    Score::Consistency => assert!(c.e >= r.e, "{name}: {c:?} below raw {r:?}"),
+                }
+                if c.refined > 0 {
+                    moved += 1;
+                } else if options.score == Score::PenetrationAware && c.grasp == r.grasp {
+                    unmoved.push(format!("{name} {}:{}", c.part, c.sample));
+                }
+            }
+            if name == "kettle.ply" && options.score == Score::PenetrationAware {
+                let best = resp.best_candidate().unwrap();
+                assert!(best.e > 0.0, "the kettle's answer touches its handle: {best:?}");
+                assert_eq!(resp.warnings & partdex::engine::warning::NO_CONTACT, 0);
+            }
+        }
+    }
+    // refinement still moves most measured candidates (30 objects × 4 × 2 scores = 240)
+    assert!(moved > 120, "only {moved} of 240 measured candidates refined");
+    eprintln!("raw grasps answered (penetration-aware): {unmoved:?}; refined: {moved}");
+}

@@ -235,9 +235,11 @@ pub(super) fn pose_and_score(
 
 /// Refine the best `req.refine.top` candidates by raw E (all when 0) of the part the request's
 /// part rule chooses on the raw E, for `req.refine.iters` iterations; re-pose them, re-score
-/// their E and measure them (docs/ENGINE.md, "Refinement");
-/// whole candidates per thread. Does nothing when the options are off. Fails if a refined hand
-/// or score is not finite.
+/// their E and measure them, and measure their raw hands too (docs/ENGINE.md, "Refinement");
+/// whole candidates per thread. A candidate keeps its refined grasp unless the raw one stands
+/// higher under the request's score ([`standing`]); then it stays raw, with `refined` 0 and
+/// the raw measures. Does nothing when the options are off. Fails if a refined hand, a score
+/// or a measure is not finite.
 pub(super) fn refine(
     hand: &HandLbs,
     pool: &Pool,
@@ -253,15 +255,18 @@ pub(super) fn refine(
     }
     let _span = tracing::debug_span!("refine").entered();
     let k = refine_order(ws, req);
-    let Workspace { per_thread, refine_jobs, order, grasp, cand, part_idx, .. } = ws;
+    let Workspace { per_thread, refine_jobs, order, grasp, hands, e, cand, part_idx, .. } = ws;
     for (job, &c) in refine_jobs.iter_mut().zip(&order[..k]) {
         job.c = c;
         job.grasp.copy_from_slice(&grasp[c * d_x..c * d_x + 61]);
+        job.hand.verts.copy_from_slice(&hands[c].verts);
+        job.raw_e = e[c];
     }
     let (cand, part_idx, iters) = (&*cand, &*part_idx, req.refine.iters);
     for_each_share(pool, per_thread, &mut refine_jobs[..k], 1, &|scratch, _, share| {
         for job in share {
             let target = Target { points: req.points, part: &part_idx[cand[job.c].part] };
+            job.raw = scratch.refine.measure(hand, &job.hand.verts, &target);
             job.taken = scratch.refine.refine(hand, &mut job.grasp, &target, iters);
             let posed = &mut job.hand;
             hand.forward(&job.grasp, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
@@ -272,16 +277,34 @@ pub(super) fn refine(
             job.measures = scratch.refine.measure(hand, &posed.verts, &target);
         }
     });
+    keep_the_better(ws, req.refine.score, k, d_x)
+}
+
+/// For each of the first `k` refinement jobs, write the refined grasp, hand, E and measures
+/// into the candidate, or, when its raw grasp stands higher under `score` ([`standing`]),
+/// keep the raw one and write only its measures (`refined` 0). Fails on a non-finite result.
+fn keep_the_better(
+    ws: &mut Workspace,
+    score: Score,
+    k: usize,
+    d_x: usize,
+) -> Result<(), InferError> {
     for job in &ws.refine_jobs[..k] {
         let (c, h) = (job.c, &job.hand);
+        let finite_measures =
+            |m: &Measures| m.penetration.is_finite() && m.contact.is_finite();
         let finite = job.grasp.iter().all(|v| v.is_finite())
             && h.verts.iter().flatten().all(|v| v.is_finite())
             && h.joints.iter().flatten().all(|v| v.is_finite())
             && h.e.is_finite()
-            && job.measures.penetration.is_finite()
-            && job.measures.contact.is_finite();
+            && finite_measures(&job.measures)
+            && finite_measures(&job.raw);
         if !finite {
             return Err(non_finite(ws.cand[c]));
+        }
+        if standing(score, job.raw_e, job.raw) > standing(score, h.e, job.measures) {
+            ws.measures[c] = job.raw;
+            continue;
         }
         ws.grasp[c * d_x..c * d_x + 61].copy_from_slice(&job.grasp);
         let posed = &mut ws.hands[c];
@@ -291,6 +314,21 @@ pub(super) fn refine(
         ws.measures[c] = job.measures;
     }
     Ok(())
+}
+
+/// How a measured hand with consistency `e` and measures `m` stands under `score`, compared
+/// lexicographically, higher is better (docs/ENGINE.md, "Refinement"). Consistency: E alone.
+/// Penetration-aware: first whether it touches its part at all (E > 0), then whether it
+/// touches it by the contact measure (`contact` 0), then `E − penetration /
+/// PENETRATION_SCALE_M`. Both the selection among the refined candidates and the choice
+/// between a candidate's raw and refined grasp follow it.
+fn standing(score: Score, e: f32, m: Measures) -> (bool, bool, f32) {
+    match score {
+        Score::Consistency => (true, true, e),
+        Score::PenetrationAware => {
+            (e > 0.0, m.contact == 0.0, e - m.penetration / PENETRATION_SCALE_M)
+        }
+    }
 }
 
 /// The raw selection: the candidate that `rule` chooses on the raw E of every candidate (the
@@ -326,32 +364,23 @@ fn refine_order(ws: &mut Workspace, req: &Request<'_>) -> usize {
 }
 
 /// The selected candidate (docs/MODEL.md, "Consistency and selection"). Refinement off: the
-/// part rule's choice on the raw E ([`raw_choice`]). On: among the refined (measured)
-/// candidates, the highest score of `score` (E, or `E − penetration / PENETRATION_SCALE_M` among those with
-/// E > 0 when any has it, and of those, among the ones that touch their part, contact 0, when
-/// any does), ties to the lowest index.
+/// part rule's choice on the raw E ([`raw_choice`]). On: among the measured candidates (the
+/// refined top), the highest [`standing`] under the request's score — for the
+/// penetration-aware score, the highest `E − penetration / PENETRATION_SCALE_M` among those
+/// with E > 0 when any has it, and of those among the ones that touch their part (contact 0)
+/// when any does — ties to the lowest index.
 pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
     let b = ws.cand.len();
     if !req.refine.active() {
         return raw_choice(ws, req.refine.part, req.samples_per_part);
     }
-    let score = |c: usize| match req.refine.score {
-        Score::Consistency => ws.e[c],
-        Score::PenetrationAware => ws.e[c] - ws.measures[c].penetration / PENETRATION_SCALE_M,
-    };
-    // the penetration-aware score prefers the candidates that touch their part (contact 0),
-    // and never trades consistency for depth: a hand with E = 0 (near none of its part's
-    // points) competes only when no measured hand has E > 0. Each preference narrows the set
-    // only where it keeps a candidate, so the set is never empty while one is measured.
-    let aware = req.refine.score == Score::PenetrationAware;
-    let measured = |c: usize| ws.measures[c].penetration >= 0.0;
-    let consistent = aware && (0..b).any(|c| measured(c) && ws.e[c] > 0.0);
-    let pool = |c: usize| measured(c) && (!consistent || ws.e[c] > 0.0);
-    let touching = aware && (0..b).any(|c| pool(c) && ws.measures[c].contact == 0.0);
-    let eligible = |c: usize| pool(c) && (!touching || ws.measures[c].contact == 0.0);
+    // the lexicographic order of `standing` is the preferences: a hand with E = 0 (near none
+    // of its part's points) competes only when no measured hand has E > 0, and depth is never
+    // traded for consistency. Each tier narrows the choice only where some candidate meets it.
+    let rank = |c: usize| standing(req.refine.score, ws.e[c], ws.measures[c]);
     let mut best: Option<usize> = None;
-    for c in (0..b).filter(|&c| eligible(c)) {
-        if best.is_none_or(|bc| score(c) > score(bc)) {
+    for c in (0..b).filter(|&c| ws.measures[c].penetration >= 0.0) {
+        if best.is_none_or(|bc| rank(c) > rank(bc)) {
             best = Some(c);
         }
     }

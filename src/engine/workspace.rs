@@ -23,13 +23,16 @@ pub(super) struct ThreadScratch {
 }
 
 /// One candidate of the refinement stage: its index, its grasp and hand as refined, their E
-/// and measures, and the iterations whose step was taken.
+/// and measures, the iterations whose step was taken, and the raw (unrefined) grasp's E and
+/// measures, which the stage keeps when refinement lowered the candidate's standing.
 pub(super) struct RefineJob {
     pub c: usize,
     pub grasp: [f32; 61],
     pub hand: PosedHand,
     pub measures: Measures,
     pub taken: usize,
+    pub raw_e: f32,
+    pub raw: Measures,
 }
 
 /// One encoder job: the resampled points (`n_points`, m) and the geometry tokens they give.
@@ -131,6 +134,8 @@ impl Workspace {
                     hand: posed(),
                     measures: Measures::UNMEASURED,
                     taken: 0,
+                    raw_e: 0.0,
+                    raw: Measures::UNMEASURED,
                 })
                 .collect(),
             refined: vec![0; nb],
