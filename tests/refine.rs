@@ -337,7 +337,8 @@ fn refinement_never_lowers_a_candidate_s_standing() {
     let by_e = RefineOptions { score: Score::Consistency, ..RefineOptions::DEFAULT };
     for path in &shipped_samples() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        let obj = partdex::ply::read_ply(path).unwrap().object(None).unwrap();
+        let pc = partdex::ply::read_ply(path).unwrap();
+        let obj = pc.object(None).unwrap();
         eng.infer(&obj.request("use", seed0_params(8, measure_only)), &mut resp).unwrap();
         let raw = resp.candidates.clone();
         for options in [RefineOptions::DEFAULT, by_e] {

@@ -291,8 +291,7 @@ fn keep_the_better(
 ) -> Result<(), InferError> {
     for job in &ws.refine_jobs[..k] {
         let (c, h) = (job.c, &job.hand);
-        let finite_measures =
-            |m: &Measures| m.penetration.is_finite() && m.contact.is_finite();
+        let finite_measures = |m: &Measures| m.penetration.is_finite() && m.contact.is_finite();
         let finite = job.grasp.iter().all(|v| v.is_finite())
             && h.verts.iter().flatten().all(|v| v.is_finite())
             && h.joints.iter().flatten().all(|v| v.is_finite())
