@@ -317,22 +317,19 @@ fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
     assert!(!differ.is_empty(), "no shipped object where max E and votes choose differently");
 }
 
-/// Refinement never leaves a candidate standing lower than its raw grasp under the request's
-/// score (docs/ENGINE.md, "Refinement", "Keeping the better grasp"): on every shipped sample
-/// object (`once --task use`'s request: seed 0, 8 samples per part), each measured candidate of
-/// the default answer stands at least as high — E > 0 first, then contact 0, then
-/// `E − penetration / 0.01 m` — as the same candidate measured unrefined, and with the
-/// consistency score its E is at least the raw E. Before the fix the shipped kettle's `use`
-/// (piece 9) had one raw handle sample touching the handle (E = 0.011) that refinement moved off
-/// it (E = 0, 7 mm away), and the answer, a penetration-free hand 2 cm off the handle, was
-/// flagged `no_contact` (docs/RESULTS.md, "The default model").
+/// Refinement never takes a hand off its part (docs/ENGINE.md, "Refinement", "Keeping the
+/// raw grasp"): on every shipped sample object (`once --task use`'s request: seed 0, 8 samples
+/// per part), under both scores, no measured candidate whose raw hand touches its part (E > 0)
+/// ends with E = 0; such a candidate keeps its raw grasp. Before the fix the shipped kettle's
+/// `use` (piece 9) had one raw handle sample touching the handle (E = 0.011) that refinement
+/// moved off it (E = 0, 7 mm away), and the answer, a penetration-free hand 2 cm off the handle,
+/// was flagged `no_contact` (docs/RESULTS.md, "The default model").
 #[test]
-fn refinement_never_lowers_a_candidate_s_standing() {
-    use partdex::engine::{Candidate, RefineOptions, Score};
-    let standing = |c: &Candidate| (c.e > 0.0, c.contact == 0.0, c.e - c.penetration / 0.01);
+fn refinement_never_takes_a_hand_off_its_part() {
+    use partdex::engine::{RefineOptions, Score};
     let mut eng = shipped_engine();
     let mut resp = eng.response();
-    let (mut unmoved, mut moved) = (Vec::new(), 0);
+    let (mut kept_raw, mut moved) = (Vec::new(), 0);
     let measure_only = RefineOptions { iters: 0, ..RefineOptions::DEFAULT };
     let by_e = RefineOptions { score: Score::Consistency, ..RefineOptions::DEFAULT };
     for path in &shipped_samples() {
@@ -349,16 +346,13 @@ fn refinement_never_lowers_a_candidate_s_standing() {
                 if c.penetration < 0.0 {
                     continue;
                 }
-                match options.score {
-                    Score::PenetrationAware => {
-                        assert!(standing(c) >= standing(r), "{name}: {c:?} below raw {r:?}")
-                    }
-                    Score::Consistency => assert!(c.e >= r.e, "{name}: {c:?} below raw {r:?}"),
+                if r.e > 0.0 {
+                    assert!(c.e > 0.0, "{name}: {c:?} off its part, raw {r:?}");
                 }
                 if c.refined > 0 {
                     moved += 1;
-                } else if options.score == Score::PenetrationAware && c.grasp == r.grasp {
-                    unmoved.push(format!("{name} {}:{}", c.part, c.sample));
+                } else if c.grasp == r.grasp && r.e > 0.0 {
+                    kept_raw.push(format!("{name} {}:{}", c.part, c.sample));
                 }
             }
             if name == "kettle.ply" && options.score == Score::PenetrationAware {
@@ -370,5 +364,5 @@ fn refinement_never_lowers_a_candidate_s_standing() {
     }
     // refinement still moves most measured candidates (30 objects × 4 × 2 scores = 240)
     assert!(moved > 120, "only {moved} of 240 measured candidates refined");
-    eprintln!("raw grasps answered (penetration-aware): {unmoved:?}; refined: {moved}");
+    eprintln!("raw grasps kept with E > 0: {kept_raw:?}; refined: {moved}");
 }

@@ -236,10 +236,10 @@ pub(super) fn pose_and_score(
 /// Refine the best `req.refine.top` candidates by raw E (all when 0) of the part the request's
 /// part rule chooses on the raw E, for `req.refine.iters` iterations; re-pose them, re-score
 /// their E and measure them, and measure their raw hands too (docs/ENGINE.md, "Refinement");
-/// whole candidates per thread. A candidate keeps its refined grasp unless the raw one stands
-/// higher under the request's score ([`standing`]); then it stays raw, with `refined` 0 and
-/// the raw measures. Does nothing when the options are off. Fails if a refined hand, a score
-/// or a measure is not finite.
+/// whole candidates per thread. A candidate keeps its refined grasp unless refinement took it
+/// off its part ([`keep_the_better`]); then it stays raw, with `refined` 0 and the raw
+/// measures. Does nothing when the options are off. Fails if a refined hand, a score or a
+/// measure is not finite.
 pub(super) fn refine(
     hand: &HandLbs,
     pool: &Pool,
@@ -277,18 +277,14 @@ pub(super) fn refine(
             job.measures = scratch.refine.measure(hand, &posed.verts, &target);
         }
     });
-    keep_the_better(ws, req.refine.score, k, d_x)
+    keep_the_better(ws, k, d_x)
 }
 
 /// For each of the first `k` refinement jobs, write the refined grasp, hand, E and measures
-/// into the candidate, or, when its raw grasp stands higher under `score` ([`standing`]),
-/// keep the raw one and write only its measures (`refined` 0). Fails on a non-finite result.
-fn keep_the_better(
-    ws: &mut Workspace,
-    score: Score,
-    k: usize,
-    d_x: usize,
-) -> Result<(), InferError> {
+/// into the candidate, or, when refinement took a hand that touched its part off it (raw E > 0,
+/// refined E = 0: the first preference of the selection, [`standing`]), keep the raw grasp and
+/// write only its measures (`refined` 0). Fails on a non-finite result.
+fn keep_the_better(ws: &mut Workspace, k: usize, d_x: usize) -> Result<(), InferError> {
     for job in &ws.refine_jobs[..k] {
         let (c, h) = (job.c, &job.hand);
         let finite_measures = |m: &Measures| m.penetration.is_finite() && m.contact.is_finite();
@@ -301,7 +297,7 @@ fn keep_the_better(
         if !finite {
             return Err(non_finite(ws.cand[c]));
         }
-        if standing(score, job.raw_e, job.raw) > standing(score, h.e, job.measures) {
+        if job.raw_e > 0.0 && h.e == 0.0 {
             ws.measures[c] = job.raw;
             continue;
         }
@@ -319,8 +315,7 @@ fn keep_the_better(
 /// lexicographically, higher is better (docs/ENGINE.md, "Refinement"). Consistency: E alone.
 /// Penetration-aware: first whether it touches its part at all (E > 0), then whether it
 /// touches it by the contact measure (`contact` 0), then `E − penetration /
-/// PENETRATION_SCALE_M`. Both the selection among the refined candidates and the choice
-/// between a candidate's raw and refined grasp follow it.
+/// PENETRATION_SCALE_M`; the selection among the measured candidates follows it.
 fn standing(score: Score, e: f32, m: Measures) -> (bool, bool, f32) {
     match score {
         Score::Consistency => (true, true, e),
