@@ -294,8 +294,8 @@ pub struct Candidate {
     /// Denormalised grasp (θ 48 | β 10 | τ 3); the refined grasp when `refined > 0`.
     pub grasp: [f32; 61],
     /// Refinement steps taken on this candidate (iterations whose step lowered the cost; 0: its
-    /// grasp is the sampled one, also when refinement was tried and its result stood lower under
-    /// the request's score than the sampled grasp, docs/ENGINE.md, "Refinement").
+    /// grasp is the sampled one, also when refinement took the hand off its part and the sampled
+    /// grasp was kept, docs/ENGINE.md, "Refinement").
     pub refined: u8,
     /// Deepest object point behind this hand's surface (m; the engine's estimate, docs/ENGINE.md,
     /// "Refinement"), or −1 when the candidate was not measured (refinement off, or not in the

@@ -371,8 +371,8 @@ pub struct CandidateEntry {
     /// Denormalised grasp (θ 48 | β 10 | τ 3); the refined grasp when `refined` > 0.
     pub grasp: [f32; 61],
     /// Refinement steps taken on this candidate (iterations whose step lowered the cost; 0: its
-    /// grasp is the sampled one, also when the refined grasp stood lower under the request's
-    /// score and was not kept; docs/ENGINE.md, "Refinement").
+    /// grasp is the sampled one, also when refinement took the hand off its part and the sampled
+    /// grasp was kept; docs/ENGINE.md, "Refinement").
     pub refined: u32,
     /// Deepest object point behind the hand's surface (m), or −1 when not measured
     /// (refinement off, or the candidate not among the refined top; docs/ENGINE.md,
