@@ -237,7 +237,7 @@ pub(super) fn pose_and_score(
 /// part rule chooses on the raw E, for `req.refine.iters` iterations; re-pose them, re-score
 /// their E and measure them, and measure their raw hands too (docs/ENGINE.md, "Refinement");
 /// whole candidates per thread. A candidate keeps its refined grasp unless refinement took it
-/// off its part ([`keep_the_better`]); then it stays raw, with `refined` 0 and the raw
+/// off its part ([`commit_or_keep_raw`]); then it stays raw, with `refined` 0 and the raw
 /// measures. Does nothing when the options are off. Fails if a refined hand, a score or a
 /// measure is not finite.
 pub(super) fn refine(
@@ -277,14 +277,14 @@ pub(super) fn refine(
             job.measures = scratch.refine.measure(hand, &posed.verts, &target);
         }
     });
-    keep_the_better(ws, k, d_x)
+    commit_or_keep_raw(ws, k, d_x)
 }
 
 /// For each of the first `k` refinement jobs, write the refined grasp, hand, E and measures
 /// into the candidate, or, when refinement took a hand that touched its part off it (raw E > 0,
 /// refined E = 0: the first preference of the selection, [`standing`]), keep the raw grasp and
 /// write only its measures (`refined` 0). Fails on a non-finite result.
-fn keep_the_better(ws: &mut Workspace, k: usize, d_x: usize) -> Result<(), InferError> {
+fn commit_or_keep_raw(ws: &mut Workspace, k: usize, d_x: usize) -> Result<(), InferError> {
     for job in &ws.refine_jobs[..k] {
         let (c, h) = (job.c, &job.hand);
         let finite_measures = |m: &Measures| m.penetration.is_finite() && m.contact.is_finite();

@@ -24,7 +24,7 @@ pub(super) struct ThreadScratch {
 
 /// One candidate of the refinement stage: its index, its grasp and hand as refined, their E
 /// and measures, the iterations whose step was taken, and the raw (unrefined) grasp's E and
-/// measures, which the stage keeps when refinement lowered the candidate's standing.
+/// measures, which the stage keeps when refinement took the hand off its part.
 pub(super) struct RefineJob {
     pub c: usize,
     pub grasp: [f32; 61],
