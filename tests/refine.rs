@@ -329,7 +329,7 @@ fn refinement_never_takes_a_hand_off_its_part() {
     use partdex::engine::{RefineOptions, Score};
     let mut eng = shipped_engine();
     let mut resp = eng.response();
-    let (mut kept_raw, mut moved) = (Vec::new(), 0);
+    let (mut kept_raw, mut moved) = (Vec::new(), [0usize; 2]);
     let measure_only = RefineOptions { iters: 0, ..RefineOptions::DEFAULT };
     let by_e = RefineOptions { score: Score::Consistency, ..RefineOptions::DEFAULT };
     for path in &shipped_samples() {
@@ -338,7 +338,7 @@ fn refinement_never_takes_a_hand_off_its_part() {
         let obj = pc.object(None).unwrap();
         eng.infer(&obj.request("use", seed0_params(8, measure_only)), &mut resp).unwrap();
         let raw = resp.candidates.clone();
-        for options in [RefineOptions::DEFAULT, by_e] {
+        for (o, options) in [RefineOptions::DEFAULT, by_e].into_iter().enumerate() {
             eng.infer(&obj.request("use", seed0_params(8, options)), &mut resp).unwrap();
             for (c, r) in resp.candidates.iter().zip(&raw) {
                 assert_eq!((c.part, c.sample), (r.part, r.sample), "{name}");
@@ -350,8 +350,11 @@ fn refinement_never_takes_a_hand_off_its_part() {
                     assert!(c.e > 0.0, "{name}: {c:?} off its part, raw {r:?}");
                 }
                 if c.refined > 0 {
-                    moved += 1;
+                    moved[o] += 1;
                 } else if c.grasp == r.grasp && r.e > 0.0 {
+                    // a raw grasp kept reports the raw hand: its E and its measures
+                    let kept = (c.e, c.penetration, c.contact);
+                    assert_eq!(kept, (r.e, r.penetration, r.contact), "{name}: {c:?}");
                     kept_raw.push(format!("{name} {}:{}", c.part, c.sample));
                 }
             }
@@ -359,10 +362,17 @@ fn refinement_never_takes_a_hand_off_its_part() {
                 let best = resp.best_candidate().unwrap();
                 assert!(best.e > 0.0, "the kettle's answer touches its handle: {best:?}");
                 assert_eq!(resp.warnings & partdex::engine::warning::NO_CONTACT, 0);
+                // it is the raw grasp of the one handle sample that touched the handle
+                let raw_best = raw.iter().find(|r| (r.part, r.sample) == (best.part, best.sample));
+                assert_eq!((best.refined, Some(best.grasp)), (0, raw_best.map(|r| r.grasp)));
             }
         }
     }
-    // refinement still moves most measured candidates (30 objects × 4 × 2 scores = 240)
-    assert!(moved > 120, "only {moved} of 240 measured candidates refined");
-    eprintln!("raw grasps kept with E > 0: {kept_raw:?}; refined: {moved}");
+    // refinement still moves most measured candidates under each score (30 objects × 4 = 120):
+    // the guard is not "keep the raw grasp whenever its E is higher", which left the
+    // consistency score's refinement nearly a no-op (docs/RESULTS.md, "Keeping the raw grasp")
+    for (score, n) in ["penetration-aware", "consistency"].iter().zip(moved) {
+        assert!(n > 60, "{score}: only {n} of 120 measured candidates refined");
+    }
+    eprintln!("raw grasps kept with E > 0: {kept_raw:?}; refined per score: {moved:?}");
 }

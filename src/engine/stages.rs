@@ -235,11 +235,11 @@ pub(super) fn pose_and_score(
 
 /// Refine the best `req.refine.top` candidates by raw E (all when 0) of the part the request's
 /// part rule chooses on the raw E, for `req.refine.iters` iterations; re-pose them, re-score
-/// their E and measure them, and measure their raw hands too (docs/ENGINE.md, "Refinement");
-/// whole candidates per thread. A candidate keeps its refined grasp unless refinement took it
-/// off its part ([`commit_or_keep_raw`]); then it stays raw, with `refined` 0 and the raw
-/// measures. Does nothing when the options are off. Fails if a refined hand, a score or a
-/// measure is not finite.
+/// their E and measure them (docs/ENGINE.md, "Refinement"); whole candidates per thread. A
+/// candidate keeps its refined grasp unless refinement took it off its part (raw E > 0,
+/// refined E = 0); then its raw hand is measured and it stays raw, with `refined` 0 and the raw
+/// measures ([`commit_or_keep_raw`]). Does nothing when the options are off. Fails if a refined
+/// hand, a score or a kept measure is not finite.
 pub(super) fn refine(
     hand: &HandLbs,
     pool: &Pool,
@@ -259,14 +259,12 @@ pub(super) fn refine(
     for (job, &c) in refine_jobs.iter_mut().zip(&order[..k]) {
         job.c = c;
         job.grasp.copy_from_slice(&grasp[c * d_x..c * d_x + 61]);
-        job.hand.verts.copy_from_slice(&hands[c].verts);
-        job.raw_e = e[c];
     }
-    let (cand, part_idx, iters) = (&*cand, &*part_idx, req.refine.iters);
+    let (cand, part_idx, hands, e) = (&*cand, &*part_idx, &*hands, &*e);
+    let iters = req.refine.iters;
     for_each_share(pool, per_thread, &mut refine_jobs[..k], 1, &|scratch, _, share| {
         for job in share {
             let target = Target { points: req.points, part: &part_idx[cand[job.c].part] };
-            job.raw = scratch.refine.measure(hand, &job.hand.verts, &target);
             job.taken = scratch.refine.refine(hand, &mut job.grasp, &target, iters);
             let posed = &mut job.hand;
             hand.forward(&job.grasp, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
@@ -275,30 +273,34 @@ pub(super) fn refine(
             posed.e =
                 crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
             job.measures = scratch.refine.measure(hand, &posed.verts, &target);
+            // refinement took a hand that touched its part off it: the raw hand stays
+            job.keep_raw = e[job.c] > 0.0 && posed.e == 0.0;
+            if job.keep_raw {
+                job.measures = scratch.refine.measure(hand, &hands[job.c].verts, &target);
+            }
         }
     });
     commit_or_keep_raw(ws, k, d_x)
 }
 
 /// For each of the first `k` refinement jobs, write the refined grasp, hand, E and measures
-/// into the candidate, or, when refinement took a hand that touched its part off it (raw E > 0,
-/// refined E = 0: the first preference of the selection, [`standing`]), keep the raw grasp and
-/// write only its measures (`refined` 0). Fails on a non-finite result.
+/// into the candidate, or, for a job that keeps its raw hand (refinement took it off its part:
+/// the first preference of the penetration-aware selection, [`standing`]), write only the raw
+/// hand's measures (`refined` stays 0). Fails on a non-finite result.
 fn commit_or_keep_raw(ws: &mut Workspace, k: usize, d_x: usize) -> Result<(), InferError> {
     for job in &ws.refine_jobs[..k] {
         let (c, h) = (job.c, &job.hand);
-        let finite_measures = |m: &Measures| m.penetration.is_finite() && m.contact.is_finite();
         let finite = job.grasp.iter().all(|v| v.is_finite())
             && h.verts.iter().flatten().all(|v| v.is_finite())
             && h.joints.iter().flatten().all(|v| v.is_finite())
             && h.e.is_finite()
-            && finite_measures(&job.measures)
-            && finite_measures(&job.raw);
+            && job.measures.penetration.is_finite()
+            && job.measures.contact.is_finite();
         if !finite {
             return Err(non_finite(ws.cand[c]));
         }
-        if job.raw_e > 0.0 && h.e == 0.0 {
-            ws.measures[c] = job.raw;
+        if job.keep_raw {
+            ws.measures[c] = job.measures;
             continue;
         }
         ws.grasp[c * d_x..c * d_x + 61].copy_from_slice(&job.grasp);
@@ -369,8 +371,8 @@ pub(super) fn select(ws: &Workspace, req: &Request<'_>) -> usize {
         return raw_choice(ws, req.refine.part, req.samples_per_part);
     }
     // the lexicographic order of `standing` is the preferences: a hand with E = 0 (near none
-    // of its part's points) competes only when no measured hand has E > 0, and depth is never
-    // traded for consistency. Each tier narrows the choice only where some candidate meets it.
+    // of its part's points) competes only when no measured hand has E > 0, and consistency is
+    // never traded for depth. Each tier narrows the choice only where some candidate meets it.
     let rank = |c: usize| standing(req.refine.score, ws.e[c], ws.measures[c]);
     let mut best: Option<usize> = None;
     for c in (0..b).filter(|&c| ws.measures[c].penetration >= 0.0) {

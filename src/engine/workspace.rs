@@ -22,17 +22,16 @@ pub(super) struct ThreadScratch {
     pub refine: RefineWorkspace,
 }
 
-/// One candidate of the refinement stage: its index, its grasp and hand as refined, their E
-/// and measures, the iterations whose step was taken, and the raw (unrefined) grasp's E and
-/// measures, which the stage keeps when refinement took the hand off its part.
+/// One candidate of the refinement stage: its index, its grasp and hand as refined, their E,
+/// the iterations whose step was taken, whether the candidate keeps its raw hand instead
+/// (refinement took it off its part), and the measures of the hand it keeps.
 pub(super) struct RefineJob {
     pub c: usize,
     pub grasp: [f32; 61],
     pub hand: PosedHand,
     pub measures: Measures,
     pub taken: usize,
-    pub raw_e: f32,
-    pub raw: Measures,
+    pub keep_raw: bool,
 }
 
 /// One encoder job: the resampled points (`n_points`, m) and the geometry tokens they give.
@@ -134,8 +133,7 @@ impl Workspace {
                     hand: posed(),
                     measures: Measures::UNMEASURED,
                     taken: 0,
-                    raw_e: 0.0,
-                    raw: Measures::UNMEASURED,
+                    keep_raw: false,
                 })
                 .collect(),
             refined: vec![0; nb],
