@@ -272,12 +272,11 @@ pub(super) fn refine(
             let points = target.part.iter().map(|&i| req.points[i as usize]);
             posed.e =
                 crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
-            job.measures = scratch.refine.measure(hand, &posed.verts, &target);
-            // refinement took a hand that touched its part off it: the raw hand stays
+            // refinement took a hand that touched its part off it: the raw hand stays, and
+            // the hand kept is the one measured
             job.keep_raw = e[job.c] > 0.0 && posed.e == 0.0;
-            if job.keep_raw {
-                job.measures = scratch.refine.measure(hand, &hands[job.c].verts, &target);
-            }
+            let kept = if job.keep_raw { &hands[job.c].verts } else { &posed.verts };
+            job.measures = scratch.refine.measure(hand, kept, &target);
         }
     });
     commit_or_keep_raw(ws, k, d_x)
