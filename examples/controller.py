@@ -68,6 +68,10 @@ class DaemonGone(ControllerError):
     """The daemon's process died while a request waited."""
 
 
+class DaemonStopped(ControllerError):
+    """The daemon's process lives but is stopped (SIGSTOP, a debugger): it answers nothing."""
+
+
 class Timeout(ControllerError):
     """The daemon lives but did not answer in time."""
 
@@ -235,11 +239,13 @@ def fill_cloud(req, category, task, labels, points, mask):
 class Controller:
     """A connection to the daemon under `prefix` (`partdex::ipc::Client` in Python)."""
 
-    def __init__(self, prefix=ipc.DEFAULT_PREFIX, timeout=10.0):
+    def __init__(self, prefix=ipc.DEFAULT_PREFIX, timeout=10.0, root=None):
         iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
-        self.node = iox2.NodeBuilder.new().name(iox2.NodeName.new("partdex-py-client")).create(
-            iox2.ServiceType.Ipc
-        )
+        # the daemon's IPC root (docs/IPC.md, "The IPC root"): `root`, $PARTDEX_IPC_ROOT or
+        # /tmp/partdex-<uid>; never iceoryx2's implicit config or /tmp/iceoryx2
+        config = ipc.ipc_config(iox2, root)
+        self.node = iox2.NodeBuilder.new().name(iox2.NodeName.new("partdex-py-client")).config(
+            config).create(iox2.ServiceType.Ipc)
         names = ipc.service_names(prefix)
         start = time.monotonic()
         while True:
@@ -275,14 +281,28 @@ class Controller:
         self.wake_me = event("response_event").listener_builder().create()
 
     def daemon_alive(self):
-        """Whether the daemon's process exists."""
+        """Whether the daemon's process exists (a zombie does not)."""
         try:
             os.kill(self.daemon_pid, 0)
         except ProcessLookupError:
             return False
         except PermissionError:
             return True
-        return True
+        return self._proc_state() not in ("Z", "X", "x")
+
+    def _proc_state(self):
+        """The daemon's state letter from /proc/<pid>/stat ("" if it cannot be read)."""
+        try:
+            with open(f"/proc/{self.daemon_pid}/stat", "rb") as f:
+                stat_line = f.read(512)
+        except OSError:
+            return ""
+        close = stat_line.rfind(b")")
+        return chr(stat_line[close + 2]) if 0 <= close < len(stat_line) - 2 else ""
+
+    def daemon_stopped(self):
+        """Whether the daemon's process is stopped (SIGSTOP) or traced."""
+        return self._proc_state() in ("T", "t")
 
     def call_raw(self, fill, timeout=30.0):
         """Send one request filled by `fill(req)` (from all zeros and the schema version; the
@@ -311,6 +331,8 @@ class Controller:
             if now >= next_check:
                 if not self.daemon_alive():
                     raise DaemonGone("the daemon is gone (request lost)")
+                if self.daemon_stopped():
+                    raise DaemonStopped(f"the daemon (pid {self.daemon_pid}) is stopped")
                 next_check = now + LIVENESS_PERIOD
             left = start + timeout - now
             if left <= 0:
@@ -331,10 +353,12 @@ class Controller:
             self.discarded += 1
 
     def call(self, category, task, labels, points, mask, seed=0, samples=2, timeout=30.0,
-             refine=None, sampler=None):
+             refine=None, sampler=None, deadline=None):
         """One grasp for the object with the refinement `refine` (see `set_refine`: None = the
         daemon's defaults) and the sampler `sampler` (see `set_sampler`: None = the paper's);
-        StatusError on a non-OK answer."""
+        `deadline` (s from now, None = none) lets the daemon answer `Expired` instead of
+        computing a request that waited past it, or `Busy` at once when its queue cannot meet
+        it (docs/IPC.md, "Deadlines"); StatusError on a non-OK answer."""
 
         def fill(req):
             fill_cloud(req, category, task, labels, points, mask)
@@ -342,6 +366,8 @@ class Controller:
             req.samples_per_part = samples
             set_refine(req, refine)
             set_sampler(req, sampler)
+            if deadline:
+                req.deadline_us = ipc.monotonic_us() + int(deadline * 1e6)
 
         reply = self.call_raw(fill, timeout)
         if reply.status != ipc.Status.Ok:
@@ -349,13 +375,12 @@ class Controller:
         return reply
 
 
-def reload(prefix=ipc.DEFAULT_PREFIX, timeout=30.0):
+def reload(prefix=ipc.DEFAULT_PREFIX, timeout=30.0, root=None):
     """Ask the daemon under `prefix` to reload its model, bank and hand over `{prefix}/admin`
     (as `partdex-infer reload`); returns the model id it then serves, raises StatusError with
     the daemon's reason if the reload failed (the old model serves on), NoDaemon if none runs."""
-    node = iox2.NodeBuilder.new().name(iox2.NodeName.new("partdex-py-admin")).create(
-        iox2.ServiceType.Ipc
-    )
+    node = iox2.NodeBuilder.new().name(iox2.NodeName.new("partdex-py-admin")).config(
+        ipc.ipc_config(iox2, root)).create(iox2.ServiceType.Ipc)
     node.try_cleanup_dead_nodes()
     name = ipc.service_names(prefix)["admin"]
     try:
@@ -397,6 +422,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=0, help="sampler steps (0 = the model's T)")
     ap.add_argument("--sampler", choices=sorted(SAMPLERS), default="ddpm", help="sampler")
     ap.add_argument("--eta", type=float, default=0.0, help="DDIM's eta (0..1)")
+    ap.add_argument("--deadline-ms", type=float, default=0.0,
+                    help="each request's deadline, ms after sending (0 = none)")
     a = ap.parse_args(argv)
     explicit = (a.refine_iters, a.refine_top, a.score, a.part_rule) != (None, None, None, None)
     if a.no_refine and explicit:
@@ -414,7 +441,8 @@ def main(argv=None):
         for seed in range(a.seed, a.seed + a.seeds):
             t0 = time.monotonic()
             r = ctl.call(category, a.task, labels, points, mask, seed=seed, samples=a.samples,
-                         refine=refine, sampler=Sampler(a.steps, SAMPLERS[a.sampler], a.eta))
+                         refine=refine, sampler=Sampler(a.steps, SAMPLERS[a.sampler], a.eta),
+                         deadline=a.deadline_ms / 1000 or None)
             rtt = (time.monotonic() - t0) * 1e6
             part = labels[r.best_part] if r.best_part < len(labels) else "?"
             wrist = "[" + ", ".join(f"{r.best_joints[0][i]:.6f}" for i in range(3)) + "]"

@@ -9,8 +9,11 @@ structure's size, alignment and field offsets are checked against the Rust value
 
 import ctypes
 import enum
+import os
+import stat
+import time
 
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 MAX_POINTS = 8192
 MAX_PARTS = 16
 MAX_SAMPLES = 8
@@ -39,6 +42,7 @@ ADMIN_UNKNOWN_COMMAND = 1
 ADMIN_NOT_CONFIGURED = 2
 ADMIN_FAILED = 3
 ADMIN_SCHEMA_MISMATCH = 4
+ADMIN_RATE_LIMITED = 5
 # `GraspResponse.timings_us` entries (µs) by index (`partdex::ipc::types::timing`).
 TIMINGS = ["validate", "resample", "encode", "context", "denoise", "select", "refine", "engine_total", "daemon_total"]
 TIMING_VALIDATE = 0
@@ -51,6 +55,7 @@ TIMING_REFINE = 6
 TIMING_ENGINE_TOTAL = 7
 TIMING_DAEMON_TOTAL = 8
 DEFAULT_PREFIX = "partdex"
+IPC_ROOT_ENV = "PARTDEX_IPC_ROOT"
 
 
 def service_names(prefix=DEFAULT_PREFIX):
@@ -63,6 +68,47 @@ def service_names(prefix=DEFAULT_PREFIX):
         "response_event": f"{prefix}/grasp/response-event",
         "admin": f"{prefix}/admin",
     }
+
+
+def ipc_root(root=None):
+    """The IPC root as `partdex::ipc::root::IpcRoot::resolve`: `root`, else $PARTDEX_IPC_ROOT,
+    else $TMPDIR (or /tmp) + "/partdex-<uid>"; created with mode 0700 if missing; refused
+    (ValueError) unless a real directory of this user that group and others cannot write."""
+    path = root or os.environ.get(IPC_ROOT_ENV) or os.path.join(
+        os.environ.get("TMPDIR") or "/tmp", f"partdex-{os.getuid()}")
+    path = str(path)
+    if not os.path.isabs(path) or len(path.encode()) > 200:
+        raise ValueError(f"IPC root {path}: must be an absolute UTF-8 path of at most 200 bytes")
+    os.makedirs(path, mode=0o700, exist_ok=True)
+    st = os.lstat(path)
+    if not stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"IPC root {path}: is not a directory (symlinks are refused)")
+    if st.st_uid != os.getuid():
+        raise ValueError(f"IPC root {path}: owned by uid {st.st_uid}, not by this process's "
+                         f"uid {os.getuid()}; refusing a directory another user controls")
+    if st.st_mode & 0o022:
+        raise ValueError(f"IPC root {path}: mode {st.st_mode & 0o7777:o} lets group or others "
+                         "write it (chmod 700)")
+    return path
+
+
+def ipc_config(iox2, root=None):
+    """iceoryx2's settings for partdex: its defaults, the root of `ipc_root(root)` and the
+    shared-memory prefix derived from it (FNV-1a of the root with a trailing slash)."""
+    path = ipc_root(root).rstrip("/") + "/"
+    h = 0xcbf29ce484222325
+    for b in path.encode():
+        h = ((h ^ b) * 0x100000001b3) & 0xFFFFFFFFFFFFFFFF
+    config = iox2.config.default()
+    config.global_cfg.root_path = iox2.Path.new(path)
+    config.global_cfg.prefix = iox2.FileName.new(f"iox2_pd{h & 0xFFFFFFFF:08x}_")
+    return config
+
+
+def monotonic_us():
+    """Now on the machine's monotonic clock (µs), the base of `GraspRequest.deadline_us` and
+    `Health.clock_us` (`partdex::ipc::clock::now_us`)."""
+    return time.monotonic_ns() // 1000
 
 
 class Status(enum.IntEnum):
@@ -78,6 +124,7 @@ class Status(enum.IntEnum):
     NonFiniteOutput = 7
     Internal = 8
     Busy = 9
+    Expired = 10
 
 
 class PartStatus(enum.IntEnum):
@@ -121,7 +168,7 @@ def _check(cls, size, align, offsets):
 
 
 class GraspRequest(ctypes.Structure):
-    """`partdex::GraspRequest.v5`: 115328 bytes, alignment 8."""
+    """`partdex::GraspRequest.v6`: 115336 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -142,20 +189,21 @@ class GraspRequest(ctypes.Structure):
         ("part_rule", ctypes.c_uint8),  # offset 57
         ("reserved", ctypes.c_uint8 * 2),  # offset 58
         ("eta", ctypes.c_float),  # offset 60
-        ("category", ctypes.c_uint8 * 32),  # offset 64
-        ("task", ctypes.c_uint8 * 32),  # offset 96
-        ("part_labels", ctypes.c_uint8 * 32 * 16),  # offset 128
-        ("points", ctypes.c_float * 3 * 8192),  # offset 640
-        ("part_mask", ctypes.c_uint16 * 8192),  # offset 98944
+        ("deadline_us", ctypes.c_uint64),  # offset 64
+        ("category", ctypes.c_uint8 * 32),  # offset 72
+        ("task", ctypes.c_uint8 * 32),  # offset 104
+        ("part_labels", ctypes.c_uint8 * 32 * 16),  # offset 136
+        ("points", ctypes.c_float * 3 * 8192),  # offset 648
+        ("part_mask", ctypes.c_uint16 * 8192),  # offset 98952
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspRequest.v5"
+        return "partdex::GraspRequest.v6"
 
 
-_check(GraspRequest, 115328, 8, [
+_check(GraspRequest, 115336, 8, [
     ("schema_version", 0),
     ("n_points", 4),
     ("client_id", 8),
@@ -174,16 +222,17 @@ _check(GraspRequest, 115328, 8, [
     ("part_rule", 57),
     ("reserved", 58),
     ("eta", 60),
-    ("category", 64),
-    ("task", 96),
-    ("part_labels", 128),
-    ("points", 640),
-    ("part_mask", 98944),
+    ("deadline_us", 64),
+    ("category", 72),
+    ("task", 104),
+    ("part_labels", 136),
+    ("points", 648),
+    ("part_mask", 98952),
 ])
 
 
 class CandidateEntry(ctypes.Structure):
-    """`partdex::CandidateEntry.v5`: 264 bytes, alignment 4."""
+    """`partdex::CandidateEntry.v6`: 264 bytes, alignment 4."""
 
     _fields_ = [
         ("part", ctypes.c_uint16),  # offset 0
@@ -198,7 +247,7 @@ class CandidateEntry(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::CandidateEntry.v5"
+        return "partdex::CandidateEntry.v6"
 
 
 _check(CandidateEntry, 264, 4, [
@@ -213,7 +262,7 @@ _check(CandidateEntry, 264, 4, [
 
 
 class GraspResponse(ctypes.Structure):
-    """`partdex::GraspResponse.v5`: 27120 bytes, alignment 8."""
+    """`partdex::GraspResponse.v6`: 27120 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -254,7 +303,7 @@ class GraspResponse(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::GraspResponse.v5"
+        return "partdex::GraspResponse.v6"
 
 
 _check(GraspResponse, 27120, 8, [
@@ -295,7 +344,7 @@ _check(GraspResponse, 27120, 8, [
 
 
 class Health(ctypes.Structure):
-    """`partdex::Health.v5`: 272 bytes, alignment 8."""
+    """`partdex::Health.v6`: 288 bytes, alignment 8."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -313,15 +362,17 @@ class Health(ctypes.Structure):
         ("errors", ctypes.c_uint64),  # offset 72
         ("last_error", ctypes.c_uint8 * 128),  # offset 80
         ("model_id", ctypes.c_uint8 * 64),  # offset 208
+        ("clock_us", ctypes.c_uint64),  # offset 272
+        ("expired", ctypes.c_uint64),  # offset 280
     ]
 
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::Health.v5"
+        return "partdex::Health.v6"
 
 
-_check(Health, 272, 8, [
+_check(Health, 288, 8, [
     ("schema_version", 0),
     ("pid", 4),
     ("sent_unix_us", 8),
@@ -337,11 +388,13 @@ _check(Health, 272, 8, [
     ("errors", 72),
     ("last_error", 80),
     ("model_id", 208),
+    ("clock_us", 272),
+    ("expired", 280),
 ])
 
 
 class AdminRequest(ctypes.Structure):
-    """`partdex::AdminRequest.v5`: 8 bytes, alignment 4."""
+    """`partdex::AdminRequest.v6`: 8 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -351,7 +404,7 @@ class AdminRequest(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminRequest.v5"
+        return "partdex::AdminRequest.v6"
 
 
 _check(AdminRequest, 8, 4, [
@@ -361,7 +414,7 @@ _check(AdminRequest, 8, 4, [
 
 
 class AdminResponse(ctypes.Structure):
-    """`partdex::AdminResponse.v5`: 200 bytes, alignment 4."""
+    """`partdex::AdminResponse.v6`: 200 bytes, alignment 4."""
 
     _fields_ = [
         ("schema_version", ctypes.c_uint32),  # offset 0
@@ -373,7 +426,7 @@ class AdminResponse(ctypes.Structure):
     @classmethod
     def type_name(cls):
         """The iceoryx2 type name."""
-        return "partdex::AdminResponse.v5"
+        return "partdex::AdminResponse.v6"
 
 
 _check(AdminResponse, 200, 4, [

@@ -38,10 +38,14 @@ pub struct Embedding<'a> {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum BankError {
     /// No description of this category at all.
-    #[error("the description bank has no category `{0}`")]
+    #[error("the description bank has no category `{}`", crate::escape::escaped(.0))]
     UnknownCategory(String),
     /// The category exists but not with this task.
-    #[error("the description bank has no task `{task}` for category `{category}`")]
+    #[error(
+        "the description bank has no task `{}` for category `{}`",
+        crate::escape::escaped(task),
+        crate::escape::escaped(category)
+    )]
     UnknownTask {
         /// Category.
         category: String,
@@ -49,7 +53,11 @@ pub enum BankError {
         task: String,
     },
     /// The category exists but not this part label.
-    #[error("the description bank has no part `{label}` for category `{category}`")]
+    #[error(
+        "the description bank has no part `{}` for category `{}`",
+        crate::escape::escaped(label),
+        crate::escape::escaped(category)
+    )]
     UnknownPart {
         /// Category.
         category: String,

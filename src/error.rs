@@ -15,6 +15,14 @@ pub enum LoadError {
         #[source]
         source: std::io::Error,
     },
+    /// The path is not a regular file (a directory, `/dev/null`, a FIFO).
+    #[error("{path}: is not a regular file ({kind})")]
+    NotAFile {
+        /// File path.
+        path: PathBuf,
+        /// What it is instead.
+        kind: &'static str,
+    },
     /// The container is not a valid safetensors file (truncated, corrupt header, bad offsets).
     #[error("{path}: not a valid safetensors file: {reason}")]
     Container {

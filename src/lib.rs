@@ -28,7 +28,8 @@
 //!   ([`par::for_each_share`]);
 //! - [`limits`]: every bound of a request, the capacities and the IPC layouts;
 //! - [`ipc`]: the daemon and the client over iceoryx2;
-//! - [`error`]: typed load errors.
+//! - [`error`]: typed load errors;
+//! - [`escape`]: text from requests and files made safe for logs and status texts.
 //!
 //! The command-line tool `partdex-infer` (its argument parsing, `once` outputs, `bench` report,
 //! `eval` and rendering) lives with the binary in `src/bin/partdex-infer/` and is built with the
@@ -43,6 +44,7 @@ pub mod config;
 pub mod diffusion;
 pub mod engine;
 pub mod error;
+pub mod escape;
 pub mod files;
 pub mod hand;
 pub mod inspect;

@@ -125,7 +125,16 @@ pub struct DaemonConfig {
     pub max_clients: Option<usize>,
     /// Most requests waiting in the daemon's queue.
     pub queue: Option<usize>,
+    /// Least time between the starts of two reloads (ms; default 2000).
+    pub reload_interval_ms: Option<u64>,
+    /// The directory iceoryx2 keeps its files in (absolute; default `PARTDEX_IPC_ROOT`, else
+    /// `/tmp/partdex-<uid>/`; docs/IPC.md, "The IPC root").
+    pub ipc_root: Option<PathBuf>,
 }
+
+/// Largest config file read (bytes): a config is a few hundred bytes, and `--config
+/// /dev/zero` must not read without end.
+pub const MAX_CONFIG_BYTES: u64 = 64 * 1024;
 
 /// Why a config file could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -137,6 +146,15 @@ pub enum ConfigError {
         path: PathBuf,
         /// The system's error.
         source: std::io::Error,
+    },
+    /// The file is not a regular file (a directory, a device) or is larger than
+    /// [`MAX_CONFIG_BYTES`].
+    #[error("config file {}: {reason}", path.display())]
+    NotAConfig {
+        /// The file.
+        path: PathBuf,
+        /// What it is instead.
+        reason: String,
     },
     /// The file is not valid TOML, has an unknown key or a value of the wrong type (the
     /// message names the key and shows its line).
@@ -158,10 +176,21 @@ impl DaemonConfig {
         })
     }
 
-    /// Read and parse a config file.
+    /// Read and parse a config file: a regular file of at most [`MAX_CONFIG_BYTES`].
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        use std::io::Read;
+        let read = |source| ConfigError::Read { path: path.to_path_buf(), source };
+        let not = |reason: String| ConfigError::NotAConfig { path: path.to_path_buf(), reason };
+        let file = std::fs::File::open(path).map_err(read)?;
+        let meta = file.metadata().map_err(read)?;
+        if !meta.is_file() {
+            return Err(not(format!("is not a regular file ({})", crate::files::kind_of(&meta))));
+        }
+        let mut text = String::new();
+        file.take(MAX_CONFIG_BYTES + 1).read_to_string(&mut text).map_err(read)?;
+        if text.len() as u64 > MAX_CONFIG_BYTES {
+            return Err(not(format!("is larger than {MAX_CONFIG_BYTES} bytes")));
+        }
         Self::parse(&text, path)
     }
 }
@@ -233,6 +262,9 @@ pub struct Lookup {
     pub bank: Option<PathBuf>,
     /// `--hand`.
     pub hand: Option<PathBuf>,
+    /// Never fall back to `weights/` in the current directory (the daemon: it reads only
+    /// files it was given or that its build names; docs/IPC.md, "The IPC root").
+    pub no_checkout: bool,
 }
 
 impl Lookup {
@@ -271,7 +303,7 @@ impl Lookup {
             Resolved { value: d.clone(), source: Source::Env }
         } else if let Some(d) = &cfg.data_dir {
             Resolved { value: config_dir.join(d), source: Source::Config }
-        } else if Path::new(CHECKOUT_DATA_DIR).is_dir() {
+        } else if !self.no_checkout && Path::new(CHECKOUT_DATA_DIR).is_dir() {
             Resolved { value: PathBuf::from(CHECKOUT_DATA_DIR), source: Source::Checkout }
         } else {
             Resolved { value: PathBuf::from(SOURCE_DATA_DIR), source: Source::SourceTree }
@@ -343,8 +375,8 @@ pub struct Paths {
 }
 
 impl Paths {
-    /// Check that the files not named by a flag exist (a flag's file is left to its loader,
-    /// whose error names it).
+    /// Check that the files not named by a flag exist (a flag's file, and one that exists but
+    /// is not a regular file, are left to the loader, whose error names it).
     pub fn check(&self) -> Result<(), MissingFile> {
         let weights = Path::new(&self.weights.value);
         let files = [
@@ -353,7 +385,9 @@ impl Paths {
             ("hand", self.hand.value.as_path(), self.hand.source, false),
         ];
         for (what, path, source, spec) in files {
-            if source != Source::Flag && !spec && !path.is_file() {
+            // a path that exists but is no regular file is left to the loader, which says what
+            // it is ("is not a regular file (a directory)")
+            if source != Source::Flag && !spec && !path.exists() {
                 return Err(MissingFile {
                     what,
                     path: path.to_path_buf(),

@@ -450,11 +450,13 @@ fn a_stopped_daemon_reads_alive_but_stale_and_fresh_again_when_resumed() {
     let hung = client.health(Duration::from_secs(1)).expect("health").expect("a heartbeat");
     assert!(hung.alive && hung.stale(), "{hung:?}");
     assert!(hung.age >= Duration::from_millis(300), "{hung:?}");
-    // a call meanwhile times out (alive, not answering) rather than reading as gone
-    assert!(matches!(
-        client.call_raw(Duration::from_millis(200), |r| r.n_points = 0),
-        Err(ClientError::Timeout(_))
-    ));
+    // a call meanwhile is told the daemon is stopped (alive, not answering) at once, rather
+    // than waiting out its timeout or reading as gone (docs/IPC.md, "Liveness")
+    let t0 = Instant::now();
+    let r = client.call_raw(Duration::from_secs(30), |r| r.n_points = 0);
+    assert!(matches!(r, Err(ClientError::DaemonStopped { .. })), "{r:?}");
+    assert!(t0.elapsed() < Duration::from_secs(10), "waited {:?}", t0.elapsed());
+    eprintln!("stopped daemon reported after {:?}", t0.elapsed());
     assert!(Command::new("kill").args(["-CONT", &pid]).status().expect("kill").success());
     let start = Instant::now();
     loop {
@@ -646,7 +648,7 @@ fn an_admin_reload_without_a_reload_source_is_refused_with_the_reason() {
     let p = prefix("noreload");
     let server = serve_with_faults(&p, 1, None, None);
     let client = Client::connect(&p, T).expect("connect");
-    let e = partdex::ipc::admin::request_reload(&p, T).unwrap_err();
+    let e = partdex::ipc::admin::request_reload(&p, None, T).unwrap_err();
     assert!(e.to_string().contains("no reload source"), "{e}");
     let req = common::model::OwnedRequest::from_fixture("tiny");
     let reply = client.call_raw(T, |r| tiny(r, &req, 1, 1)).expect("an answer");

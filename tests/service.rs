@@ -197,14 +197,17 @@ fn reloadable(tag: &str) -> Reloadable {
     reloadable_with(tag, "")
 }
 
-/// [`reloadable`] with more config lines.
+/// [`reloadable`] with more config lines. Reloads follow each other at once here, so the
+/// daemon's reload rate limit is off (`reload_interval_ms = 0`; tests/daemon_safety.rs checks
+/// the default).
 fn reloadable_with(tag: &str, extra: &str) -> Reloadable {
     let dir = temp_dir(tag);
     fill_data(&dir, ["model.safetensors", "bank.safetensors", "hand.safetensors"]);
     let p = prefix(tag);
     let config = format!(
         "data_dir = \"data\"\nweights = \"model.safetensors\"\nbank = \"bank.safetensors\"\n\
-         hand = \"hand.safetensors\"\nprefix = \"{p}\"\nheartbeat_ms = 50\n{extra}"
+         hand = \"hand.safetensors\"\nprefix = \"{p}\"\nheartbeat_ms = 50\n\
+         reload_interval_ms = 0\n{extra}"
     );
     std::fs::write(dir.join("partdex.toml"), config).unwrap();
     let model = dir.join("data/model.safetensors");
@@ -272,7 +275,7 @@ fn the_admin_service_reloads_and_reports_a_failed_reload() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("serving tiny-admin"));
     assert_eq!(ask(&client, 3), "tiny-admin");
     // the library call is the same request
-    assert_eq!(partdex::ipc::admin::request_reload(&p, T).unwrap(), "tiny-admin");
+    assert_eq!(partdex::ipc::admin::request_reload(&p, None, T).unwrap(), "tiny-admin");
     // without --prefix, `reload --config` finds the daemon by the config's prefix
     let out = run(&dir, &["reload", "--config", "partdex.toml"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -318,7 +321,7 @@ fn requests_are_answered_while_a_reload_loads() {
     std::fs::write(dir.join("partdex.toml"), slow).unwrap();
     let reload = {
         let p = p.clone();
-        std::thread::spawn(move || partdex::ipc::admin::request_reload(&p, T))
+        std::thread::spawn(move || partdex::ipc::admin::request_reload(&p, None, T))
     };
     let mut answered_meanwhile = 0;
     let mut seed = 10;

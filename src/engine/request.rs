@@ -502,10 +502,14 @@ pub enum InferError {
         field: LabelField,
     },
     /// The bank has no such category.
-    #[error("unknown category `{0}`")]
+    #[error("unknown category `{}`", crate::escape::escaped(.0))]
     UnknownCategory(Label),
     /// The bank has no such task for the category.
-    #[error("unknown task `{task}` for category `{category}`")]
+    #[error(
+        "unknown task `{}` for category `{}`",
+        crate::escape::escaped(task),
+        crate::escape::escaped(category)
+    )]
     UnknownTask {
         /// Category.
         category: Label,

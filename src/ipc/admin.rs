@@ -32,11 +32,21 @@ pub mod outcome {
     pub const FAILED: u32 = 3;
     /// The request's `schema_version` differs from the daemon's.
     pub const SCHEMA_MISMATCH: u32 = 4;
+    /// A reload started less than the daemon's reload interval ago
+    /// ([`super::DEFAULT_RELOAD_INTERVAL`] unless configured); nothing was loaded (each reload
+    /// slows answers while it loads). `error` says when to ask again.
+    pub const RATE_LIMITED: u32 = 5;
 }
+
+/// Default least time between the start of one reload and the start of the next one (admin
+/// requests and SIGHUP alike; `serve --reload-interval-ms`): one asked sooner is answered
+/// [`outcome::RATE_LIMITED`] (a SIGHUP is logged and ignored). A request that arrives while a
+/// reload loads joins it.
+pub const DEFAULT_RELOAD_INTERVAL: Duration = Duration::from_secs(2);
 
 /// An admin request.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("partdex::AdminRequest.v5")]
+#[type_name("partdex::AdminRequest.v6")]
 #[repr(C)]
 pub struct AdminRequest {
     /// [`SCHEMA_VERSION`].
@@ -47,7 +57,7 @@ pub struct AdminRequest {
 
 /// The daemon's answer to an [`AdminRequest`].
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("partdex::AdminResponse.v5")]
+#[type_name("partdex::AdminResponse.v6")]
 #[repr(C)]
 pub struct AdminResponse {
     /// [`SCHEMA_VERSION`].
@@ -70,7 +80,9 @@ impl AdminResponse {
             error: [0; ERROR_BYTES],
         };
         write_str(&mut r.model_id, model_id);
-        write_str(&mut r.error, error);
+        // escaped on the way in (`crate::escape`): a reload's error quotes file names
+        let _ =
+            std::fmt::Write::write_str(&mut super::convert::FixedText::new(&mut r.error), error);
         r
     }
 }
@@ -103,9 +115,19 @@ fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> AdminError {
 
 /// Ask the daemon under `prefix` to reload its model, bank and hand; waits up to `timeout` for
 /// the answer (a reload loads whole files: allow seconds). Returns the model id it serves then.
-pub fn request_reload(prefix: &str, timeout: Duration) -> Result<String, AdminError> {
+/// `root` is the daemon's IPC root (`None`: `PARTDEX_IPC_ROOT`, else the default;
+/// [`super::root`]).
+pub fn request_reload(
+    prefix: &str,
+    root: Option<&std::path::Path>,
+    timeout: Duration,
+) -> Result<String, AdminError> {
+    let config = super::root::IpcRoot::resolve(root)
+        .and_then(|r| r.config())
+        .map_err(|e| AdminError::Refused(e.to_string()))?;
     let node = NodeBuilder::new()
         .name(&"partdex-admin".try_into().map_err(ipc("node name"))?)
+        .config(&config)
         .create::<ipc::Service>()
         .map_err(ipc("create node"))?;
     // a killed daemon's service stays registered until someone removes its dead node

@@ -59,6 +59,20 @@ pub enum ClientError {
     /// never come. Connect again once a new daemon runs.
     #[error("the daemon is gone (request lost)")]
     DaemonGone,
+    /// The daemon's process lives but is stopped (SIGSTOP, a debugger) or has not sent a
+    /// heartbeat for more than [`STALE_PERIODS`] periods: it answers nothing meanwhile. The
+    /// request stays in its queue and may still be answered if the daemon goes on (a later
+    /// reply is discarded by the next call).
+    #[error("the daemon (pid {pid}) is stopped or hung: no heartbeat for {silent:?}")]
+    DaemonStopped {
+        /// The daemon's process.
+        pid: u32,
+        /// How long no heartbeat came (zero when the process reads stopped).
+        silent: Duration,
+    },
+    /// The IPC root cannot be used ([`super::root`]).
+    #[error(transparent)]
+    Root(#[from] super::root::RootError),
     /// The daemon answered with an error status (`Busy` included).
     #[error("daemon answered {status:?}: {message}")]
     Status {
@@ -89,10 +103,14 @@ type Pending =
 
 /// Default poll window of a call before it blocks.
 pub const DEFAULT_SPIN: Duration = Duration::from_micros(500);
-/// How often a waiting call checks that the daemon's process is alive.
-/// (Each check lists iceoryx2's nodes; every 50 ms, 16 waiting controllers took ~0.4 of a core
-/// from the engine, docs/IPC.md.)
+/// How often a waiting call asks iceoryx2 whether the daemon's node lives (the authoritative
+/// check; each one lists iceoryx2's nodes: every 50 ms, 16 waiting controllers took ~0.4 of a
+/// core from the engine, docs/IPC.md).
 pub const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
+/// How often a waiting call reads the daemon's process state (`/proc/<pid>/stat`, a few µs):
+/// a dead (or zombie) process is then confirmed by iceoryx2 at once, and a stopped one reported
+/// as [`ClientError::DaemonStopped`], so both are noticed within this period plus one check.
+pub const PROCESS_PERIOD: Duration = Duration::from_millis(50);
 /// A heartbeat older than this many periods is stale ([`HealthReport::stale`]).
 pub const STALE_PERIODS: u32 = 3;
 
@@ -101,7 +119,7 @@ pub const STALE_PERIODS: u32 = 3;
 pub struct HealthReport {
     /// The heartbeat as the daemon sent it.
     pub health: Health,
-    /// How long ago it was sent (wall clock; zero if the clock went backwards).
+    /// How long ago it was sent (the monotonic clock, `Health::clock_us`).
     pub age: Duration,
     /// Whether the daemon's process is alive now (iceoryx2's node liveness).
     pub alive: bool,
@@ -118,6 +136,40 @@ impl HealthReport {
     }
 }
 
+/// What `/proc/<pid>/stat` says of a process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ProcState {
+    /// Running, sleeping or waiting.
+    Running,
+    /// Stopped (SIGSTOP) or traced.
+    Stopped,
+    /// Gone or a zombie.
+    Dead,
+    /// Cannot tell (no procfs, permissions).
+    Unknown,
+}
+
+/// The state of process `pid` from procfs.
+fn proc_state(pid: u32) -> ProcState {
+    let mut buf = [0u8; 512];
+    let path = format!("/proc/{pid}/stat");
+    let n = match std::fs::File::open(path) {
+        Ok(mut f) => std::io::Read::read(&mut f, &mut buf).unwrap_or(0),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return ProcState::Dead,
+        Err(_) => return ProcState::Unknown,
+    };
+    // "pid (comm) S …": the state follows the last ')', the name may hold anything
+    let Some(close) = buf[..n].iter().rposition(|&b| b == b')') else {
+        return ProcState::Unknown;
+    };
+    match buf.get(close + 2) {
+        Some(b'T' | b't') => ProcState::Stopped,
+        Some(b'Z' | b'X' | b'x') => ProcState::Dead,
+        Some(_) => ProcState::Running,
+        None => ProcState::Unknown,
+    }
+}
+
 type Ports = (
     IoxClient<ipc::Service, GraspRequest, (), GraspResponse, ()>,
     iceoryx2::port::notifier::Notifier<ipc::Service>,
@@ -125,6 +177,16 @@ type Ports = (
     iceoryx2::port::subscriber::Subscriber<ipc::Service, Health, ()>,
     iceoryx2::identifiers::UniqueNodeId,
 );
+
+/// What [`Client::silence`] found.
+enum Silence {
+    /// Beating (or cannot tell otherwise).
+    Beating,
+    /// The process reads dead: confirm with iceoryx2.
+    Dead,
+    /// Stopped or silent for this long.
+    Stopped(Duration),
+}
 
 /// Why one connection attempt did not succeed.
 enum Attempt {
@@ -142,6 +204,13 @@ pub struct Client {
     wake_me: iceoryx2::port::listener::Listener<ipc::Service>,
     health: iceoryx2::port::subscriber::Subscriber<ipc::Service, Health, ()>,
     daemon: iceoryx2::identifiers::UniqueNodeId,
+    /// The daemon's process id (0 when iceoryx2 could not tell).
+    pid: u32,
+    /// When this client connected (the silence before any heartbeat counts from here).
+    connected_at: Instant,
+    /// Whether procfs shows the daemon's process (false once it read dead while iceoryx2 said
+    /// alive: another pid namespace).
+    procfs: Cell<bool>,
     client_id: u64,
     next_id: Cell<u64>,
     spin: Cell<Duration>,
@@ -262,9 +331,14 @@ impl Client {
     /// A dead daemon's leftovers are removed first, so right after a crash the answer is
     /// [`ClientError::NoDaemon`] (after `timeout`) until a new daemon serves. A daemon that
     /// has all its client places taken answers [`ClientError::TooManyClients`] at once.
+    ///
+    /// The IPC root is `PARTDEX_IPC_ROOT`, else `/tmp/partdex-<uid>/`, as the daemon's default
+    /// ([`super::root`]); a root another user owns or can write is [`ClientError::Root`].
     pub fn connect(prefix: &str, timeout: Duration) -> Result<Self, ClientError> {
+        let config = super::root::IpcRoot::resolve(None)?.config()?;
         let node = NodeBuilder::new()
             .name(&"partdex-client".try_into().map_err(ipc("node name"))?)
+            .config(&config)
             .create::<ipc::Service>()
             .map_err(ipc("create node"))?;
         let _ = node.try_cleanup_dead_nodes();
@@ -284,6 +358,7 @@ impl Client {
                 }
             }
         };
+        let pid = daemon.pid::<ipc::Service>().map(|p| p.value() as u32).unwrap_or(0);
         Ok(Self {
             node,
             client,
@@ -291,6 +366,9 @@ impl Client {
             wake_me,
             health,
             daemon,
+            pid,
+            connected_at: Instant::now(),
+            procfs: Cell::new(pid != 0),
             client_id: fresh_client_id(),
             next_id: Cell::new(1),
             spin: Cell::new(DEFAULT_SPIN),
@@ -370,6 +448,7 @@ impl Client {
         let _ = self.wake_daemon.notify();
         let start = Instant::now();
         let mut next_check = LIVENESS_PERIOD;
+        let mut next_proc = PROCESS_PERIOD;
         let mut hint_checked = false;
         let mut resent = false;
         loop {
@@ -377,6 +456,24 @@ impl Client {
                 return Ok(r);
             }
             let elapsed = start.elapsed();
+            if elapsed >= next_proc {
+                next_proc = elapsed + PROCESS_PERIOD;
+                match self.silence()? {
+                    Silence::Dead => {
+                        if !self.daemon_alive() {
+                            return self.own_reply(&pending, id)?.ok_or(ClientError::DaemonGone);
+                        }
+                        self.procfs.set(false);
+                    }
+                    Silence::Stopped(silent) => {
+                        if let Some(r) = self.own_reply(&pending, id)? {
+                            return Ok(r);
+                        }
+                        return Err(ClientError::DaemonStopped { pid: self.pid, silent });
+                    }
+                    Silence::Beating => {}
+                }
+            }
             // iceoryx2's connection state is only a hint: when this client took over the
             // connection of a client that has gone, the daemon finishing that client's request
             // can mark this one closed (docs/IPC.md, "Request identity"). Liveness decides
@@ -413,7 +510,7 @@ impl Client {
             }
             // the daemon's wake-up after each answer ends the wait early; the slice only bounds
             // how late the next liveness check comes
-            let slice = left.min(next_check.saturating_sub(elapsed));
+            let slice = left.min(next_check.min(next_proc).saturating_sub(elapsed));
             let _ = self.wake_me.timed_wait(|_| {}, slice.max(Duration::from_micros(100)));
         }
     }
@@ -466,22 +563,64 @@ impl Client {
     /// The newest heartbeat received so far (waits up to `timeout` for one), with its age and
     /// whether the daemon lives now: a dead daemon's last heartbeat reads
     /// [`HealthReport::stale`].
+    ///
+    /// A heartbeat once received is returned however old it is (its `age` says how old, and
+    /// [`HealthReport::stale`] whether that means trouble). When none has come within
+    /// `timeout`: [`ClientError::DaemonGone`] if the daemon died,
+    /// [`ClientError::DaemonStopped`] if it lives but is stopped or silent for more than
+    /// [`STALE_PERIODS`] periods, else `Ok(None)` (no heartbeat yet).
     pub fn health(&self, timeout: Duration) -> Result<Option<HealthReport>, ClientError> {
         let start = Instant::now();
         loop {
-            while let Some(s) = self.health.receive().map_err(ipc("receive health"))? {
-                self.last_health.set(Some(*s));
-            }
+            self.drain_health()?;
             if let Some(h) = self.last_health.get() {
-                let now = super::heartbeat::unix_us();
-                let age = Duration::from_micros(now.saturating_sub(h.sent_unix_us));
+                let age = Duration::from_micros(super::clock::now_us().saturating_sub(h.clock_us));
                 return Ok(Some(HealthReport { health: h, age, alive: self.daemon_alive() }));
             }
             if start.elapsed() >= timeout {
-                return Ok(None);
+                return match self.silence()? {
+                    Silence::Dead if !self.daemon_alive() => Err(ClientError::DaemonGone),
+                    Silence::Stopped(silent) => {
+                        Err(ClientError::DaemonStopped { pid: self.pid, silent })
+                    }
+                    _ => Ok(None),
+                };
             }
             std::thread::sleep(Duration::from_millis(10));
         }
+    }
+
+    /// Take every heartbeat waiting, keeping the newest.
+    fn drain_health(&self) -> Result<(), ClientError> {
+        while let Some(s) = self.health.receive().map_err(ipc("receive health"))? {
+            self.last_health.set(Some(*s));
+        }
+        Ok(())
+    }
+
+    /// What the daemon's process state and heartbeats say now: dead (to be confirmed by
+    /// iceoryx2), stopped (procfs says so, or no new heartbeat for more than [`STALE_PERIODS`]
+    /// periods — the last heartbeat's period, or the default 500 ms before any came), or
+    /// beating.
+    fn silence(&self) -> Result<Silence, ClientError> {
+        self.drain_health()?;
+        let last = self.last_health.get();
+        let silent = match last {
+            Some(h) => Duration::from_micros(super::clock::now_us().saturating_sub(h.clock_us)),
+            None => self.connected_at.elapsed(),
+        };
+        if self.procfs.get() {
+            match proc_state(self.pid) {
+                ProcState::Dead => return Ok(Silence::Dead),
+                ProcState::Stopped => return Ok(Silence::Stopped(silent)),
+                ProcState::Running | ProcState::Unknown => {}
+            }
+        }
+        let period_ms = last.map_or(500, |h| h.period_ms.max(1));
+        if silent > Duration::from_millis(u64::from(period_ms)) * STALE_PERIODS {
+            return Ok(Silence::Stopped(silent));
+        }
+        Ok(Silence::Beating)
     }
 
     /// Fill a request's geometry and labels from a point cloud (helper for controllers).

@@ -21,15 +21,37 @@ impl<'a> FixedText<'a> {
     }
 }
 
+impl FixedText<'_> {
+    /// Append `s` whole if it fits; false (nothing written) if not.
+    fn push(&mut self, s: &str) -> bool {
+        let room = self.buf.len().saturating_sub(1 + self.len);
+        if s.len() > room {
+            return false;
+        }
+        self.buf[self.len..self.len + s.len()].copy_from_slice(s.as_bytes());
+        self.len += s.len();
+        true
+    }
+}
+
+/// Text is escaped on its way in (`crate::escape`): a control character, a newline or ESC in a
+/// request's category (or anything else an error quotes) never reaches a status text, the
+/// heartbeat or a log line as itself. Cut at the end, at a character's boundary.
 impl std::fmt::Write for FixedText<'_> {
     fn write_str(&mut self, s: &str) -> std::fmt::Result {
-        let room = self.buf.len().saturating_sub(1 + self.len);
-        let mut n = s.len().min(room);
-        while !s.is_char_boundary(n) {
-            n -= 1;
+        for c in s.chars() {
+            let mut tmp = [0u8; 4];
+            let fits = if crate::escape::needs_escape(c) {
+                let mut esc = heapless::String::<12>::new();
+                let _ = write!(esc, "{}", crate::escape::escaped_max(c.encode_utf8(&mut tmp), 1));
+                self.push(&esc)
+            } else {
+                self.push(c.encode_utf8(&mut tmp))
+            };
+            if !fits {
+                break;
+            }
         }
-        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
-        self.len += n;
         Ok(())
     }
 }
@@ -254,6 +276,27 @@ pub fn busy(out: &mut GraspResponse, capacity: usize) {
     let _ = write!(
         FixedText::new(&mut out.error),
         "the daemon's queue is full ({capacity} requests waiting); ask again later"
+    );
+}
+
+/// Record that the request's deadline had passed when its turn came (nothing computed).
+pub fn expired(out: &mut GraspResponse) {
+    out.status = Status::Expired.code();
+    let _ = write!(
+        FixedText::new(&mut out.error),
+        "the request's deadline passed before its turn; nothing was computed"
+    );
+}
+
+/// Record that the work queued ahead (`ahead_us`, this request's included) cannot end within
+/// the `left_us` its deadline leaves: refused at arrival, nothing computed.
+pub fn busy_deadline(out: &mut GraspResponse, ahead_us: u64, left_us: u64) {
+    out.status = Status::Busy.code();
+    let _ = write!(
+        FixedText::new(&mut out.error),
+        "the deadline cannot be met: about {} ms of work queued, {} ms left",
+        ahead_us / 1000,
+        left_us / 1000
     );
 }
 

@@ -31,6 +31,7 @@ pub struct Beat {
     served: AtomicU64,
     errors: AtomicU64,
     busy: AtomicU64,
+    expired: AtomicU64,
     abandoned: AtomicU64,
     queued: AtomicU32,
     /// Unix µs when the current request's work started; 0 when idle.
@@ -54,14 +55,23 @@ impl Beat {
     /// Count an error (with its text) that is not an answer sent.
     pub fn failed(&self, text: &[u8; ERROR_BYTES]) {
         self.errors.fetch_add(1, Ordering::Relaxed);
+        // a second guard besides the escaping of every error text (docs/INPUTS.md): no
+        // control character reaches the heartbeat every client reads
+        let mut clean = *text;
+        crate::escape::scrub(&mut clean);
         if let Ok(mut e) = self.last_error.lock() {
-            *e = *text;
+            *e = clean;
         }
     }
 
     /// Count a request answered `Busy`.
     pub fn busy(&self) {
         self.busy.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Count a request answered `Expired`.
+    pub fn expired(&self) {
+        self.expired.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Count a request dropped because its client had gone.
@@ -80,6 +90,7 @@ impl Beat {
             served: self.served.load(Ordering::Relaxed),
             errors: self.errors.load(Ordering::Relaxed),
             busy: self.busy.load(Ordering::Relaxed),
+            expired: self.expired.load(Ordering::Relaxed),
             abandoned: self.abandoned.load(Ordering::Relaxed),
         }
     }
@@ -128,6 +139,8 @@ pub struct Fixed {
     pub queue_capacity: usize,
     /// Model identifier at the start ([`Beat::set_model_id`] changes it).
     pub model_id: String,
+    /// The iceoryx2 settings of the daemon's nodes (its IPC root, [`super::root`]).
+    pub config: Config,
 }
 
 impl Heartbeat {
@@ -137,6 +150,7 @@ impl Heartbeat {
             served: AtomicU64::new(0),
             errors: AtomicU64::new(0),
             busy: AtomicU64::new(0),
+            expired: AtomicU64::new(0),
             abandoned: AtomicU64::new(0),
             queued: AtomicU32::new(0),
             working_since_us: AtomicU64::new(0),
@@ -192,6 +206,7 @@ fn run(beat: Arc<Beat>, fixed: Fixed, ready: mpsc::Sender<Result<(), ServeError>
         let node = NodeBuilder::new()
             .name(&"partdex-infer-heartbeat".try_into().map_err(ipc("node name"))?)
             .signal_handling_mode(SignalHandlingMode::Disabled)
+            .config(&fixed.config)
             .create::<ipc::Service>()
             .map_err(ipc("create heartbeat node"))?;
         let name: ServiceName = fixed.service.as_str().try_into().map_err(ipc("service name"))?;
@@ -237,6 +252,8 @@ fn run(beat: Arc<Beat>, fixed: Fixed, ready: mpsc::Sender<Result<(), ServeError>
                 errors: beat.errors.load(Ordering::Relaxed),
                 last_error,
                 model_id,
+                clock_us: super::clock::now_us(),
+                expired: beat.expired.load(Ordering::Relaxed),
             });
             let _ = h.send();
         }

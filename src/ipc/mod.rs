@@ -8,12 +8,15 @@
 
 pub mod admin;
 pub mod client;
+pub mod clock;
 pub mod convert;
 pub mod heartbeat;
+pub mod root;
 pub mod server;
 pub mod types;
 
 pub use client::{Client, ClientError};
+pub use root::IpcRoot;
 pub use types::{GraspRequest, GraspResponse, Health, Status};
 
 /// Default service prefix.

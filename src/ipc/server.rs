@@ -6,6 +6,7 @@
 //! between answers when asked ([`Reload`]). The contract is docs/IPC.md.
 
 use std::collections::VecDeque;
+use std::fmt::Write as _;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -84,6 +85,12 @@ pub struct ServeOptions {
     pub before_work: Option<fn(&GraspRequest)>,
     /// Hot reload (`None`: the engine never changes).
     pub reload: Option<Reload>,
+    /// Least time between the starts of two reloads
+    /// ([`super::admin::DEFAULT_RELOAD_INTERVAL`]); one asked sooner is refused.
+    pub reload_interval: Duration,
+    /// The directory iceoryx2 keeps its files in (`None`: `PARTDEX_IPC_ROOT`, else
+    /// `/tmp/partdex-<uid>/`; [`super::root`]).
+    pub ipc_root: Option<std::path::PathBuf>,
 }
 
 impl Default for ServeOptions {
@@ -98,6 +105,8 @@ impl Default for ServeOptions {
             max_requests: None,
             before_work: None,
             reload: None,
+            reload_interval: super::admin::DEFAULT_RELOAD_INTERVAL,
+            ipc_root: None,
         }
     }
 }
@@ -131,6 +140,19 @@ pub enum ServeError {
         /// What the layout holds.
         layout: usize,
     },
+    /// The IPC root is missing, not private or not usable ([`super::root`]).
+    #[error(transparent)]
+    Root(#[from] super::root::RootError),
+    /// Another live daemon serves the prefix already.
+    #[error(
+        "a daemon already serves prefix `{prefix}` (pid {pid}); stop it or choose another --prefix"
+    )]
+    AlreadyServing {
+        /// The prefix.
+        prefix: String,
+        /// The serving daemon's process.
+        pid: u32,
+    },
     /// An option is out of range.
     #[error("option {option} = {value} is invalid: {reason}")]
     Option {
@@ -156,17 +178,41 @@ pub struct ServeStats {
     pub errors: u64,
     /// Of which [`Status::Busy`].
     pub busy: u64,
+    /// Of which [`Status::Expired`].
+    pub expired: u64,
     /// Requests dropped unanswered because their client had gone.
     pub abandoned: u64,
 }
 
 type Active = ActiveRequest<ipc::Service, GraspRequest, (), GraspResponse, ()>;
 
-/// A request taken in, waiting for its turn.
+/// A request taken in, waiting for its turn, with what the daemon read of it on arrival: its
+/// identity (echoed) and its deadline (scheduling only; the request itself is read once, when
+/// its turn comes, into the daemon's own copy).
 struct Queued {
     active: Active,
     taken_at: Instant,
     position: u32,
+    id: Identity,
+}
+
+/// The fields of a request the daemon reads when it arrives.
+#[derive(Debug, Clone, Copy)]
+struct Identity {
+    client_id: u64,
+    request_id: u64,
+    deadline_us: u64,
+}
+
+impl Identity {
+    fn of(r: &GraspRequest) -> Self {
+        Self { client_id: r.client_id, request_id: r.request_id, deadline_us: r.deadline_us }
+    }
+
+    /// Whether the deadline (if any) is at or before `now_us`.
+    fn expired(&self, now_us: u64) -> bool {
+        self.deadline_us != 0 && now_us >= self.deadline_us
+    }
 }
 
 /// The daemon's ports, created in an order that lets a client trust what it sees: the grasp
@@ -245,6 +291,7 @@ fn open_ports(
     node: &Node<ipc::Service>,
     opts: &ServeOptions,
     model_id: &str,
+    config: &Config,
 ) -> Result<Ports, ServeError> {
     let names = ServiceNames::new(&opts.prefix);
     let svc =
@@ -277,6 +324,7 @@ fn open_ports(
         max_clients: opts.max_clients,
         queue_capacity: opts.queue_capacity,
         model_id: model_id.into(),
+        config: config.clone(),
     })?;
     let req_ev = node
         .service_builder(&svc(&names.request_event)?)
@@ -357,10 +405,21 @@ struct Daemon<'e> {
     answer: Response,
     model_id: String,
     before_work: Option<fn(&GraspRequest)>,
+    /// The daemon's own copy of the request being answered (docs/IPC.md, "Read once"): the
+    /// request is copied here from the client's shared memory once, then validated and
+    /// computed on; a client that rewrites its sent request cannot reach the arithmetic.
+    request: Box<GraspRequest>,
+    /// Engine time of recent answers (µs, moving average; 0 before the first): what the
+    /// deadline check expects each queued request to cost.
+    engine_us: u64,
     /// A reload loading on its own thread (requests are answered meanwhile).
     loading: Option<std::thread::JoinHandle<Result<Engine, String>>>,
     /// Admin requests waiting for the outcome of that reload.
     admin_waiting: Vec<AdminActive>,
+    /// When the last reload started (the reload interval's rate limit).
+    last_reload: Option<Instant>,
+    /// [`ServeOptions::reload_interval`].
+    reload_interval: Duration,
 }
 
 type AdminActive =
@@ -381,18 +440,37 @@ impl Daemon<'_> {
                 }
             };
             got = true;
+            let id = Identity::of(active.payload());
+            let t0 = Instant::now();
+            let (ports, model_id) = (&self.ports, self.model_id.as_str());
             if self.queue.len() >= self.capacity {
                 let capacity = self.capacity;
-                let t0 = Instant::now();
-                if respond(&self.ports, &self.model_id, &active, t0, 0, |out, _| {
-                    convert::busy(out, capacity)
+                if respond(ports, model_id, &active, &id, t0, 0, |out| convert::busy(out, capacity))
+                {
+                    ports.heartbeat.beat().busy();
+                }
+                continue;
+            }
+            let now = super::clock::now_us();
+            if id.expired(now) {
+                if respond(ports, model_id, &active, &id, t0, 0, convert::expired) {
+                    ports.heartbeat.beat().expired();
+                }
+                continue;
+            }
+            // the work ahead: the queued requests and this one, at the recent engine time
+            let ahead_us = (self.queue.len() as u64 + 1).saturating_mul(self.engine_us);
+            if id.deadline_us != 0 && now.saturating_add(ahead_us) > id.deadline_us {
+                let left_us = id.deadline_us - now;
+                if respond(ports, model_id, &active, &id, t0, 0, |out| {
+                    convert::busy_deadline(out, ahead_us, left_us)
                 }) {
-                    self.ports.heartbeat.beat().busy();
+                    ports.heartbeat.beat().busy();
                 }
                 continue;
             }
             let position = self.queue.len() as u32;
-            self.queue.push_back(Queued { active, taken_at: Instant::now(), position });
+            self.queue.push_back(Queued { active, taken_at: t0, position, id });
         }
         self.ports.heartbeat.beat().queued(self.queue.len());
         got
@@ -425,20 +503,33 @@ impl Daemon<'_> {
         self.ports.heartbeat.beat().queued(self.queue.len());
         if self.abandoned(&q.active) {
             self.ports.heartbeat.beat().abandoned();
-            tracing::info!(request = q.active.payload().request_id, "client gone; request dropped");
+            tracing::info!(request = q.id.request_id, "client gone; request dropped");
             return true;
         }
         let queue_us = q.taken_at.elapsed().as_micros().min(u32::MAX as u128) as u32;
-        let Daemon { engine, answer, ports, model_id, before_work, .. } = self;
+        if q.id.expired(super::clock::now_us()) {
+            let (ports, model_id) = (&self.ports, self.model_id.as_str());
+            if respond(ports, model_id, &q.active, &q.id, q.taken_at, q.position, |out| {
+                out.queue_us = queue_us;
+                convert::expired(out);
+            }) {
+                ports.heartbeat.beat().expired();
+            }
+            return true;
+        }
+        // read once: from here on only the daemon's copy is read (docs/IPC.md, "Read once")
+        copy_request(&mut self.request, q.active.payload());
+        let Daemon { engine, answer, ports, model_id, before_work, request, engine_us, .. } = self;
+        let request: &GraspRequest = request;
         let beat = ports.heartbeat.beat();
-        let work = |out: &mut GraspResponse, active: &Active| {
+        let work = |out: &mut GraspResponse| {
             out.queue_us = queue_us;
             beat.working(true);
             let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 if let Some(hook) = before_work {
-                    hook(active);
+                    hook(request);
                 }
-                convert::with_request(active, |r| (r.refine, engine.infer(r, answer)))
+                convert::with_request(request, |r| (r.refine, engine.infer(r, answer)))
             }));
             beat.working(false);
             match outcome {
@@ -450,7 +541,9 @@ impl Daemon<'_> {
                             "implausible request answered (docs/ENGINE.md, plausibility warnings)"
                         );
                     }
-                    convert::succeed(out, &refine, answer)
+                    convert::succeed(out, &refine, answer);
+                    let t = u64::from(out.timings_us[timing::ENGINE_TOTAL]);
+                    *engine_us = if *engine_us == 0 { t } else { (3 * *engine_us + t) / 4 };
                 }
                 Ok(Ok((_, Err(e)))) => {
                     tracing::info!(error = %e, "request refused by the engine");
@@ -466,17 +559,28 @@ impl Daemon<'_> {
                 }
             }
         };
-        let _ = respond(ports, model_id, &q.active, q.taken_at, q.position, work);
+        let _ = respond(ports, model_id, &q.active, &q.id, q.taken_at, q.position, work);
         true
     }
 }
 
 impl Daemon<'_> {
+    /// Whether a new reload must wait: the last one started less than the reload interval ago and none is loading now (a request while one loads
+    /// joins it). Returns how long to wait.
+    fn reload_too_soon(&self) -> Option<Duration> {
+        if self.loading.is_some() {
+            return None;
+        }
+        let since = self.last_reload?.elapsed();
+        self.reload_interval.checked_sub(since).filter(|w| !w.is_zero())
+    }
+
     /// Start loading a new engine with `r` on its own thread, unless a load is in flight.
     fn start_reload(&mut self, r: &Reload) {
         if self.loading.is_some() {
             return;
         }
+        self.last_reload = Some(Instant::now());
         tracing::info!("reload requested; loading beside the serving thread");
         let load = Arc::clone(&r.load);
         match std::thread::Builder::new().name("partdex-reload".into()).spawn(move || load()) {
@@ -524,7 +628,7 @@ impl Daemon<'_> {
             Ok(engine) => {
                 *self.engine = engine;
                 self.answer = self.engine.response();
-                self.model_id.clone_from(&self.engine.model().model_id);
+                self.model_id = shown_model_id(self.engine);
                 beat.set_model_id(&self.model_id);
                 beat.reload_succeeded();
                 tracing::info!(model = %self.model_id, "reloaded; serving the new engine");
@@ -533,9 +637,9 @@ impl Daemon<'_> {
             Err(e) => {
                 tracing::error!(error = %e, "reload failed; the old engine serves on");
                 let mut text = [0; ERROR_BYTES];
-                let _ = write_str(&mut text, &format!("reload failed: {e}"));
+                let _ = write!(convert::FixedText::new(&mut text), "reload failed: {e}");
                 beat.failed(&text);
-                Err(format!("reload failed: {e}"))
+                Err(format!("reload failed: {}", crate::escape::escaped_max(&e, 512)))
             }
         }
     }
@@ -550,6 +654,13 @@ impl Daemon<'_> {
                 (outcome::SCHEMA_MISMATCH, "schema_version differs from the daemon's".to_string())
             } else if req.command != command::RELOAD {
                 (outcome::UNKNOWN_COMMAND, format!("unknown admin command {}", req.command))
+            } else if let Some(wait) = reload.and(self.reload_too_soon()) {
+                let why = format!(
+                    "a reload started less than {} ms ago; ask again in {} ms",
+                    self.reload_interval.as_millis(),
+                    wait.as_millis()
+                );
+                (outcome::RATE_LIMITED, why)
             } else if let Some(r) = reload {
                 self.start_reload(r);
                 self.admin_waiting.push(active);
@@ -575,6 +686,45 @@ fn answer_admin_request(active: AdminActive, reply: AdminResponse) {
     }
 }
 
+/// A request of all zeros on the heap (115 KiB: not through the stack).
+fn zeroed_request() -> Box<GraspRequest> {
+    // SAFETY: GraspRequest is integers, floats and arrays of them, for which all-zero bytes
+    // are a valid value.
+    unsafe { Box::<GraspRequest>::new_zeroed().assume_init() }
+}
+
+/// Fail with [`ServeError::AlreadyServing`] when a live daemon serves `prefix` already (its
+/// grasp service has a server whose process lives), instead of iceoryx2's error about a
+/// second server port.
+fn refuse_a_second_daemon(node: &Node<ipc::Service>, prefix: &str) -> Result<(), ServeError> {
+    let names = ServiceNames::new(prefix);
+    let Ok(name) = ServiceName::new(names.grasp.as_str()) else { return Ok(()) };
+    let Ok(grasp) =
+        node.service_builder(&name).request_response::<GraspRequest, GraspResponse>().open()
+    else {
+        return Ok(());
+    };
+    let mut server = None;
+    grasp.dynamic_config().list_servers(|s| {
+        server = Some(s.node_id);
+        CallbackProgression::Stop
+    });
+    let Some(id) = server else { return Ok(()) };
+    match Node::<ipc::Service>::state_of(node.config(), id) {
+        Ok(Some(NodeState::Alive(_))) => {
+            let pid = id.pid::<ipc::Service>().map(|p| p.value() as u32).unwrap_or(0);
+            Err(ServeError::AlreadyServing { prefix: prefix.into(), pid })
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The engine's model id as replies, the heartbeat and the log show it: it comes from the
+/// model file, so it is escaped (`crate::escape`) and bounded to the layout's bytes.
+fn shown_model_id(engine: &Engine) -> String {
+    crate::escape::escaped_max(&engine.model().model_id, MODEL_ID_BYTES - 1).to_string()
+}
+
 /// Serve requests with `engine` until SIGINT/SIGTERM (or `max_requests`).
 ///
 /// Refuses to start if an option is out of range or the engine's answers would not fit the
@@ -582,14 +732,18 @@ fn answer_admin_request(active: AdminActive, reply: AdminResponse) {
 pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, ServeError> {
     check_options(opts)?;
     check_engine(engine)?;
+    let root = super::root::IpcRoot::resolve(opts.ipc_root.as_deref())?;
+    let config = root.config()?;
     let node = NodeBuilder::new()
         .name(&"partdex-infer".try_into().map_err(ipc("node name"))?)
+        .config(&config)
         .create::<ipc::Service>()
         .map_err(ipc("create node"))?;
     let cleaned = node.try_cleanup_dead_nodes();
-    tracing::info!(?cleaned, "removed resources of dead nodes");
-    let model_id = engine.model().model_id.clone();
-    let ports = open_ports(&node, opts, &model_id)?;
+    tracing::info!(?cleaned, root = %root.path().display(), "removed resources of dead nodes");
+    refuse_a_second_daemon(&node, &opts.prefix)?;
+    let model_id = shown_model_id(engine);
+    let ports = open_ports(&node, opts, &model_id, &config)?;
     let answer = engine.response();
     tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, isa = %engine.isa(),
         max_clients = opts.max_clients, queue = opts.queue_capacity, "serving");
@@ -601,8 +755,12 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         answer,
         model_id,
         before_work: opts.before_work,
+        request: zeroed_request(),
+        engine_us: 0,
         loading: None,
         admin_waiting: Vec::new(),
+        last_reload: None,
+        reload_interval: opts.reload_interval,
     };
     let mut upkeep = Upkeep { node: &node, opts, next_cleanup: Instant::now() };
     'serving: loop {
@@ -645,7 +803,13 @@ impl Upkeep<'_> {
     fn go_on(&mut self, d: &mut Daemon<'_>) -> bool {
         if let Some(r) = &self.opts.reload {
             if r.requested.swap(false, Ordering::AcqRel) {
-                d.start_reload(r);
+                match d.reload_too_soon() {
+                    Some(wait) => tracing::warn!(
+                        wait_ms = wait.as_millis() as u64,
+                        "reload signal ignored: the last reload started too recently"
+                    ),
+                    None => d.start_reload(r),
+                }
             }
         }
         d.take_admin(self.opts.reload.as_ref());
@@ -694,6 +858,19 @@ fn idle(d: &mut Daemon<'_>, upkeep: &mut Upkeep<'_>, got: bool) -> bool {
     true
 }
 
+/// Copy the request in the client's shared memory into the daemon's own `dst`, once: the
+/// bytes the daemon then validates are the bytes it computes on, whatever the client writes
+/// into its sent request afterwards (docs/IPC.md, "Read once").
+fn copy_request(dst: &mut GraspRequest, src: &GraspRequest) {
+    // SAFETY: both point to a whole, aligned GraspRequest (the loaned sample and a Box) and do
+    // not overlap. The client may still be writing its segment, so the copy can be torn; every
+    // bit pattern is a valid GraspRequest (integers, floats and byte arrays), and validation
+    // runs on the copy, so a torn copy is at worst refused or answered for what it holds.
+    unsafe {
+        std::ptr::copy_nonoverlapping(src as *const GraspRequest, dst as *mut GraspRequest, 1)
+    }
+}
+
 /// Loan a response for `active`, let `fill` write it, stamp the identity, sequence and
 /// timings, publish a copy on the results service, send it and wake the clients. Returns false
 /// if no response could be loaned (the request is lost; counted as an error).
@@ -701,12 +878,13 @@ fn respond(
     ports: &Ports,
     model_id: &str,
     active: &Active,
+    id: &Identity,
     t0: Instant,
     position: u32,
-    fill: impl FnOnce(&mut GraspResponse, &Active),
+    fill: impl FnOnce(&mut GraspResponse),
 ) -> bool {
     // debug level: at the default info level no span is recorded, so serving stays allocation-free
-    let span = tracing::debug_span!("request", id = active.payload().request_id);
+    let span = tracing::debug_span!("request", id = id.request_id);
     let _enter = span.enter();
     let Ok(loaned) = active.loan_uninit() else {
         // cannot happen while each request gets one response and the service holds
@@ -724,9 +902,8 @@ fn respond(
         loaned.assume_init()
     };
     let out: &mut GraspResponse = &mut resp;
-    let (client_id, request_id) = (active.payload().client_id, active.payload().request_id);
-    convert::begin(out, client_id, request_id, model_id);
-    fill(out, active);
+    convert::begin(out, id.client_id, id.request_id, model_id);
+    fill(out);
     let failed = out.status != Status::Ok.code();
     out.daemon_seq = ports.heartbeat.beat().answered(failed.then_some(&out.error));
     out.queue_position = position;

@@ -11,8 +11,10 @@ use crate::limits;
 /// [`Status::SchemaMismatch`]. Version 3 added the refinement options and measures
 /// (docs/IPC.md, "Refinement options"); version 4 the sampler options (docs/IPC.md, "Sampler
 /// options"); version 5 the task part's presence (docs/IPC.md, "Task part") and, in bytes it
-/// had reserved as zero, the part rule (0 = the paper's, so older writers keep their meaning).
-pub const SCHEMA_VERSION: u32 = 5;
+/// had reserved as zero, the part rule (0 = the paper's, so older writers keep their meaning);
+/// version 6 the request's deadline, the `Expired` status and the heartbeat's clock and
+/// `expired` counter (docs/IPC.md, "Deadlines").
+pub const SCHEMA_VERSION: u32 = 6;
 /// Points per request ([`limits::LAYOUT_POINTS`]).
 pub const MAX_POINTS: usize = limits::LAYOUT_POINTS;
 /// Parts per request ([`limits::MAX_PARTS`]).
@@ -165,7 +167,7 @@ pub mod timing {
 
 /// A grasp request, written by the controller directly into shared memory.
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspRequest.v5")]
+#[type_name("partdex::GraspRequest.v6")]
 #[repr(C)]
 pub struct GraspRequest {
     /// Must equal [`SCHEMA_VERSION`].
@@ -216,6 +218,12 @@ pub struct GraspRequest {
     /// DDIM stochasticity η in [0, 1] (0: deterministic given the seed's x_T); must be 0 for
     /// DDPM.
     pub eta: f32,
+    /// When the answer stops being useful: µs on the machine's monotonic clock
+    /// (`CLOCK_MONOTONIC`, [`crate::ipc::clock::now_us`], the heartbeat's `clock_us`); 0 = no
+    /// deadline. A request whose deadline has passed when its turn comes is answered
+    /// [`Status::Expired`] without being computed, one that the queue ahead of it cannot meet
+    /// is answered [`Status::Busy`] when it arrives (docs/IPC.md, "Deadlines").
+    pub deadline_us: u64,
     /// Category, UTF-8, NUL-terminated.
     pub category: [u8; LABEL_BYTES],
     /// Task, UTF-8, NUL-terminated.
@@ -246,6 +254,17 @@ impl GraspRequest {
         self.sampler = sampler_code(o.kind);
         self.steps = u16::try_from(o.steps).unwrap_or(u16::MAX);
         self.eta = o.eta;
+    }
+
+    /// Give the request a deadline `budget` from now on the monotonic clock
+    /// ([`GraspRequest::deadline_us`]); a zero budget means no deadline.
+    pub fn set_deadline_after(&mut self, budget: std::time::Duration) {
+        self.deadline_us = if budget.is_zero() {
+            0
+        } else {
+            let us = budget.as_micros().min(u64::MAX as u128) as u64;
+            crate::ipc::clock::now_us().saturating_add(us)
+        };
     }
 
     /// Ask for no refinement (`refine` = [`refine_mode::OFF`], the option fields 0).
@@ -290,9 +309,13 @@ pub enum Status {
     NonFiniteOutput = 7,
     /// Anything else (a bug): the daemon keeps serving.
     Internal = 8,
-    /// The daemon's request queue is full: nothing was computed, ask again later
-    /// (docs/IPC.md, "Ordering and `Busy`").
+    /// The daemon's request queue is full, or the work queued ahead of a request with a
+    /// deadline cannot end before it: nothing was computed, ask again later (docs/IPC.md,
+    /// "Ordering and `Busy`", "Deadlines").
     Busy = 9,
+    /// The request's deadline had passed when its turn came: nothing was computed
+    /// (docs/IPC.md, "Deadlines").
+    Expired = 10,
 }
 
 impl Status {
@@ -313,6 +336,7 @@ impl Status {
             6 => Self::UnknownLabel,
             7 => Self::NonFiniteOutput,
             9 => Self::Busy,
+            10 => Self::Expired,
             _ => Self::Internal,
         }
     }
@@ -359,7 +383,7 @@ pub fn task_part_code(t: &crate::engine::TaskPart) -> u8 {
 
 /// One candidate of a response.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::CandidateEntry.v5")]
+#[type_name("partdex::CandidateEntry.v6")]
 #[repr(C)]
 pub struct CandidateEntry {
     /// Part index n.
@@ -385,7 +409,7 @@ pub struct CandidateEntry {
 
 /// A grasp response (also published on the results service).
 #[derive(Debug, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::GraspResponse.v5")]
+#[type_name("partdex::GraspResponse.v6")]
 #[repr(C)]
 pub struct GraspResponse {
     /// [`SCHEMA_VERSION`].
@@ -480,7 +504,7 @@ impl GraspResponse {
 
 /// Heartbeat of the daemon.
 #[derive(Debug, Clone, Copy, ZeroCopySend, PlacementDefault)]
-#[type_name("partdex::Health.v5")]
+#[type_name("partdex::Health.v6")]
 #[repr(C)]
 pub struct Health {
     /// [`SCHEMA_VERSION`].
@@ -519,6 +543,12 @@ pub struct Health {
     pub last_error: [u8; ERROR_BYTES],
     /// Model identifier.
     pub model_id: [u8; MODEL_ID_BYTES],
+    /// When this heartbeat was sent on the machine's monotonic clock (µs,
+    /// [`crate::ipc::clock::now_us`]): the clock base of [`GraspRequest::deadline_us`], and an
+    /// age that wall-clock steps cannot fake.
+    pub clock_us: u64,
+    /// Requests answered [`Status::Expired`] so far (their deadline passed in the queue).
+    pub expired: u64,
 }
 
 /// Why a fixed byte string could not be read.

@@ -326,10 +326,12 @@ pub fn command(a: &BenchArgs, engine: &EngineArgs) -> Result<(), String> {
         "storage": format!("{:?}", engine.files()?.storage), "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
     });
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&rows, machine)).unwrap_or_default());
+        let text =
+            serde_json::to_string_pretty(&to_json(&rows, machine)).map_err(|e| e.to_string())?;
+        crate::output::println(&text)?;
     } else {
         let header = format!("partdex-infer bench — {} | kernels {} | model {} | object {} | {} reps after {} warm-up", machine["cpu"].as_str().unwrap_or("?"), variant, model_id, object.display(), a.reps, a.warmup);
-        println!("{}", markdown(&rows, &header));
+        crate::output::println(&markdown(&rows, &header))?;
     }
     Ok(())
 }

@@ -187,6 +187,14 @@ pub enum Command {
         /// Stop after this many requests.
         #[arg(long)]
         max_requests: Option<u64>,
+        /// Least time between the starts of two reloads (SIGHUP or `reload`); one asked sooner
+        /// is refused [default: 2000].
+        #[arg(long)]
+        reload_interval_ms: Option<u64>,
+        /// The directory iceoryx2 keeps its files in, private to this user (absolute; default:
+        /// $PARTDEX_IPC_ROOT, else /tmp/partdex-<uid>/; docs/IPC.md, "The IPC root").
+        #[arg(long)]
+        ipc_root: Option<PathBuf>,
         #[command(flatten)]
         engine: EngineArgs,
     },
@@ -202,9 +210,13 @@ pub enum Command {
         /// Service prefix of the daemon [default: the config's `prefix`, else partdex].
         #[arg(long)]
         prefix: Option<String>,
-        /// The daemon's config file, for its prefix (default: $PARTDEX_CONFIG).
+        /// The daemon's config file, for its prefix and IPC root (default: $PARTDEX_CONFIG).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The daemon's IPC root [default: the config's `ipc_root`, else $PARTDEX_IPC_ROOT,
+        /// else /tmp/partdex-<uid>/].
+        #[arg(long)]
+        ipc_root: Option<PathBuf>,
         /// How long to wait for the answer, in milliseconds (a reload reads whole files).
         #[arg(long, default_value_t = 30_000)]
         timeout_ms: u64,

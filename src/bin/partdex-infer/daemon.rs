@@ -31,11 +31,21 @@ pub struct ServeFlags {
     pub queue: Option<usize>,
     /// `--max-requests`.
     pub max_requests: Option<u64>,
+    /// `--reload-interval-ms`.
+    pub reload_interval_ms: Option<u64>,
+    /// `--ipc-root`.
+    pub ipc_root: Option<PathBuf>,
 }
 
-/// Read the config file (flag, then `PARTDEX_CONFIG`, if any) and resolve the paths.
-fn settings(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(Paths, DaemonConfig), String> {
-    let lookup = engine.lookup(config);
+/// Read the config file (flag, then `PARTDEX_CONFIG`, if any) and resolve the paths; the
+/// daemon's (`serve`) never fall back to `weights/` in the current directory.
+fn settings(
+    config: Option<PathBuf>,
+    engine: &EngineArgs,
+    daemon: bool,
+) -> Result<(Paths, DaemonConfig), String> {
+    let mut lookup = engine.lookup(config);
+    lookup.no_checkout = daemon;
     let cfg = match lookup.config_file().value {
         Some(p) => DaemonConfig::load(&p).map_err(|e| e.to_string())?,
         None => DaemonConfig::default(),
@@ -46,8 +56,8 @@ fn settings(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(Paths, Daem
 
 /// `paths`: print what was resolved and from where; exit status 1 if a file is missing.
 pub fn paths(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(), String> {
-    let (paths, _) = settings(config, engine)?;
-    print!("{}", paths.report());
+    let (paths, _) = settings(config, engine, false)?;
+    crate::output::print(&paths.report())?;
     paths.check().map_err(|e| e.to_string())
 }
 
@@ -56,23 +66,20 @@ pub fn paths(config: Option<PathBuf>, engine: &EngineArgs) -> Result<(), String>
 pub fn reload(
     prefix: Option<String>,
     config: Option<PathBuf>,
+    ipc_root: Option<PathBuf>,
     timeout_ms: u64,
 ) -> Result<(), String> {
-    let prefix = match prefix {
-        Some(p) => p,
-        None => {
-            let lookup = Lookup { config_flag: config, ..Lookup::default() }.with_env();
-            let cfg = match lookup.config_file().value {
-                Some(f) => DaemonConfig::load(&f).map_err(|e| e.to_string())?,
-                None => DaemonConfig::default(),
-            };
-            cfg.prefix.unwrap_or_else(|| partdex::ipc::DEFAULT_PREFIX.to_string())
-        }
+    let lookup = Lookup { config_flag: config, ..Lookup::default() }.with_env();
+    let cfg = match lookup.config_file().value {
+        Some(f) => DaemonConfig::load(&f).map_err(|e| e.to_string())?,
+        None => DaemonConfig::default(),
     };
+    let prefix = prefix.or(cfg.prefix).unwrap_or_else(|| partdex::ipc::DEFAULT_PREFIX.to_string());
+    let root = ipc_root.or(cfg.ipc_root);
     let timeout = std::time::Duration::from_millis(timeout_ms);
-    let model = partdex::ipc::admin::request_reload(&prefix, timeout).map_err(|e| e.to_string())?;
-    println!("reloaded: serving {model}");
-    Ok(())
+    let model = partdex::ipc::admin::request_reload(&prefix, root.as_deref(), timeout)
+        .map_err(|e| e.to_string())?;
+    crate::output::println(&format!("reloaded: serving {model}"))
 }
 
 /// The daemon's options: flags, then the config, then the defaults.
@@ -96,6 +103,11 @@ fn options(f: &ServeFlags, cfg: &DaemonConfig, reload: Reload) -> ServeOptions {
         max_requests: f.max_requests,
         before_work: None,
         reload: Some(reload),
+        reload_interval: f
+            .reload_interval_ms
+            .or(cfg.reload_interval_ms)
+            .map_or(partdex::ipc::admin::DEFAULT_RELOAD_INTERVAL, Duration::from_millis),
+        ipc_root: f.ipc_root.clone().or_else(|| cfg.ipc_root.clone()),
     }
 }
 
@@ -105,15 +117,23 @@ pub fn serve(f: ServeFlags, engine: EngineArgs) -> Result<(), String> {
     let requested = Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGHUP, requested.clone())
         .map_err(|e| format!("cannot handle SIGHUP: {e}"))?;
-    let (paths, cfg) = settings(f.config.clone(), &engine)?;
+    let (paths, cfg) = settings(f.config.clone(), &engine, true)?;
     paths.check().map_err(|e| e.to_string())?;
     let files = engine.files_with(&paths, &cfg);
     let caps = files.caps;
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    if caps.threads > cores {
+        tracing::warn!(
+            threads = caps.threads,
+            cores,
+            "more worker threads than cores: they compete with each other and answers slow down"
+        );
+    }
     let mut eng = load_engine(&files).map_err(|e| e.to_string())?;
     let config = f.config.clone();
     // a reload reads the config file again for the files (capacities stay as started)
     let load = move || -> Result<Engine, String> {
-        let (paths, cfg) = settings(config.clone(), &engine)?;
+        let (paths, cfg) = settings(config.clone(), &engine, true)?;
         paths.check().map_err(|e| e.to_string())?;
         let mut files = engine.files_with(&paths, &cfg);
         files.caps = caps;

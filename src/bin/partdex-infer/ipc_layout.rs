@@ -104,6 +104,7 @@ fn layouts() -> Vec<Layout> {
             part_rule,
             reserved,
             eta,
+            deadline_us,
             category,
             task,
             part_labels,
@@ -162,6 +163,8 @@ fn layouts() -> Vec<Layout> {
             errors,
             last_error,
             model_id,
+            clock_us,
+            expired,
         }),
         layout!(AdminRequest { schema_version, command }),
         layout!(AdminResponse { schema_version, outcome, model_id, error }),
@@ -203,7 +206,55 @@ structure's size, alignment and field offsets are checked against the Rust value
 
 import ctypes
 import enum
+import os
+import stat
+import time
 
+"#;
+
+/// The IPC root and the monotonic clock in Python, the same rules as `partdex::ipc::root` and
+/// `partdex::ipc::clock` (docs/IPC.md, "The IPC root", "Deadlines").
+const ROOT_AND_CLOCK: &str = r#"
+
+def ipc_root(root=None):
+    """The IPC root as `partdex::ipc::root::IpcRoot::resolve`: `root`, else $PARTDEX_IPC_ROOT,
+    else $TMPDIR (or /tmp) + "/partdex-<uid>"; created with mode 0700 if missing; refused
+    (ValueError) unless a real directory of this user that group and others cannot write."""
+    path = root or os.environ.get(IPC_ROOT_ENV) or os.path.join(
+        os.environ.get("TMPDIR") or "/tmp", f"partdex-{os.getuid()}")
+    path = str(path)
+    if not os.path.isabs(path) or len(path.encode()) > 200:
+        raise ValueError(f"IPC root {path}: must be an absolute UTF-8 path of at most 200 bytes")
+    os.makedirs(path, mode=0o700, exist_ok=True)
+    st = os.lstat(path)
+    if not stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"IPC root {path}: is not a directory (symlinks are refused)")
+    if st.st_uid != os.getuid():
+        raise ValueError(f"IPC root {path}: owned by uid {st.st_uid}, not by this process's "
+                         f"uid {os.getuid()}; refusing a directory another user controls")
+    if st.st_mode & 0o022:
+        raise ValueError(f"IPC root {path}: mode {st.st_mode & 0o7777:o} lets group or others "
+                         "write it (chmod 700)")
+    return path
+
+
+def ipc_config(iox2, root=None):
+    """iceoryx2's settings for partdex: its defaults, the root of `ipc_root(root)` and the
+    shared-memory prefix derived from it (FNV-1a of the root with a trailing slash)."""
+    path = ipc_root(root).rstrip("/") + "/"
+    h = 0xcbf29ce484222325
+    for b in path.encode():
+        h = ((h ^ b) * 0x100000001b3) & 0xFFFFFFFFFFFFFFFF
+    config = iox2.config.default()
+    config.global_cfg.root_path = iox2.Path.new(path)
+    config.global_cfg.prefix = iox2.FileName.new(f"iox2_pd{h & 0xFFFFFFFF:08x}_")
+    return config
+
+
+def monotonic_us():
+    """Now on the machine's monotonic clock (µs), the base of `GraspRequest.deadline_us` and
+    `Health.clock_us` (`partdex::ipc::clock::now_us`)."""
+    return time.monotonic_ns() // 1000
 "#;
 
 /// Module constants: sizes, the schema version, the default prefix, the service names.
@@ -238,6 +289,7 @@ fn constants(out: &mut String) {
         ("ADMIN_NOT_CONFIGURED", admin::outcome::NOT_CONFIGURED as usize),
         ("ADMIN_FAILED", admin::outcome::FAILED as usize),
         ("ADMIN_SCHEMA_MISMATCH", admin::outcome::SCHEMA_MISMATCH as usize),
+        ("ADMIN_RATE_LIMITED", admin::outcome::RATE_LIMITED as usize),
     ];
     for (name, v) in consts {
         let _ = writeln!(out, "{name} = {v}");
@@ -250,7 +302,8 @@ fn constants(out: &mut String) {
     for (i, name) in timing::NAMES.iter().enumerate() {
         let _ = writeln!(out, "TIMING_{} = {i}", name.to_uppercase());
     }
-    let _ = writeln!(out, "DEFAULT_PREFIX = {DEFAULT_PREFIX:?}\n\n");
+    let _ = writeln!(out, "DEFAULT_PREFIX = {DEFAULT_PREFIX:?}");
+    let _ = writeln!(out, "IPC_ROOT_ENV = {:?}\n\n", partdex::ipc::root::IPC_ROOT_ENV);
     let n = ServiceNames::new("{prefix}");
     let _ = writeln!(out, "def service_names(prefix=DEFAULT_PREFIX):");
     let _ = writeln!(
@@ -268,7 +321,8 @@ fn constants(out: &mut String) {
     ] {
         let _ = writeln!(out, "        {k:?}: f{v:?},");
     }
-    let _ = writeln!(out, "    }}\n\n");
+    let _ = writeln!(out, "    }}");
+    let _ = writeln!(out, "{ROOT_AND_CLOCK}\n");
 }
 
 /// Status codes, part status codes and warning bits.

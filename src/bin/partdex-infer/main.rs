@@ -12,6 +12,7 @@ mod daemon;
 mod eval;
 mod ipc_layout;
 mod once;
+mod output;
 mod render;
 
 use std::path::PathBuf;
@@ -21,14 +22,16 @@ use clap::Parser;
 use cli::{Cli, Command, EngineArgs};
 use partdex::engine::{Engine, SamplerOptions};
 
-/// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only).
+/// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only),
+/// one record per line whatever a field holds ([`output::LogLine`]), without colours.
 fn init_logging() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG")
                 .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
         )
-        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .with_writer(|| output::LogLine)
         .with_span_events(tracing_subscriber::fmt::format::FmtSpan::CLOSE)
         .init();
 }
@@ -46,7 +49,9 @@ fn with_engine(
 fn inspect(file: &std::path::Path, json: bool) -> ExitCode {
     match partdex::inspect::report(file, json) {
         Ok(r) => {
-            println!("{}", r.text);
+            if let Err(e) = output::println(&r.text) {
+                return fail(&e);
+            }
             if r.valid {
                 ExitCode::SUCCESS
             } else {
@@ -70,12 +75,12 @@ fn eval(
     for &s in steps {
         let o =
             eval::EvalOptions { sampler: SamplerOptions { steps: s, ..o.sampler }, ..o.clone() };
-        let rep = eval::run(eng, &o, |l| eprintln!("{l}"))?;
-        println!("{}", eval::markdown(&rep));
+        let rep = eval::run(eng, &o, output::eprintln)?;
+        output::println(&eval::markdown(&rep))?;
         reports.push(rep);
     }
     if reports.len() > 1 {
-        println!("{}", eval::steps_summary(&reports));
+        output::println(&eval::steps_summary(&reports))?;
     }
     if let Some(path) = json {
         let text = match reports.as_slice() {
@@ -88,14 +93,16 @@ fn eval(
     Ok(())
 }
 
-/// Run a subcommand; errors are printed as `error: …` with exit status 1.
+/// Run a subcommand; errors are printed as `error: …` with exit status 1, except that a closed
+/// stdout ends it quietly with status 0 ([`output`]).
 fn run(command: Command) -> ExitCode {
     let result = match command {
         Command::Inspect { file, json } => return inspect(&file, json),
-        Command::IpcLayout { python: _ } => ipc_layout::python().map(|m| print!("{m}")),
+        Command::IpcLayout { python: _ } => ipc_layout::python().and_then(|m| output::print(&m)),
         Command::Once { once: o, engine } => with_engine(&engine, |eng| {
-            once::once(eng, &o)
-                .map(|v| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default()))
+            let v = once::once(eng, &o)?;
+            let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
+            output::println(&text)
         }),
         Command::Bench { bench: b, engine } => bench::command(&b, &engine),
         Command::Eval { eval: args, engine } => with_engine(&engine, |eng| {
@@ -111,6 +118,8 @@ fn run(command: Command) -> ExitCode {
             max_clients,
             queue,
             max_requests,
+            reload_interval_ms,
+            ipc_root,
             engine,
         } => {
             let f = daemon::ServeFlags {
@@ -122,23 +131,29 @@ fn run(command: Command) -> ExitCode {
                 max_clients,
                 queue,
                 max_requests,
+                reload_interval_ms,
+                ipc_root,
             };
             daemon::serve(f, engine)
         }
         Command::Paths { config, engine } => daemon::paths(config, &engine),
-        Command::Reload { prefix, config, timeout_ms } => {
-            daemon::reload(prefix, config, timeout_ms)
+        Command::Reload { prefix, config, ipc_root, timeout_ms } => {
+            daemon::reload(prefix, config, ipc_root, timeout_ms)
         }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(_) if output::pipe_closed() => ExitCode::SUCCESS,
         Err(e) => fail(&e),
     }
 }
 
 /// Print `error: {e}` and exit with status 1.
 fn fail(e: &str) -> ExitCode {
-    eprintln!("error: {e}");
+    if output::pipe_closed() {
+        return ExitCode::SUCCESS;
+    }
+    output::eprintln(&format!("error: {}", partdex::escape::escaped_max(e, 4096)));
     ExitCode::from(1)
 }
 
