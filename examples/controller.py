@@ -411,6 +411,8 @@ def main(argv=None):
     ap.add_argument("ply", nargs="?", default="weights/objects/mug.ply")
     ap.add_argument("task", nargs="?", default="use")
     ap.add_argument("--prefix", default=ipc.DEFAULT_PREFIX)
+    ap.add_argument("--ipc-root", default=None,
+                    help="the daemon's IPC root (default: $PARTDEX_IPC_ROOT, else /tmp/partdex-<uid>)")
     ap.add_argument("--seed", type=int, default=0, help="first seed")
     ap.add_argument("--seeds", type=int, default=3, help="requests (seeds SEED..SEED+N)")
     ap.add_argument("--samples", type=int, default=2, help="samples per part")
@@ -437,7 +439,7 @@ def main(argv=None):
                         d.part_rule if a.part_rule is None else PART_RULES[a.part_rule])
     category, labels, points, mask = read_ply(a.ply)
     try:
-        ctl = Controller(a.prefix, timeout=10.0)
+        ctl = Controller(a.prefix, timeout=10.0, root=a.ipc_root)
         for seed in range(a.seed, a.seed + a.seeds):
             t0 = time.monotonic()
             r = ctl.call(category, a.task, labels, points, mask, seed=seed, samples=a.samples,
@@ -462,7 +464,7 @@ def main(argv=None):
             elif r.task_part_status == ipc.TaskPart.NOT_LISTED:
                 print(f"seed {seed}: warning: no listed part label is the task's part: the grasp is on "
                       "another part; check the labels (`partdex-infer once` prints the task's `targets`)")
-    except ControllerError as e:
+    except (ControllerError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     return 0

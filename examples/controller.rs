@@ -12,7 +12,8 @@
 //! defaults): `--no-refine`, or any of `--refine-iters N`, `--refine-top K`,
 //! `--score consistency|penetration-aware`, `--part-rule max-e|votes` (explicit options, the
 //! others from `RefineOptions::DEFAULT`). Sampler (docs/IPC.md, "Sampler options"; default:
-//! the paper's 100-step DDPM): `--steps N`, `--sampler ddpm|ddim`, `--eta F`.
+//! the paper's 100-step DDPM): `--steps N`, `--sampler ddpm|ddim`, `--eta F`; `--deadline-ms N` gives
+//! each request a deadline (docs/IPC.md, "Deadlines").
 
 use std::time::{Duration, Instant};
 
@@ -55,6 +56,8 @@ struct Args {
     json: bool,
     refine: Refine,
     sampler: SamplerOptions,
+    /// Each request's deadline after sending (zero: none; docs/IPC.md, "Deadlines").
+    deadline: Duration,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -68,6 +71,7 @@ fn parse_args() -> Result<Args, String> {
         json: false,
         refine: Refine::default(),
         sampler: SamplerOptions::PAPER,
+        deadline: Duration::ZERO,
     };
     let mut positional = 0;
     let mut it = std::env::args().skip(1);
@@ -113,6 +117,10 @@ fn parse_args() -> Result<Args, String> {
             }
             "--eta" => {
                 a.sampler.eta = value("--eta")?.parse::<f32>().map_err(|e| format!("--eta: {e}"))?
+            }
+            "--deadline-ms" => {
+                a.deadline =
+                    Duration::from_millis(number(value("--deadline-ms")?, "--deadline-ms")?)
             }
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
             _ => {
@@ -196,6 +204,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.samples_per_part = a.samples;
             a.refine.set(r);
             r.set_sampler(a.sampler);
+            r.set_deadline_after(a.deadline);
         })?;
         let rtt = t0.elapsed();
         if a.json {

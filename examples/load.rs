@@ -1,11 +1,13 @@
 //! A load run against the daemon: N controller *processes* (this program started again as
 //! children), each sending R requests back to back for the shipped sample objects, then a
-//! summary: answered, busy, mismatched (a reply whose per-part point counts are not those of
-//! the object that was sent), foreign replies discarded, worst first answer, round-trip
+//! summary: answered, busy, expired (the request's deadline passed in the queue,
+//! `--deadline-ms`), mismatched (a reply whose per-part point counts are not those of the
+//! object that was sent), foreign replies discarded, worst first answer, round-trip
 //! percentiles, and the daemon's resident memory before and after.
 //!
 //!   cargo build --release --examples
 //!   target/release/examples/load --serve --clients 8 --requests 100
+//!   target/release/examples/load --serve --clients 16 --requests 30 --samples 8 --deadline-ms 2000
 //!   target/release/examples/load --prefix partdex --clients 8 --requests 100   # a running daemon
 
 use std::io::{BufRead, BufReader, Write};
@@ -28,6 +30,9 @@ struct Args {
     /// Samples per part of each request.
     #[arg(long, default_value_t = 1)]
     samples: u32,
+    /// Each request's deadline, ms after it is sent (0: none; docs/IPC.md, "Deadlines").
+    #[arg(long, default_value_t = 0)]
+    deadline_ms: u64,
     /// Service prefix of the daemon.
     #[arg(long, default_value = partdex::ipc::DEFAULT_PREFIX)]
     prefix: String,
@@ -82,6 +87,7 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut go = String::new();
     std::io::stdin().read_line(&mut go)?;
     let (mut answered, mut busy, mut mismatched, mut failed) = (0u64, 0u64, 0u64, 0u64);
+    let mut expired = 0u64;
     let mut rtts = Vec::with_capacity(a.requests);
     let mut engine_us = 0u64;
     let t0 = Instant::now();
@@ -94,10 +100,12 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
             Client::fill_cloud(r, &o.category, "hold", &labels, &o.points, &o.mask);
             r.seed = (n * 100_000 + i) as u64;
             r.samples_per_part = a.samples;
+            r.set_deadline_after(Duration::from_millis(a.deadline_ms));
         });
         rtts.push(t.elapsed().as_secs_f64() * 1e3);
         match reply {
             Ok(r) if Status::from_code(r.status) == Status::Busy => busy += 1,
+            Ok(r) if Status::from_code(r.status) == Status::Expired => expired += 1,
             Ok(r) => {
                 answered += 1;
                 engine_us += r.timings_us[partdex::ipc::types::timing::ENGINE_TOTAL] as u64;
@@ -123,7 +131,7 @@ fn child(n: usize, a: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let first_ms = first.map_or(f64::NAN, |d| d.as_secs_f64() * 1e3);
     let list: Vec<String> = rtts.iter().map(|x| format!("{x:.3}")).collect();
     println!(
-        "result {answered} {busy} {mismatched} {failed} {} {first_ms:.3} {engine_us} {}",
+        "result {answered} {busy} {mismatched} {failed} {} {first_ms:.3} {engine_us} {expired} {}",
         client.discarded_replies(),
         list.join(",")
     );
@@ -161,6 +169,7 @@ fn spawn_controllers(a: &Args, exe: &Path) -> Result<Vec<Controller>, Box<dyn st
         let mut c = Command::new(exe)
             .args(["--child", &n.to_string(), "--prefix", &a.prefix])
             .args(["--requests", &a.requests.to_string(), "--samples", &a.samples.to_string()])
+            .args(["--deadline-ms", &a.deadline_ms.to_string()])
             .arg("--objects")
             .arg(&a.objects)
             .stdin(Stdio::piped())
@@ -182,6 +191,7 @@ fn spawn_controllers(a: &Args, exe: &Path) -> Result<Vec<Controller>, Box<dyn st
 struct Totals {
     answered: u64,
     busy: u64,
+    expired: u64,
     mismatched: u64,
     failed: u64,
     discarded: u64,
@@ -194,7 +204,7 @@ impl Totals {
     /// Add controller `n`'s `result …` line.
     fn add(&mut self, n: usize, line: &str) -> Result<(), Box<dyn std::error::Error>> {
         let f: Vec<&str> = line.split_whitespace().collect();
-        if f.len() != 9 || f[0] != "result" {
+        if f.len() != 10 || f[0] != "result" {
             return Err(format!("controller {n} reported {line:?}").into());
         }
         let num = |i: usize| f[i].parse::<u64>().unwrap_or(0);
@@ -205,23 +215,26 @@ impl Totals {
         self.discarded += num(5);
         self.first_ms = self.first_ms.max(f[6].parse().unwrap_or(f64::NAN));
         self.engine_us += num(7);
-        self.rtts.extend(f[8].split(',').filter_map(|x| x.parse::<f64>().ok()));
+        self.expired += num(8);
+        self.rtts.extend(f[9].split(',').filter_map(|x| x.parse::<f64>().ok()));
         Ok(())
     }
 
     /// Print the summary table (RSS in KiB before and after, wall time of the run).
     fn print(mut self, a: &Args, rss: [Option<u64>; 2], wall: Duration) {
-        let Totals { answered, busy, mismatched, failed, discarded, first_ms, .. } = self;
+        let Totals { answered, busy, expired, mismatched, failed, discarded, first_ms, .. } = self;
         self.rtts.sort_by(f64::total_cmp);
         let rtts = &self.rtts;
         let q = |p: f64| {
             rtts.get(((rtts.len().max(1) - 1) as f64 * p) as usize).copied().unwrap_or(0.0)
         };
         let mb = |k: Option<u64>| k.map_or("?".into(), |k| format!("{:.1}", k as f64 / 1024.0));
-        println!("| clients × requests | answered | busy | failed | mismatched | foreign replies discarded | worst first answer | round trip p50 / p99 / max | engine mean | daemon RSS before → after | wall |");
-        println!("|---|---:|---:|---:|---:|---:|---:|---|---:|---|---:|");
+        println!("| clients × requests | deadline | answered | busy | expired | failed | mismatched | foreign replies discarded | worst first answer | round trip p50 / p99 / max | engine mean | daemon RSS before → after | wall |");
+        println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---|---:|");
+        let deadline =
+            if a.deadline_ms == 0 { "none".to_string() } else { format!("{} ms", a.deadline_ms) };
         println!(
-            "| {} × {} | {answered} | {busy} | {failed} | {mismatched} | {discarded} | {first_ms:.0} ms | {:.0} / {:.0} / {:.0} ms | {:.0} ms | {} → {} MB | {:.1} s |",
+            "| {} × {} | {deadline} | {answered} | {busy} | {expired} | {failed} | {mismatched} | {discarded} | {first_ms:.0} ms | {:.0} / {:.0} / {:.0} ms | {:.0} ms | {} → {} MB | {:.1} s |",
             a.clients,
             a.requests,
             q(0.5),

@@ -116,8 +116,8 @@ mod tests {
         scrub(&mut b);
         assert_eq!(&b, b"ok?ERROR ?[0m?\0rest\n");
         let mut u = [0u8; 16];
-        u[..7].copy_from_slice("é\u{2028}x".as_bytes());
+        u[..6].copy_from_slice("é\u{2028}x".as_bytes());
         scrub(&mut u);
-        assert_eq!(&u[..7], "é???x".as_bytes());
+        assert_eq!(&u[..6], "é???x".as_bytes());
     }
 }

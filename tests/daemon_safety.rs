@@ -109,8 +109,14 @@ fn send_then_rewrite(p: &str, pc: &PointCloud, delay: Duration, bad: f32) -> Box
 }
 
 fn zeroed_response() -> Box<GraspResponse> {
-    // SAFETY: the response layout is integers, floats and arrays of them.
-    unsafe { Box::<GraspResponse>::new_zeroed().assume_init() }
+    let layout = std::alloc::Layout::new::<GraspResponse>();
+    // SAFETY: the layout is GraspResponse's (not zero-sized), a layout of integers, floats and
+    // arrays of them for which all-zero bytes are valid; allocated with that layout.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout).cast::<GraspResponse>();
+        assert!(!p.is_null(), "out of memory");
+        Box::from_raw(p)
+    }
 }
 
 #[test]

@@ -458,20 +458,8 @@ impl Client {
             let elapsed = start.elapsed();
             if elapsed >= next_proc {
                 next_proc = elapsed + PROCESS_PERIOD;
-                match self.silence()? {
-                    Silence::Dead => {
-                        if !self.daemon_alive() {
-                            return self.own_reply(&pending, id)?.ok_or(ClientError::DaemonGone);
-                        }
-                        self.procfs.set(false);
-                    }
-                    Silence::Stopped(silent) => {
-                        if let Some(r) = self.own_reply(&pending, id)? {
-                            return Ok(r);
-                        }
-                        return Err(ClientError::DaemonStopped { pid: self.pid, silent });
-                    }
-                    Silence::Beating => {}
+                if let Some(r) = self.watch(&pending, id)? {
+                    return Ok(r);
                 }
             }
             // iceoryx2's connection state is only a hint: when this client took over the
@@ -512,6 +500,27 @@ impl Client {
             // how late the next liveness check comes
             let slice = left.min(next_check.min(next_proc).saturating_sub(elapsed));
             let _ = self.wake_me.timed_wait(|_| {}, slice.max(Duration::from_micros(100)));
+        }
+    }
+
+    /// The frequent check of a waiting call ([`PROCESS_PERIOD`]): `DaemonGone` when the
+    /// daemon's process reads dead and iceoryx2 agrees, `DaemonStopped` when it is stopped or
+    /// silent; a reply that arrived meanwhile still counts (`Ok(Some)`); `Ok(None)`: go on.
+    fn watch(&self, pending: &Pending, id: u64) -> Result<Option<Reply>, ClientError> {
+        match self.silence()? {
+            Silence::Dead => {
+                if !self.daemon_alive() {
+                    return self.own_reply(pending, id)?.ok_or(ClientError::DaemonGone).map(Some);
+                }
+                // procfs shows another process under that pid (another pid namespace)
+                self.procfs.set(false);
+                Ok(None)
+            }
+            Silence::Stopped(silent) => match self.own_reply(pending, id)? {
+                Some(r) => Ok(Some(r)),
+                None => Err(ClientError::DaemonStopped { pid: self.pid, silent }),
+            },
+            Silence::Beating => Ok(None),
         }
     }
 

@@ -291,7 +291,6 @@ fn open_ports(
     node: &Node<ipc::Service>,
     opts: &ServeOptions,
     model_id: &str,
-    config: &Config,
 ) -> Result<Ports, ServeError> {
     let names = ServiceNames::new(&opts.prefix);
     let svc =
@@ -324,7 +323,7 @@ fn open_ports(
         max_clients: opts.max_clients,
         queue_capacity: opts.queue_capacity,
         model_id: model_id.into(),
-        config: config.clone(),
+        config: node.config().clone(),
     })?;
     let req_ev = node
         .service_builder(&svc(&names.request_event)?)
@@ -688,9 +687,17 @@ fn answer_admin_request(active: AdminActive, reply: AdminResponse) {
 
 /// A request of all zeros on the heap (115 KiB: not through the stack).
 fn zeroed_request() -> Box<GraspRequest> {
-    // SAFETY: GraspRequest is integers, floats and arrays of them, for which all-zero bytes
-    // are a valid value.
-    unsafe { Box::<GraspRequest>::new_zeroed().assume_init() }
+    let layout = std::alloc::Layout::new::<GraspRequest>();
+    // SAFETY: the layout is GraspRequest's (not zero-sized); GraspRequest is integers, floats
+    // and arrays of them, for which all-zero bytes are a valid value; the pointer comes from
+    // the global allocator with that layout, as Box::from_raw requires.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout).cast::<GraspRequest>();
+        if p.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Box::from_raw(p)
+    }
 }
 
 /// Fail with [`ServeError::AlreadyServing`] when a live daemon serves `prefix` already (its
@@ -743,7 +750,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
     tracing::info!(?cleaned, root = %root.path().display(), "removed resources of dead nodes");
     refuse_a_second_daemon(&node, &opts.prefix)?;
     let model_id = shown_model_id(engine);
-    let ports = open_ports(&node, opts, &model_id, &config)?;
+    let ports = open_ports(&node, opts, &model_id)?;
     let answer = engine.response();
     tracing::info!(prefix = %opts.prefix, wait = ?opts.wait, model = %model_id, isa = %engine.isa(),
         max_clients = opts.max_clients, queue = opts.queue_capacity, "serving");
