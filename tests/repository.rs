@@ -1,6 +1,7 @@
 //! The repository stands on its own and stays readable: no comment or document cites a file
-//! outside it, and no function of `src/` grows past about 80 lines unless a comment in it says
-//! why it reads better whole (docs/ENGINE.md, "Where the code is").
+//! outside it, no function of `src/` grows past about 80 lines unless a comment in it says
+//! why it reads better whole (docs/ENGINE.md, "Where the code is"), and no large
+//! `.safetensors` file joins the shipped set unannounced (docs/ASSETS.md, "What is committed").
 
 use std::path::{Path, PathBuf};
 
@@ -138,4 +139,70 @@ fn nothing_cites_a_file_outside_the_repository() {
         }
     }
     assert!(bad.is_empty(), "citations of files outside the repository:\n{}", bad.join("\n"));
+}
+
+/// Bytes above which a `.safetensors` file must be one of [`SHIPPED`].
+const LARGE_BYTES: u64 = 1 << 20;
+
+/// The shipped set (docs/ASSETS.md, "What is committed"): every `.safetensors` file above
+/// [`LARGE_BYTES`] the repository may hold. A new shipped model replaces its file in place;
+/// training pieces go to `tools/runs/` (ignored).
+const SHIPPED: &[&str] = &[
+    "weights/partdex-compact-wide.safetensors",
+    "weights/partdex-compact-synth.safetensors",
+    "weights/descriptions-minilm.safetensors",
+    "weights/hand-standin-right.safetensors",
+    "weights/dataset-wide-grasps.safetensors",
+    "weights/eval-partial-wide/ground-truth.safetensors",
+    "tests/fixtures/tiny-f32.safetensors",
+    "tests/fixtures/hand-test.safetensors",
+    "tests/fixtures/paper-request.safetensors",
+    // legacy: the pieces of the default model's training, committed before the rule
+    "weights/runs/wide-b0.01.safetensors",
+    "weights/runs/wide-b0.2.safetensors",
+    "weights/runs/wide-piece7.safetensors",
+    "weights/runs/wide-piece8.safetensors",
+    "weights/runs/wide-piece9.safetensors",
+];
+
+/// The repository's `.safetensors` files (relative paths): git's list when git can give it,
+/// else every such file in the tree.
+fn safetensors_files() -> Vec<String> {
+    let git = std::process::Command::new("git")
+        .args(["ls-files", "-z", "--", "*.safetensors"])
+        .current_dir(root())
+        .output();
+    if let Some(out) = git.ok().filter(|o| o.status.success() && !o.stdout.is_empty()) {
+        return out
+            .stdout
+            .split(|&b| b == 0)
+            .filter(|p| !p.is_empty())
+            .map(|p| String::from_utf8_lossy(p).into_owned())
+            .collect();
+    }
+    let mut paths = Vec::new();
+    files(root(), &[".safetensors"], &mut paths);
+    paths
+        .iter()
+        .filter_map(|p| p.strip_prefix(root()).ok())
+        .map(|p| p.display().to_string())
+        .collect()
+}
+
+#[test]
+fn no_new_large_safetensors_outside_the_shipped_set() {
+    let all = safetensors_files();
+    assert!(all.iter().any(|p| p == SHIPPED[0]), "the default model is not listed: {all:?}");
+    let mut unlisted = Vec::new();
+    for p in &all {
+        let Ok(meta) = std::fs::metadata(root().join(p)) else { continue };
+        if meta.len() > LARGE_BYTES && !SHIPPED.contains(&p.as_str()) {
+            unlisted.push(format!("{p} ({} bytes)", meta.len()));
+        }
+    }
+    assert!(
+        unlisted.is_empty(),
+        "large .safetensors files outside the shipped set (docs/ASSETS.md, \"What is \
+         committed\"): {unlisted:?}"
+    );
 }
