@@ -14,6 +14,7 @@ import os
 import signal
 import struct
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -238,3 +239,20 @@ def test_an_admin_reload_from_python_answers_with_the_served_model(daemon):
     assert c.call_raw(lambda r: None).status != ipc.Status.Ok  # an empty request: refused
     with pytest.raises(ctl.NoDaemon):
         ctl.reload(f"partdex-pytest-nobody-{os.getpid()}", timeout=1.0)
+
+
+def test_the_minimal_controllers_answer_the_same_grasp(daemon):
+    """examples/minimal_controller.rs and .py against the daemon: the same grasp, printed."""
+    prefix, _ = daemon
+    rust = ROOT / "target" / "release" / "examples" / "minimal_controller"
+    if not rust.exists() and not os.environ.get("CI"):
+        pytest.skip("target/release/examples/minimal_controller not built")
+    args = ["weights/objects/mug.ply", "use", prefix]
+    outs = []
+    for cmd in ([str(rust)], [sys.executable, str(ROOT / "examples" / "minimal_controller.py")]):
+        out = subprocess.run(cmd + args, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        outs.append(out.stdout.splitlines()[0])
+    # "grasp on `part` (E = …)": the same part and consistency from both
+    assert outs[0].split(", wrist")[0] == outs[1].split(", wrist")[0], outs
+    assert outs[0].startswith("grasp on `"), outs
