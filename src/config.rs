@@ -391,7 +391,7 @@ impl ModelConfig {
             let c_out = widths.last().copied().unwrap_or(0);
             let max_w = widths.iter().copied().max().unwrap_or(0).max(3 + c_prev);
             enc += self.sa_npoint[k] * (3 + c_out + self.sa_nsample[k])
-                + 2 * crate::model::encoder::TILE_ROWS * max_w;
+                + 2 * crate::limits::TILE_ROWS * max_w;
             c_prev = c_out;
         }
         let l = self.text_len;

@@ -31,9 +31,11 @@
 //! - [`error`]: typed load errors;
 //! - [`escape`]: text from requests and files made safe for logs and status texts.
 //!
-//! The command-line tool `partdex-infer` (its argument parsing, `once` outputs, `bench` report,
-//! `eval` and rendering) lives with the binary in `src/bin/partdex-infer/` and is built with the
-//! default feature `cli`; `partdex = { default-features = false }` is the library alone.
+//! Features, one per audience: none (`partdex = { default-features = false }`) is the engine
+//! alone, without iceoryx2, toml, clap or png; `ipc` adds the daemon and its client ([`ipc`],
+//! [`paths`]); `cli` (default) the robot's binary `partdex-infer` (`src/bin/partdex-infer/`:
+//! serve, once, inspect, reload, paths, ipc-layout, bench); `lab` the evaluation lab
+//! `partdex-lab` (`src/bin/partdex-lab/`: eval, its meshes and physics).
 
 #![warn(missing_docs)]
 // Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
@@ -48,11 +50,13 @@ pub mod escape;
 pub mod files;
 pub mod hand;
 pub mod inspect;
+#[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod limits;
 pub mod model;
 pub mod object;
 pub mod par;
+#[cfg(feature = "ipc")]
 pub mod paths;
 pub mod ply;
 pub mod refine;

@@ -34,3 +34,7 @@ pub const LAYOUT_CANDIDATES: usize = 64;
 pub const LAYOUT_VERTS: usize = 778;
 /// Bytes of a label in shared memory (UTF-8, NUL-terminated: at most 31 bytes of text).
 pub const LAYOUT_LABEL_BYTES: usize = 32;
+
+/// Grouped rows per tile of a point encoder's MLP (`crate::model::encoder`): its activations
+/// stay in cache; the workspace size of `crate::config` counts two such tiles.
+pub const TILE_ROWS: usize = 512;

@@ -166,8 +166,8 @@ impl ModelWeights {
 
     /// Mutable access to tensor `name`, bypassing the loader's value checks: for tests of the
     /// engine's own defences against values no valid file can carry (shape and length must be
-    /// kept; nothing is re-validated).
-    #[doc(hidden)]
+    /// kept; nothing is re-validated). Feature `testing` only.
+    #[cfg(feature = "testing")]
     pub fn tensor_mut_unchecked(&mut self, name: &str) -> Option<&mut Tensor> {
         self.tensors.get_mut(name)
     }

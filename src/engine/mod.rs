@@ -1,13 +1,14 @@
 //! The inference engine (docs/ENGINE.md): one request end to end in fixed memory.
 //!
 //! [`Engine::new`] takes the shared model, bank and hand and a set of [`Capacities`], and
-//! allocates every buffer a request can need ([`workspace`]). [`Engine::infer`] then runs the
-//! request as named stages ([`stages`]): validate, split the parts, resample, encode, build
+//! allocates every buffer a request can need (`workspace`). [`Engine::infer`] then runs the
+//! request as named stages (`stages`): validate, split the parts, resample, encode, build
 //! each part's condition, denoise all candidates as one batch, pose and score every hand,
 //! select, fill the response — without touching the heap. Work is split over a fixed pool of
 //! threads by rules that do not change any result: whole encoders / parts / candidates per
 //! thread, column panels inside the denoiser's matrix products.
 
+mod capacities;
 pub mod request;
 mod stages;
 mod validate;
@@ -21,6 +22,7 @@ use partdex_kernels::cpu::Isa;
 pub use crate::limits::{
     MAX_CANDIDATES_CAP, MAX_PARTS, MAX_POINTS_CAP, MAX_SAMPLES_CAP, MAX_THREADS,
 };
+pub use capacities::{Capacities, EngineError};
 pub use request::{
     warning, Candidate, InferError, LabelField, PartRule, PartStatus, RefineOptions, Request,
     Response, SamplerKind, SamplerOptions, Score, TaskPart, Timings,
@@ -31,74 +33,6 @@ use crate::hand::lbs::HandLbs;
 use crate::model::Model;
 use crate::par::{Parallel, Pool};
 use workspace::Workspace;
-
-/// What the engine is sized for. Everything is allocated at creation from these.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Capacities {
-    /// Points per request.
-    pub max_points: usize,
-    /// Parts per request (≤ 16).
-    pub max_parts: usize,
-    /// Samples per part.
-    pub max_samples: usize,
-    /// Candidates (usable parts × samples) per request.
-    pub max_candidates: usize,
-    /// Worker threads (including the caller's).
-    pub threads: usize,
-}
-
-impl Default for Capacities {
-    fn default() -> Self {
-        Self { max_points: 8192, max_parts: 16, max_samples: 8, max_candidates: 64, threads: 2 }
-    }
-}
-
-impl Capacities {
-    /// Check every capacity against its bound, before anything is allocated: `threads`
-    /// 1..=[`MAX_THREADS`], `max_points` 1..=[`MAX_POINTS_CAP`], `max_parts` 1..=16,
-    /// `max_samples` 1..=[`MAX_SAMPLES_CAP`], `max_candidates` 1..=[`MAX_CANDIDATES_CAP`]
-    /// (docs/DECISIONS.md, "capacity bounds"). The error names the field and the value.
-    pub fn check(&self) -> Result<(), EngineError> {
-        for (field, value, max, reason) in [
-            ("threads", self.threads, MAX_THREADS, "must be in 1..=64"),
-            ("max_points", self.max_points, MAX_POINTS_CAP, "must be in 1..=1048576"),
-            ("max_parts", self.max_parts, MAX_PARTS, "must be in 1..=16"),
-            ("max_samples", self.max_samples, MAX_SAMPLES_CAP, "must be in 1..=1024"),
-            ("max_candidates", self.max_candidates, MAX_CANDIDATES_CAP, "must be in 1..=1024"),
-        ] {
-            if !(1..=max).contains(&value) {
-                return Err(EngineError::Capacity { field, value, reason });
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Why an engine could not be created.
-#[derive(Debug, thiserror::Error)]
-pub enum EngineError {
-    /// A capacity is zero or out of range.
-    #[error("capacity {field} = {value} is invalid: {reason}")]
-    Capacity {
-        /// Field name.
-        field: &'static str,
-        /// Value given.
-        value: usize,
-        /// Constraint.
-        reason: &'static str,
-    },
-    /// The bank's embeddings do not fit the model.
-    #[error("the description bank has text_dim {bank}, the model expects {model}")]
-    TextDim {
-        /// Bank width.
-        bank: usize,
-        /// Model width.
-        model: usize,
-    },
-    /// The worker threads could not be started.
-    #[error("cannot start worker threads: {0}")]
-    Threads(#[from] std::io::Error),
-}
 
 /// The engine: shared read-only model data plus this worker's workspace and thread pool.
 pub struct Engine {
@@ -111,10 +45,13 @@ pub struct Engine {
     job_fault: Option<JobFault>,
 }
 
-#[doc(hidden)]
-/// A fault-injection hook for tests: called with the request's seed and the job index inside
-/// every encoder job, on whichever pool thread runs it ([`Engine::inject_job_fault`]).
+/// A fault-injection hook for tests (feature `testing`): called with the request's seed and the
+/// job index inside every encoder job, on whichever pool thread runs it
+/// (`Engine::inject_job_fault`).
+#[cfg(feature = "testing")]
 pub type JobFault = fn(seed: u64, job: usize);
+#[cfg(not(feature = "testing"))]
+pub(crate) type JobFault = fn(seed: u64, job: usize);
 
 impl std::fmt::Debug for Engine {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -167,10 +104,11 @@ impl Engine {
         Arc::clone(&self.hand)
     }
 
-    /// Test hook: run `hook` inside every encoder job of later requests (on the pool's worker
-    /// threads too), so that tests can make a job panic on purpose and check that the panic
-    /// reaches the caller of [`Engine::infer`] and that the engine (and the daemon) serve on.
-    #[doc(hidden)]
+    /// Test hook (feature `testing`): run `hook` inside every encoder job of later requests
+    /// (on the pool's worker threads too), so that tests can make a job panic on purpose and
+    /// check that the panic reaches the caller of [`Engine::infer`] and that the engine (and
+    /// the daemon) serve on.
+    #[cfg(feature = "testing")]
     pub fn inject_job_fault(&mut self, hook: Option<JobFault>) {
         self.job_fault = hook;
     }

@@ -560,7 +560,7 @@ impl InferError {
 /// wrong units, or far from where the training objects sit. Such requests are answered as usual
 /// (status OK, a grasp) and flagged in [`Response::warnings`], a bitset of the constants below.
 /// Computing the flags reads the request's points, the selected hand and (for
-/// [`TASK_PART_MISSING`]) the task-part status of the part split; it changes no other output
+/// [`warning::TASK_PART_MISSING`]) the task-part status of the part split; it changes no other output
 /// and allocates nothing.
 pub mod warning {
     /// The object's axis-aligned bounding-box diagonal is below [`MIN_EXTENT`]: probably a

@@ -4,13 +4,13 @@
 //! [`for_each_share`] — whole encoder jobs, parts or candidates per thread — so no result
 //! depends on the thread count.
 
+use super::capacities::Capacities;
 use super::request::{
     warning, Candidate, InferError, PartRule, PartStatus, Request, Response, SamplerOptions, Score,
     TaskPart,
 };
 use super::validate::TextInputs;
-use super::workspace::{CandidateId, Workspace};
-use super::Capacities;
+use super::workspace::{CandidateId, PosedHand, ThreadScratch, Workspace};
 use crate::hand::lbs::HandLbs;
 use crate::limits::MAX_PARTS;
 use crate::model::Model;
@@ -198,6 +198,23 @@ pub(super) fn denoise(model: &Model, pool: &Pool, ws: &mut Workspace) -> Result<
     Ok(())
 }
 
+/// Pose the hand of `grasp` (θ | β | τ) into `posed` and score its consistency E with the
+/// request's points that `part` indexes (λ = `req.lambda`): the one place where a grasp
+/// becomes a scored hand, for the sampled candidates and the refined ones alike.
+fn pose(
+    hand: &HandLbs,
+    scratch: &mut ThreadScratch,
+    grasp: &[f32],
+    posed: &mut PosedHand,
+    req: &Request<'_>,
+    part: &[u32],
+) {
+    hand.forward(grasp, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
+    hand.surface(&posed.verts, &mut scratch.surface);
+    let points = part.iter().map(|&i| req.points[i as usize]);
+    posed.e = crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
+}
+
 /// Pose every candidate's hand and score its consistency E with its part (λ = `req.lambda`);
 /// whole candidates per thread. Fails if a hand or an E is not finite (finite grasps can still
 /// overflow a vertex for absurd translations): nothing non-finite reaches the controller.
@@ -215,11 +232,7 @@ pub(super) fn pose_and_score(
     for_each_share(pool, per_thread, &mut hands[..b], 1, &|scratch, first, share| {
         for (c, posed) in (first..).zip(share) {
             let g = &grasp[c * d_x..(c + 1) * d_x];
-            hand.forward(g, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
-            hand.surface(&posed.verts, &mut scratch.surface);
-            let points = part_idx[cand[c].part].iter().map(|&i| req.points[i as usize]);
-            posed.e =
-                crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
+            pose(hand, scratch, g, posed, req, &part_idx[cand[c].part]);
         }
     });
     for (c, posed) in hands[..b].iter().enumerate() {
@@ -267,11 +280,7 @@ pub(super) fn refine(
             let target = Target { points: req.points, part: &part_idx[cand[job.c].part] };
             job.taken = scratch.refine.refine(hand, &mut job.grasp, &target, iters);
             let posed = &mut job.hand;
-            hand.forward(&job.grasp, &mut scratch.hand, &mut posed.verts, &mut posed.joints);
-            hand.surface(&posed.verts, &mut scratch.surface);
-            let points = target.part.iter().map(|&i| req.points[i as usize]);
-            posed.e =
-                crate::select::consistency(&mut scratch.grid, &scratch.surface, points, req.lambda);
+            pose(hand, scratch, &job.grasp, posed, req, target.part);
             // refinement took a hand that touched its part off it: the raw hand stays, and
             // the hand kept is the one measured
             job.keep_raw = e[job.c] > 0.0 && posed.e == 0.0;

@@ -1,9 +1,9 @@
 //! The checks every request passes before any work (docs/INPUTS.md), and the bank lookups
 //! they end with. Each check returns the first offending field or value as an [`InferError`].
 
+use super::capacities::Capacities;
 use super::request::MAX_REFINE_ITERS;
 use super::request::{InferError, LabelField, Request};
-use super::Capacities;
 use crate::bank::{variant_for_seed, Bank, Embedding, MissingText};
 use crate::limits::{MAX_COORD, MAX_LABEL, MAX_LAMBDA, MAX_PARTS};
 

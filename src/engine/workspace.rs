@@ -3,7 +3,7 @@
 
 use partdex_kernels::neighbors::RadiusGrid;
 
-use super::Capacities;
+use super::capacities::Capacities;
 use crate::diffusion::StepPlan;
 use crate::hand::lbs::{HandLbs, HandWorkspace};
 use crate::model::denoiser::{DenoiserWorkspace, KvCache};

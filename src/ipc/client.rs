@@ -565,6 +565,7 @@ impl Client {
 
     /// Requests sent a second time because iceoryx2 marked them closed while the daemon lived
     /// (docs/IPC.md, "Request identity"), since the connection was made.
+    #[cfg(feature = "testing")]
     pub fn resent_requests(&self) -> u64 {
         self.resent.get()
     }

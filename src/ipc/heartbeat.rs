@@ -13,7 +13,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use iceoryx2::prelude::*;
 
-use super::server::{ServeError, ServeStats};
+use super::error::{ServeError, ServeStats};
 use super::types::*;
 
 /// Microseconds since the Unix epoch (0 if the clock is before it).

@@ -10,6 +10,7 @@ pub mod admin;
 pub mod client;
 pub mod clock;
 pub mod convert;
+mod error;
 pub mod heartbeat;
 pub mod root;
 pub mod server;

@@ -16,6 +16,7 @@ use iceoryx2::prelude::*;
 
 use super::admin::{AdminRequest, AdminResponse};
 use super::convert;
+pub use super::error::{ServeError, ServeStats};
 use super::heartbeat::{Fixed, Heartbeat};
 use super::types::*;
 use super::ServiceNames;
@@ -79,9 +80,9 @@ pub struct ServeOptions {
     pub queue_capacity: usize,
     /// Stop after this many requests (for tests and benchmarks; `None` = serve until signalled).
     pub max_requests: Option<u64>,
-    /// Fault injection for tests: called with each request just before its work, inside the
-    /// panic boundary (a panic here is answered like a bug in the engine). `None` in the binary.
-    #[doc(hidden)]
+    /// Fault injection for tests (feature `testing`): called with each request just before
+    /// its work, inside the panic boundary (a panic here is answered like a bug in the engine).
+    #[cfg(feature = "testing")]
     pub before_work: Option<fn(&GraspRequest)>,
     /// Hot reload (`None`: the engine never changes).
     pub reload: Option<Reload>,
@@ -103,6 +104,7 @@ impl Default for ServeOptions {
             max_clients: 16,
             queue_capacity: 32,
             max_requests: None,
+            #[cfg(feature = "testing")]
             before_work: None,
             reload: None,
             reload_interval: super::admin::DEFAULT_RELOAD_INTERVAL,
@@ -111,77 +113,8 @@ impl Default for ServeOptions {
     }
 }
 
-/// Why the daemon could not start (or had to stop).
-#[derive(Debug, thiserror::Error)]
-pub enum ServeError {
-    /// An iceoryx2 call failed.
-    #[error("iceoryx2 {what}: {detail}")]
-    Ipc {
-        /// What was being done.
-        what: &'static str,
-        /// The library's error.
-        detail: String,
-    },
-    /// An engine capacity exceeds what the response layout carries (answers would be cut).
-    #[error("capacity {capacity} = {value} does not fit the IPC layouts (at most {layout}; docs/IPC.md, \"Layouts\")")]
-    Layout {
-        /// The capacity (`max_candidates`, …).
-        capacity: &'static str,
-        /// The engine's value.
-        value: usize,
-        /// What the layout holds.
-        layout: usize,
-    },
-    /// The hand's vertex count differs from the response layout's.
-    #[error("the hand has {verts} vertices; the IPC response layout holds exactly {layout}")]
-    HandVerts {
-        /// The hand's vertices.
-        verts: usize,
-        /// What the layout holds.
-        layout: usize,
-    },
-    /// The IPC root is missing, not private or not usable ([`super::root`]).
-    #[error(transparent)]
-    Root(#[from] super::root::RootError),
-    /// Another live daemon serves the prefix already.
-    #[error(
-        "a daemon already serves prefix `{prefix}` (pid {pid}); stop it or choose another --prefix"
-    )]
-    AlreadyServing {
-        /// The prefix.
-        prefix: String,
-        /// The serving daemon's process.
-        pid: u32,
-    },
-    /// An option is out of range.
-    #[error("option {option} = {value} is invalid: {reason}")]
-    Option {
-        /// The option.
-        option: &'static str,
-        /// Value given.
-        value: usize,
-        /// Constraint.
-        reason: &'static str,
-    },
-}
-
 fn ipc<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> ServeError {
     move |e| ServeError::Ipc { what, detail: format!("{e:?}") }
-}
-
-/// Counters of a serving session.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ServeStats {
-    /// Requests answered (any status, `Busy` included).
-    pub served: u64,
-    /// Of which with an error status.
-    pub errors: u64,
-    /// Of which [`Status::Busy`].
-    pub busy: u64,
-    /// Of which [`Status::Expired`].
-    pub expired: u64,
-    /// Requests dropped unanswered because their client had gone.
-    pub abandoned: u64,
 }
 
 type Active = ActiveRequest<ipc::Service, GraspRequest, (), GraspResponse, ()>;
@@ -403,6 +336,7 @@ struct Daemon<'e> {
     capacity: usize,
     answer: Response,
     model_id: String,
+    /// [`ServeOptions::before_work`] (always `None` without the feature `testing`).
     before_work: Option<fn(&GraspRequest)>,
     /// The daemon's own copy of the request being answered (docs/IPC.md, "Read once"): the
     /// request is copied here from the client's shared memory once, then validated and
@@ -761,7 +695,10 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         capacity: opts.queue_capacity,
         answer,
         model_id,
+        #[cfg(feature = "testing")]
         before_work: opts.before_work,
+        #[cfg(not(feature = "testing"))]
+        before_work: None,
         request: zeroed_request(),
         engine_us: 0,
         loading: None,

@@ -388,21 +388,6 @@ impl EpsModel {
         self.d_x
     }
 
-    /// Bytes of packed weights one step streams (live weights; context k/v excluded).
-    pub fn step_weight_bytes(&self) -> usize {
-        let mut b = self.in_layer.weight_bytes() + self.out_layer.weight_bytes();
-        for r in &self.res {
-            b += r.lin1.weight_bytes() + r.lin2.weight_bytes();
-        }
-        for s in &self.transformers {
-            b += [&s.proj_in, &s.attn1, &s.to_q, &s.to_out, &s.ff1, &s.ff2, &s.proj_out]
-                .iter()
-                .map(|l| l.weight_bytes())
-                .sum::<usize>();
-        }
-        b
-    }
-
     /// Multiply–adds of one step for one candidate (linear layers) — for FLOP reports.
     pub fn step_macs(&self) -> usize {
         let lin = |l: &PackedLinear| l.k() * l.n();

@@ -12,9 +12,7 @@ use partdex_kernels::group::{group, max_pool};
 
 use super::{Loader, ModelError};
 use crate::config::ModelConfig;
-
-/// Grouped rows per MLP tile.
-pub const TILE_ROWS: usize = 512;
+use crate::limits::TILE_ROWS;
 
 /// One set-abstraction layer.
 #[derive(Debug)]

@@ -2,7 +2,7 @@
 //! [`encoder::PointEncoder`] (`obj_encoder`, `part_encoder`), [`text::TextCrossAttention`]
 //! (`text_xattn`) with `cond_proj`, and the denoiser [`denoiser::EpsModel`] (`eps_model`).
 //!
-//! Every module has a `load` from a [`Loader`] scoped to its prefix (the reference module's
+//! Every module has a `load` from a `Loader` scoped to its prefix (the reference module's
 //! attribute path, e.g. `eps_model.layers.3.transformer_blocks.0`) and a forward pass; building
 //! a model checks that the tensors read are exactly the configuration's tensor list
 //! ([`ModelConfig::tensor_specs`]), so the loaders and the file format cannot drift apart.
@@ -139,11 +139,6 @@ impl Model {
     /// Radii (m) the part encoder runs with, one per layer.
     pub fn part_radii(&self) -> &[f64] {
         &self.config.sa_radius_part
-    }
-
-    /// Bytes of packed weights the denoiser streams per step (live weights only).
-    pub fn denoiser_step_bytes(&self) -> usize {
-        self.eps_model.step_weight_bytes()
     }
 
     /// A workspace for either encoder (both have the same layer sizes).

@@ -20,7 +20,7 @@
 //!   limits of each finger joint component.
 //!
 //! The Jacobians are analytic ([`kinematics`]); the 51 × 51 normal equations are solved with
-//! faer's in-place Cholesky ([`solve`]). A step is taken only when it lowers the cost;
+//! faer's in-place Cholesky (`solve`). A step is taken only when it lowers the cost;
 //! otherwise the damping grows. Everything is allocated by [`RefineWorkspace::new`].
 
 pub mod kinematics;

@@ -17,7 +17,7 @@ for (``tools/descriptions/{category}.json`` → ``targets``) by a small optimise
    target part.
 
 Penetration here is the generator's fast test (an object point is inside when it lies behind the
-outward normal of its nearest hand vertex); ``partdex-infer eval`` measures it exactly on the
+outward normal of its nearest hand vertex); ``partdex-lab eval`` measures it exactly on the
 wrist-closed mesh. Objects float free (no table), as in hand–object datasets.
 
 Splits: train = 30 objects of each training category; test = 4 new objects of each training
@@ -27,7 +27,7 @@ category (held-out objects) and 6 of the held-out category ``bottle``.
                                               [--train-per-cat 36] [--stats-md docs/DATASET.md]
 
 Writes ``{out}/dataset.npz`` (training data, not committed), the test split as ``{eval-out}``
-(binary PLY objects + ``ground-truth.safetensors``, committed: ``partdex-infer eval`` reads it) and
+(binary PLY objects + ``ground-truth.safetensors``, committed: ``partdex-lab eval`` reads it) and
 the statistics as Markdown.
 """
 

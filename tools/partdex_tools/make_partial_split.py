@@ -8,7 +8,7 @@ densely (``DENSE_POINTS`` surface points) and seen by ``--views`` random cameras
 pixel, depth noise growing with distance). The views keep every part label of the object, also
 those they show no point of. The ground-truth grasps are the complete object's (a grasp of the
 object does not depend on how it was seen); each view's metadata names its complete object, which
-``partdex-infer eval`` measures the grasps against, and the camera.
+``partdex-lab eval`` measures the grasps against, and the camera.
 
   tools/.venv/bin/python tools/make_partial_split.py [--eval weights/eval] [--out weights/eval-partial]
                                                      [--views 3] [--seed 11] [--only NAME]

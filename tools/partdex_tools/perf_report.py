@@ -5,9 +5,9 @@ plot from `partdex-infer bench --json` output.
   target/release/partdex-infer bench --json --sweep 1x1,1x2,1x4,1x8,2x8,4x8 > /tmp/b.json
   tools/.venv/bin/python tools/perf_report.py --plot /tmp/b.json --out docs/scaling.png
 
-and the quality-against-steps plot from `partdex-infer eval --steps … --json` (docs/RESULTS.md):
+and the quality-against-steps plot from `partdex-lab eval --steps … --json` (docs/RESULTS.md):
 
-  target/release/partdex-infer eval --steps 100,50,20,10,5 --sampler ddim --json /tmp/steps.json
+  target/release/partdex-lab eval --steps 100,50,20,10,5 --sampler ddim --json /tmp/steps.json
   tools/.venv/bin/python tools/perf_report.py --steps-plot /tmp/steps.json --out docs/steps.png
 """
 

@@ -12,8 +12,7 @@ use partdex::engine::{Engine, RefineOptions, Request, Response, SamplerOptions, 
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
-use crate::cli::EngineArgs;
-use crate::once::{part_rule_name, sampler_label, score_name};
+use crate::args::{parse_steps, part_rule_name, sampler_label, score_name, EngineArgs};
 
 /// The options of `bench` (its command-line arguments).
 #[derive(Debug, Clone, clap::Args)]
@@ -41,7 +40,7 @@ pub struct BenchArgs {
     #[arg(long, default_value = "0")]
     pub steps: String,
     #[command(flatten)]
-    pub sampler: crate::once::SamplerArgs,
+    pub sampler: crate::args::SamplerArgs,
     /// Repetitions per configuration.
     #[arg(long, default_value_t = 10)]
     pub reps: usize,
@@ -226,13 +225,6 @@ fn parse_sweep(sweep: &str) -> Result<Vec<(usize, usize)>, String> {
                 b.trim().parse().map_err(|_| format!("bad samples in `{p}`"))?,
             ))
         })
-        .collect()
-}
-
-/// The entries of `--steps` (comma-separated counts).
-pub fn parse_steps(list: &str) -> Result<Vec<usize>, String> {
-    list.split(',')
-        .map(|s| s.trim().parse().map_err(|_| format!("bad steps entry `{s}`")))
         .collect()
 }
 

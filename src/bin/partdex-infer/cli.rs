@@ -1,13 +1,12 @@
-//! `partdex-infer`'s command line: subcommands, their options, and the engine options they share.
+//! `partdex-infer`'s command line: the robot's subcommands and their options (the engine and
+//! sampler flags they share with `partdex-lab` are in [`crate::args`]).
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
-use partdex::engine::Capacities;
-use partdex::files::EngineFiles;
+use clap::{Parser, Subcommand, ValueEnum};
 use partdex::ipc::server::WaitMode;
-use partdex::model::WeightStorage;
-use partdex::paths::{DaemonConfig, Lookup, Paths};
+
+use crate::args::EngineArgs;
 
 /// partdex: task-oriented dexterous grasps (PartDexTOG) on the robot.
 #[derive(Parser)]
@@ -15,97 +14,6 @@ use partdex::paths::{DaemonConfig, Lookup, Paths};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum Storage {
-    AsStored,
-    F32,
-    F16,
-    Bf16,
-}
-
-#[derive(Args, Clone)]
-pub struct EngineArgs {
-    /// Data directory holding the default model, bank, hand and objects/ (default: $PARTDEX_DATA,
-    /// the config's data_dir, ./weights if it exists, else the source tree's weights/).
-    #[arg(long)]
-    pub data_dir: Option<PathBuf>,
-    /// Model file, or `synth:CONFIG:SEED` for the seeded init of a preset (paper, tiny, compact)
-    /// [default: DATA_DIR/partdex-compact-wide.safetensors].
-    #[arg(long)]
-    pub weights: Option<String>,
-    /// Description bank [default: DATA_DIR/descriptions-minilm.safetensors].
-    #[arg(long)]
-    pub bank: Option<PathBuf>,
-    /// Hand model file (MANO format) [default: DATA_DIR/hand-standin-right.safetensors].
-    #[arg(long)]
-    pub hand: Option<PathBuf>,
-    /// How weights are kept in memory [default: as-stored].
-    #[arg(long, value_enum)]
-    pub storage: Option<Storage>,
-    /// Worker threads (≤ 64) [default: 2].
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Capacity: points per request (≤ 1048576) [default: 8192].
-    #[arg(long)]
-    pub max_points: Option<usize>,
-    /// Capacity: parts per request (≤ 16) [default: 16].
-    #[arg(long)]
-    pub max_parts: Option<usize>,
-    /// Capacity: samples per part (≤ 1024) [default: 8].
-    #[arg(long)]
-    pub max_samples: Option<usize>,
-    /// Capacity: candidates per request (≤ 1024) [default: 64].
-    #[arg(long)]
-    pub max_candidates: Option<usize>,
-    /// Run even if the model's `text_encoder` differs from the bank's (logs a warning).
-    #[arg(long)]
-    pub allow_encoder_mismatch: bool,
-}
-
-impl EngineArgs {
-    /// Where the flags (and the environment, and `config` if given) put the files.
-    pub fn lookup(&self, config: Option<PathBuf>) -> Lookup {
-        Lookup {
-            config_flag: config,
-            data_dir_flag: self.data_dir.clone(),
-            weights: self.weights.clone(),
-            bank: self.bank.clone(),
-            hand: self.hand.clone(),
-            ..Lookup::default()
-        }
-        .with_env()
-    }
-
-    /// The engine files and settings these options name, over the config's (flags win).
-    pub fn files_with(&self, paths: &Paths, cfg: &DaemonConfig) -> EngineFiles {
-        let d = Capacities::default();
-        let storage = match self.storage {
-            Some(Storage::AsStored) => WeightStorage::AsStored,
-            Some(Storage::F32) => WeightStorage::F32,
-            Some(Storage::F16) => WeightStorage::F16,
-            Some(Storage::Bf16) => WeightStorage::BF16,
-            None => cfg.storage.map(Into::into).unwrap_or(WeightStorage::AsStored),
-        };
-        let caps = Capacities {
-            max_points: self.max_points.or(cfg.max_points).unwrap_or(d.max_points),
-            max_parts: self.max_parts.or(cfg.max_parts).unwrap_or(d.max_parts),
-            max_samples: self.max_samples.or(cfg.max_samples).unwrap_or(d.max_samples),
-            max_candidates: self.max_candidates.or(cfg.max_candidates).unwrap_or(d.max_candidates),
-            threads: self.threads.or(cfg.threads).unwrap_or(d.threads),
-        };
-        let allow = self.allow_encoder_mismatch || cfg.allow_encoder_mismatch.unwrap_or(false);
-        paths.engine_files(storage, caps, allow)
-    }
-
-    /// The engine files and settings these options name (no config file): the defaults in the
-    /// data directory, which must be there.
-    pub fn files(&self) -> Result<EngineFiles, String> {
-        let paths = self.lookup(None).resolve(None);
-        paths.check().map_err(|e| e.to_string())?;
-        Ok(self.files_with(&paths, &DaemonConfig::default()))
-    }
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -151,14 +59,6 @@ pub enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
-    /// Evaluate the model on the held-out set (part selection, contact, penetration, diversity,
-    /// distance to ground truth) against random part selection; prints a Markdown table.
-    Eval {
-        #[command(flatten)]
-        eval: EvalArgs,
-        #[command(flatten)]
-        engine: EngineArgs,
-    },
     /// Run the daemon: serve grasp requests over iceoryx2 until SIGINT/SIGTERM; SIGHUP reloads
     /// model, bank and hand. Settings: flags, then the config file, then the defaults.
     Serve {
@@ -192,7 +92,7 @@ pub enum Command {
         #[arg(long)]
         reload_interval_ms: Option<u64>,
         /// The directory iceoryx2 keeps its files in, private to this user (absolute; default:
-        /// $PARTDEX_IPC_ROOT, else /tmp/partdex-<uid>/; docs/IPC.md, "The IPC root").
+        /// $PARTDEX_IPC_ROOT, else /tmp/partdex-UID/; docs/IPC.md, "The IPC root").
         #[arg(long)]
         ipc_root: Option<PathBuf>,
         #[command(flatten)]
@@ -214,7 +114,7 @@ pub enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
         /// The daemon's IPC root [default: the config's `ipc_root`, else $PARTDEX_IPC_ROOT,
-        /// else /tmp/partdex-<uid>/].
+        /// else /tmp/partdex-UID/].
         #[arg(long)]
         ipc_root: Option<PathBuf>,
         /// How long to wait for the answer, in milliseconds (a reload reads whole files).
@@ -230,92 +130,4 @@ pub enum Command {
         #[command(flatten)]
         engine: EngineArgs,
     },
-}
-
-/// The flags of `eval` (docs/RESULTS.md, "Evaluation").
-#[derive(Args, Clone)]
-pub struct EvalArgs {
-    /// The set folder (PLY objects + ground-truth.safetensors, from tools/make_dataset.py).
-    #[arg(long, default_value = crate::eval::DEFAULT_SET)]
-    pub set: PathBuf,
-    /// Seeds per object and task (first-seed..first-seed + n).
-    #[arg(long, default_value_t = 4)]
-    pub seeds: u64,
-    /// The first seed: `--first-seed 4 --seeds 4` evaluates seeds 4..8, a fresh noise
-    /// realisation to check a number chosen on seeds 0..4.
-    #[arg(long, default_value_t = 0)]
-    pub first_seed: u64,
-    /// Samples per part.
-    #[arg(long, default_value_t = 4)]
-    pub samples: usize,
-    /// λ of the consistency measure (m).
-    #[arg(long, default_value_t = 0.005)]
-    pub lambda: f32,
-    /// Only objects whose name contains this.
-    #[arg(long)]
-    pub only: Option<String>,
-    /// Refinement iterations of the two refined rows (docs/ENGINE.md, "Refinement").
-    #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_ITERS)]
-    pub refine_iters: usize,
-    /// Candidates refined in the two refined rows (the best by raw E of the selected part;
-    /// 0 = all of that part's).
-    #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
-    pub refine_top: usize,
-    /// Part rule of the two refined rows [default: the engine's, votes]; `max-e` reproduces
-    /// the refined rows of reports made before the switch (the part-rule choice on seeds 24–25
-    /// included), which kept the paper's part.
-    #[arg(long, value_enum)]
-    pub part_rule: Option<crate::once::PartRuleArg>,
-    /// Sampler steps, comma-separated (0 = the model's T): the whole evaluation runs once
-    /// per entry, then a quality-against-steps summary; e.g. `--steps 100,50,20,10,5
-    /// --sampler ddim`.
-    #[arg(long, default_value = "0")]
-    pub steps: String,
-    #[command(flatten)]
-    pub sampler: crate::once::SamplerArgs,
-    /// Also write the report as JSON here (an array of reports for several steps).
-    #[arg(long)]
-    pub json: Option<PathBuf>,
-    /// Add the language ablation: every request again with its part labels rotated by one
-    /// (each part described by another part's texts), row "shuffled part texts".
-    #[arg(long)]
-    pub language_ablation: bool,
-    /// Send the seed itself as every request's seed, as evaluations before 2026-12-17 did
-    /// (to reproduce their reports). Without it each object × task draws its own request
-    /// seed from the seed, so that the requests are independent (docs/RESULTS.md, "Seeds of
-    /// the evaluation").
-    #[arg(long)]
-    pub shared_seeds: bool,
-}
-
-impl EvalArgs {
-    /// The evaluation's options and the sampler steps of its runs (0 = the model's T);
-    /// refuses a seed range past u64 and malformed steps.
-    pub fn options(&self) -> Result<(crate::eval::EvalOptions, Vec<usize>), String> {
-        let steps = crate::bench::parse_steps(&self.steps)?;
-        let (first_seed, seeds) = (self.first_seed, self.seeds);
-        if first_seed.checked_add(seeds).is_none() {
-            return Err(format!("--first-seed {first_seed} + --seeds {seeds} overflows u64"));
-        }
-        let d = partdex::engine::RefineOptions::DEFAULT;
-        let refine = partdex::engine::RefineOptions {
-            iters: self.refine_iters,
-            top: self.refine_top,
-            part: self.part_rule.map_or(d.part, Into::into),
-            ..d
-        };
-        let o = crate::eval::EvalOptions {
-            set: self.set.clone(),
-            seeds,
-            first_seed,
-            samples: self.samples,
-            lambda: self.lambda,
-            filter: self.only.clone(),
-            refine,
-            sampler: self.sampler.options(0),
-            language_ablation: self.language_ablation,
-            shared_seeds: self.shared_seeds,
-        };
-        Ok((o, steps))
-    }
 }

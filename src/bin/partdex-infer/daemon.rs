@@ -11,7 +11,8 @@ use partdex::files::load_engine;
 use partdex::ipc::server::{Reload, ServeOptions, WaitMode};
 use partdex::paths::{DaemonConfig, Lookup, Paths};
 
-use crate::cli::{EngineArgs, Wait};
+use crate::args::EngineArgs;
+use crate::cli::Wait;
 
 /// `serve`'s own flags (the engine's are [`EngineArgs`]).
 pub struct ServeFlags {
@@ -101,13 +102,13 @@ fn options(f: &ServeFlags, cfg: &DaemonConfig, reload: Reload) -> ServeOptions {
         max_clients,
         queue_capacity: f.queue.or(cfg.queue).unwrap_or(2 * max_clients),
         max_requests: f.max_requests,
-        before_work: None,
         reload: Some(reload),
         reload_interval: f
             .reload_interval_ms
             .or(cfg.reload_interval_ms)
             .map_or(partdex::ipc::admin::DEFAULT_RELOAD_INTERVAL, Duration::from_millis),
         ipc_root: f.ipc_root.clone().or_else(|| cfg.ipc_root.clone()),
+        ..ServeOptions::default()
     }
 }
 

@@ -1,26 +1,32 @@
 //! `partdex-infer`: the partdex command-line tool (see `--help`).
 //!
-//! Modules: [`cli`] the command line, [`daemon`] `serve` and `paths`, [`once`] one request and its files, [`bench`] the latency
-//! report, [`eval`] the held-out evaluation, [`render`] the mesh files and the picture.
+//! What a robot runs: `serve` (the daemon), `once`, `inspect`, `reload`, `paths`, `ipc-layout`,
+//! `bench`. The evaluation lab (`eval`, its meshes and physics) is the other binary,
+//! `partdex-lab` (feature `lab`).
+//!
+//! Modules: [`cli`] the command line, [`args`] the flags shared with `partdex-lab`, [`daemon`]
+//! `serve`, `paths` and `reload`, [`once`] one request and its files, [`bench`](mod@bench) the latency
+//! report, [`ipc_layout`] the Python layouts, [`render`] the mesh files and the picture,
+//! [`output`] writing without panicking.
 
 // Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
 #![allow(clippy::needless_range_loop)]
 
+mod args;
 mod bench;
 mod cli;
 mod daemon;
-mod eval;
 mod ipc_layout;
 mod once;
 mod output;
 mod render;
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
+use args::EngineArgs;
 use clap::Parser;
-use cli::{Cli, Command, EngineArgs};
-use partdex::engine::{Engine, SamplerOptions};
+use cli::{Cli, Command};
+use partdex::engine::Engine;
 
 /// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only),
 /// one record per line whatever a field holds ([`output::LogLine`]), without colours.
@@ -62,37 +68,6 @@ fn inspect(file: &std::path::Path, json: bool) -> ExitCode {
     }
 }
 
-/// `eval`: print the Markdown table, and write the JSON report to `json` if given.
-/// `eval` once per entry of `steps` (the sampler's steps; 0 = the model's T): one table each,
-/// then, for more than one entry, the quality-against-steps summary (docs/RESULTS.md).
-fn eval(
-    eng: &mut Engine,
-    o: &eval::EvalOptions,
-    steps: &[usize],
-    json: Option<PathBuf>,
-) -> Result<(), String> {
-    let mut reports = Vec::new();
-    for &s in steps {
-        let o =
-            eval::EvalOptions { sampler: SamplerOptions { steps: s, ..o.sampler }, ..o.clone() };
-        let rep = eval::run(eng, &o, output::eprintln)?;
-        output::println(&eval::markdown(&rep))?;
-        reports.push(rep);
-    }
-    if reports.len() > 1 {
-        output::println(&eval::steps_summary(&reports))?;
-    }
-    if let Some(path) = json {
-        let text = match reports.as_slice() {
-            [one] => serde_json::to_string_pretty(one),
-            all => serde_json::to_string_pretty(all),
-        }
-        .map_err(|e| e.to_string())?;
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
-    }
-    Ok(())
-}
-
 /// Run a subcommand; errors are printed as `error: …` with exit status 1, except that a closed
 /// stdout ends it quietly with status 0 ([`output`]).
 fn run(command: Command) -> ExitCode {
@@ -105,10 +80,6 @@ fn run(command: Command) -> ExitCode {
             output::println(&text)
         }),
         Command::Bench { bench: b, engine } => bench::command(&b, &engine),
-        Command::Eval { eval: args, engine } => with_engine(&engine, |eng| {
-            let (o, steps) = args.options()?;
-            eval(eng, &o, &steps, args.json.clone())
-        }),
         Command::Serve {
             config,
             prefix,

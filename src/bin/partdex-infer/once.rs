@@ -4,64 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use partdex::engine::{
-    Candidate, Engine, PartRule, PartStatus, RefineOptions, Request, Response, SamplerKind,
-    SamplerOptions, Score,
+    Candidate, Engine, PartRule, PartStatus, RefineOptions, Request, Response, Score,
 };
 use partdex::object::{ObjectError, RequestParams};
 use serde_json::json;
 
-/// `--score`: the selection score (docs/ENGINE.md, "Refinement").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ScoreArg {
-    /// The highest consistency E.
-    Consistency,
-    /// E less a penalty for the hand's penetration into the object.
-    PenetrationAware,
-}
-
-impl From<ScoreArg> for Score {
-    fn from(s: ScoreArg) -> Self {
-        match s {
-            ScoreArg::Consistency => Score::Consistency,
-            ScoreArg::PenetrationAware => Score::PenetrationAware,
-        }
-    }
-}
-
-/// `--part-rule`: how the answer's part is chosen on the raw E (docs/MODEL.md, "Consistency and
-/// selection").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PartRuleArg {
-    /// The part of the candidate with the highest E (the paper's rule).
-    MaxE,
-    /// The part with the most samples touching it (E > 0), ties by mean E.
-    Votes,
-}
-
-impl From<PartRuleArg> for PartRule {
-    fn from(p: PartRuleArg) -> Self {
-        match p {
-            PartRuleArg::MaxE => PartRule::MaxE,
-            PartRuleArg::Votes => PartRule::Votes,
-        }
-    }
-}
-
-/// The name of a part rule as `--part-rule` spells it (and the JSON reports it).
-pub fn part_rule_name(p: PartRule) -> &'static str {
-    match p {
-        PartRule::MaxE => "max-e",
-        PartRule::Votes => "votes",
-    }
-}
-
-/// The name of a score as `--score` spells it (and the JSON reports it).
-pub fn score_name(s: Score) -> &'static str {
-    match s {
-        Score::Consistency => "consistency",
-        Score::PenetrationAware => "penetration-aware",
-    }
-}
+use crate::args::{part_rule_name, score_name, PartRuleArg, SamplerArgs, ScoreArg};
 
 /// `once`'s refinement flags: unset flags take
 /// [`RefineOptions::DEFAULT`]'s values; `--no-refine` is [`RefineOptions::OFF`].
@@ -99,52 +47,6 @@ impl RefineArgs {
             score: self.score.map_or(d.score, Score::from),
             part: self.part_rule.map_or(d.part, PartRule::from),
         }
-    }
-}
-
-/// `--sampler`: the sampler's update rule (docs/MODEL.md, "Samplers").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum SamplerArg {
-    /// Ancestral DDPM (the paper's sampler at the model's T steps; strided below).
-    Ddpm,
-    /// DDIM (deterministic at --eta 0).
-    Ddim,
-}
-
-impl From<SamplerArg> for SamplerKind {
-    fn from(s: SamplerArg) -> Self {
-        match s {
-            SamplerArg::Ddpm => SamplerKind::Ddpm,
-            SamplerArg::Ddim => SamplerKind::Ddim,
-        }
-    }
-}
-
-/// The sampler flags of `once`, `bench` and `eval`: unset, the paper's sampler (DDPM over all
-/// of the model's T steps).
-#[derive(Debug, Clone, clap::Args)]
-pub struct SamplerArgs {
-    /// Sampler update rule.
-    #[arg(long, value_enum, default_value = "ddpm")]
-    pub sampler: SamplerArg,
-    /// DDIM stochasticity η in [0, 1] (0: deterministic given the seed); must be 0 for ddpm.
-    #[arg(long, default_value_t = 0.0)]
-    pub eta: f32,
-}
-
-impl SamplerArgs {
-    /// The options for `steps` denoiser evaluations (0: the model's T).
-    pub fn options(&self, steps: usize) -> SamplerOptions {
-        SamplerOptions { kind: self.sampler.into(), steps, eta: self.eta }
-    }
-}
-
-/// A sampler's short label for reports: `ddpm 100`, `ddim 10`, `ddim 5 η0.5`.
-pub fn sampler_label(s: &SamplerOptions) -> String {
-    if s.eta == 0.0 {
-        format!("{} {}", s.kind.name(), s.steps)
-    } else {
-        format!("{} {} η{}", s.kind.name(), s.steps, s.eta)
     }
 }
 

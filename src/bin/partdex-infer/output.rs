@@ -24,7 +24,7 @@ pub fn print(text: &str) -> Result<(), String> {
     }
 }
 
-/// [`print`] with a newline after `text`.
+/// [`print()`] with a newline after `text`.
 pub fn println(text: &str) -> Result<(), String> {
     print(&format!("{text}\n"))
 }

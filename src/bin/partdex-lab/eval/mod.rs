@@ -1,4 +1,4 @@
-//! `partdex-infer eval`: the model's grasps on a held-out set, measured on the stand-in hand.
+//! `partdex-lab eval`: the model's grasps on a held-out set, measured on the stand-in hand.
 //!
 //! The set ([`DEFAULT_SET`] `weights/eval-wide/`, written by `tools/make_dataset.py --world wide`;
 //! the six-category world's `weights/eval/`) is a folder of PLY objects and
@@ -376,9 +376,9 @@ pub fn run(
         samples: o.samples,
         objects: n_objects,
         displacement_free_fall_cm: physics::free_fall_m() * 1e2,
-        sampler: crate::once::sampler_label(&SamplerOptions { steps: ev.steps, ..o.sampler }),
+        sampler: crate::args::sampler_label(&SamplerOptions { steps: ev.steps, ..o.sampler }),
         steps: ev.steps,
-        part_rule: crate::once::part_rule_name(o.refine.part),
+        part_rule: crate::args::part_rule_name(o.refine.part),
         rows,
         task_part,
         categories,
