@@ -323,7 +323,7 @@ fn the_answer_s_part_is_the_part_rule_s_choice_on_the_raw_candidates() {
 /// ends with E = 0; such a candidate keeps its raw grasp. Before the fix the shipped kettle's
 /// `use` (piece 9) had one raw handle sample touching the handle (E = 0.011) that refinement
 /// moved off it (E = 0, 7 mm away), and the answer, a penetration-free hand 2 cm off the handle,
-/// was flagged `no_contact` (docs/RESULTS.md, "The default model").
+/// was flagged `no_contact` (docs/results/record.md, "The default model").
 #[test]
 fn refinement_never_takes_a_hand_off_its_part() {
     use partdex::engine::{RefineOptions, Score};
@@ -370,7 +370,7 @@ fn refinement_never_takes_a_hand_off_its_part() {
     }
     // refinement still moves most measured candidates under each score (30 objects × 4 = 120):
     // the guard is not "keep the raw grasp whenever its E is higher", which left the
-    // consistency score's refinement nearly a no-op (docs/RESULTS.md, "Keeping the raw grasp")
+    // consistency score's refinement nearly a no-op (docs/results/record.md, "Keeping the raw grasp")
     for (score, n) in ["penetration-aware", "consistency"].iter().zip(moved) {
         assert!(n > 60, "{score}: only {n} of 120 measured candidates refined");
     }

@@ -42,7 +42,7 @@ echo "six-category model ($six):"
 for pair in mug:use:png,unrefined mug:hold:- knife:use:png,unrefined scissors:use:png pen:hold:png \
             trigger_sprayer:hold:png,unrefined bottle:hold:png bottle:use:-; do
   IFS=: read -r obj task keep <<< "$pair"
-  # the part rule that model ran with (docs/RESULTS.md, "Pictures (the six-category model)")
+  # the part rule that model ran with (docs/results/record.md, "Pictures (the six-category model)")
   picture "$six" "weights/objects/$obj.ply" "$task" "$obj-$task" "$keep" --part-rule max-e
 done
 

@@ -81,7 +81,7 @@ pub enum PartRule {
     /// The part with the most samples whose hand touches it at all (E > 0), ties to the higher
     /// mean E of its samples, then to the lower part ([`crate::select::select_part_votes`]).
     /// One sample covering much of a small part no longer outweighs a part that every sample
-    /// holds (docs/RESULTS.md, "Part rules"). The default ([`RefineOptions::DEFAULT`]).
+    /// holds (docs/results/record.md, "Part rules"). The default ([`RefineOptions::DEFAULT`]).
     #[default]
     Votes,
 }

@@ -5,7 +5,7 @@
 //! `(dx² + dy²) + dz² < λ²` in f32. The paper's answer is the highest E, ties to the lowest
 //! candidate index (candidates ordered by part, then sample); the part rules choose a part from
 //! all of its samples first ([`select_part_votes`], the engine's default; [`select_part_mean`],
-//! measured beside it in docs/RESULTS.md, "Part rules").
+//! measured beside it in docs/results/record.md, "Part rules").
 
 use partdex_kernels::neighbors::RadiusGrid;
 
@@ -44,7 +44,7 @@ pub fn select(e: &[f32]) -> Option<usize> {
 /// group has the highest mean E wins (first maximum), and within it the candidate with the
 /// highest E (first maximum). A part's mean E estimates how much of it the model's hands for
 /// that part cover on average, so one lucky sample on a small part does not outweigh a part
-/// whose every sample holds it (docs/RESULTS.md, "Part rules", where it is measured; the engine
+/// whose every sample holds it (docs/results/record.md, "Part rules", where it is measured; the engine
 /// does not offer it). `None` for an empty list, `samples == 0`, a length that is not a whole
 /// number of groups, or any NaN.
 pub fn select_part_mean(e: &[f32], samples: usize) -> Option<usize> {

@@ -1,7 +1,7 @@
 //! `partdex-lab`: the evaluation lab, apart from what a robot runs (`partdex-infer`). Today one
 //! command, `eval`: the held-out evaluation (part selection, contact, penetration, diversity,
 //! distance to ground truth, Grasp Displace in rapier3d) against the random part, as a
-//! Markdown table and JSON (docs/RESULTS.md, "Evaluation"). Built with the feature `lab`:
+//! Markdown table and JSON (docs/RESULTS.md, "What the numbers are"). Built with the feature `lab`:
 //!
 //!   cargo run --release --features lab --bin partdex-lab -- eval --set weights/eval-wide
 //!
@@ -48,7 +48,7 @@ enum Command {
     },
 }
 
-/// The flags of `eval` (docs/RESULTS.md, "Evaluation").
+/// The flags of `eval` (docs/RESULTS.md, "What the numbers are").
 #[derive(Args, Clone)]
 pub struct EvalArgs {
     /// The set folder (PLY objects + ground-truth.safetensors, from tools/make_dataset.py).

@@ -117,7 +117,7 @@ pub struct EvalOptions {
     /// Send the run's seed itself as every request's seed (`--shared-seeds`), as evaluations
     /// before 2026-12-17 did: then all objects and tasks of one seed start from the same noise,
     /// their answers are correlated, and the table's spread is much larger than its request
-    /// count suggests (docs/RESULTS.md, "Seeds of the evaluation"). Off: [`request_seed`].
+    /// count suggests (docs/results/record.md, "Seeds of the evaluation"). Off: [`request_seed`].
     pub shared_seeds: bool,
 }
 
@@ -640,7 +640,7 @@ impl Evaluation<'_> {
             .iter()
             .find(|c| c.part == rand_part && c.sample == 0)
             .map(|c| (c.part, c.grasp, 0, 0));
-        // the part rules over the same unrefined candidates (docs/RESULTS.md, "Part rules")
+        // the part rules over the same unrefined candidates (docs/results/record.md, "Part rules")
         let e: Vec<f32> = resp.candidates.iter().map(|c| c.e).collect();
         let k = params.samples_per_part;
         for (mode, pick) in [

@@ -1,5 +1,5 @@
 //! Grasp Displace: how far the object's centre of mass moves when the posed hand, fixed in
-//! place, holds it under gravity (docs/RESULTS.md, "Evaluation").
+//! place, holds it under gravity (docs/RESULTS.md, "What the numbers are").
 //!
 //! One rapier3d world per measurement, single-threaded and built with `enhanced-determinism`,
 //! so the same object and hand give the bit-identical displacement:
