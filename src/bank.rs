@@ -36,6 +36,7 @@ pub struct Embedding<'a> {
 
 /// A lookup that found nothing. The fields name what was asked for.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[allow(clippy::enum_variant_names)] // the names say what was unknown
 pub enum BankError {
     /// No description of this category at all.
     #[error("the description bank has no category `{}`", crate::escape::escaped(.0))]

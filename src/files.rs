@@ -116,7 +116,7 @@ pub enum EngineFilesError {
 /// Check that the model and the bank come from the same text encoder. Seeded inits (weights spec
 /// `synth:…`, whose metadata says `synthetic`) have no encoder and pass; with `allow` a mismatch
 /// only logs a warning.
-pub fn check_encoders(
+pub(crate) fn check_encoders(
     f: &EngineFiles,
     model_encoder: &str,
     bank_encoder: &str,
@@ -153,7 +153,7 @@ pub fn load_weights(spec: &str) -> Result<ModelWeights, EngineFilesError> {
 }
 
 /// Build an engine from files: capacities checked ([`Capacities::check`]) before any file is
-/// read, then model, bank (its `text_encoder` must match the model's, [`check_encoders`]) and
+/// read, then model, bank (its `text_encoder` must match the model's, `check_encoders`) and
 /// hand loaded and validated.
 pub fn load_engine(f: &EngineFiles) -> Result<Engine, EngineFilesError> {
     f.caps.check()?;

@@ -12,7 +12,7 @@ use crate::weights::{LoadOptions, ModelWeights, MODEL_FORMAT};
 
 /// What kind of file the metadata says this is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FileKind {
+pub(crate) enum FileKind {
     /// A `partdex/1` model file.
     Model,
     /// A `partdex-bank/1` description bank.
@@ -25,7 +25,7 @@ pub enum FileKind {
 
 impl FileKind {
     /// Lower-case name.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             FileKind::Model => "model",
             FileKind::Bank => "bank",
@@ -36,7 +36,7 @@ impl FileKind {
 }
 
 /// Classify an opened file by its metadata and tensor names.
-pub fn kind_of(f: &TensorFile) -> FileKind {
+pub(crate) fn kind_of(f: &TensorFile) -> FileKind {
     match f.metadata.get("format").map(String::as_str) {
         Some(MODEL_FORMAT) => FileKind::Model,
         Some("partdex-bank/1") => FileKind::Bank,

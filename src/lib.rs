@@ -7,29 +7,25 @@
 //! engine and its plausibility warnings (`docs/ENGINE.md`), input checks (`docs/INPUTS.md`), the
 //! daemon's IPC contract (`docs/IPC.md`).
 //!
-//! Modules, one per concept:
-//! - [`config`]: network sizes, their bounds, and the tensor list they imply;
-//! - [`bank`]: the description-embedding bank;
-//! - [`hand`]: the MANO-format hand file;
-//! - [`weights`]: the `partdex/1` model file (load, validate) and synthesised weights;
-//! - [`synth`]: the deterministic weight synthesiser shared with the Python reference;
-//! - [`rng`]: the random streams of `docs/DETERMINISM.md` (noise, resampling);
-//! - [`tensor_file`]: memory-mapped safetensors access shared by every file reader;
-//! - [`inspect`]: the report behind `partdex-infer inspect` (a file's metadata, tensors, validity);
-//! - [`ply`]: PLY point clouds with part masks (streamed, bounded);
-//! - [`object`]: a PLY cloud as the object of grasp requests (the request-from-PLY helper);
-//! - [`files`]: the shipped default files and loading an engine from files;
-//! - [`paths`]: the data directory, where model, bank and hand come from, the daemon's config file;
-//! - [`model`], [`diffusion`], [`select`], [`engine`]: the network, the sampler, the
-//!   consistency measure and the request path;
-//! - [`refine`]: test-time refinement of the posed hands (penetration, contact, prior, joint
-//!   limits; analytic Jacobians, faer solves) and their physical measures;
-//! - [`par`]: the fixed worker pool and the primitive the engine splits its work with
-//!   ([`par::for_each_share`]);
+//! The public API, one module per concept:
+//! - [`engine`]: the engine, its request and response ([`engine::Request`],
+//!   [`engine::Response`]), options, capacities and errors;
+//! - [`files`]: the shipped default files and [`files::load_engine`];
+//! - [`ply`] and [`object`]: point clouds with part masks, and a cloud as the object of
+//!   requests;
+//! - [`ipc`] (feature `ipc`): the daemon ([`ipc::server::serve`]) and its client
+//!   ([`ipc::Client`]) over iceoryx2, the shared-memory layouts, the IPC root and clock;
+//! - [`paths`] (feature `ipc`): the data directory and the daemon's config file;
+//! - [`inspect`]: the report behind `partdex-infer inspect`;
 //! - [`limits`]: every bound of a request, the capacities and the IPC layouts;
-//! - [`ipc`]: the daemon and the client over iceoryx2;
-//! - [`error`]: typed load errors;
-//! - [`escape`]: text from requests and files made safe for logs and status texts.
+//! - [`error`] and [`escape`]: typed load errors, and text made safe for logs.
+//!
+//! The engine's inside is crate-private (public with the feature `internals`, which the
+//! evaluation lab, the tests and the benchmarks use): `config` (network sizes and the tensor
+//! list), `bank` (description embeddings), `hand` (the MANO-format hand), `weights`, `synth`
+//! and `tensor_file` (model files), `rng` (the random streams of docs/DETERMINISM.md), `model`,
+//! `diffusion`, `select` and `refine` (the network, the sampler, the consistency measure and
+//! test-time refinement), `par` (the fixed worker pool).
 //!
 //! Features, one per audience: none (`partdex = { default-features = false }`) is the engine
 //! alone, without iceoryx2, toml, clap or png; `ipc` adds the daemon and its client ([`ipc`],
@@ -41,31 +37,50 @@
 // Numeric code indexes several arrays by one loop variable; iterator chains would obscure it.
 #![allow(clippy::needless_range_loop)]
 
-pub mod bank;
-pub mod config;
-pub mod diffusion;
+/// Declares modules that are the engine's inside: `pub` with the feature `internals` (the
+/// evaluation lab, the tests and the benchmarks reach into them), crate-private otherwise, so
+/// that an integrator sees the small API below and nothing else.
+macro_rules! internal {
+    ($($(#[$m:meta])* mod $name:ident;)*) => {$(
+        $(#[$m])* #[cfg(feature = "internals")] pub mod $name;
+        $(#[$m])* #[cfg(not(feature = "internals"))] #[allow(dead_code, unused_imports)] pub(crate) mod $name;
+    )*};
+}
+
+// The public API: the engine and its request/response, files and objects, the daemon and its
+// client (feature `ipc`), errors, bounds, and the two helpers the binaries share.
 pub mod engine;
 pub mod error;
 pub mod escape;
 pub mod files;
-pub mod hand;
 pub mod inspect;
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod limits;
-pub mod model;
 pub mod object;
-pub mod par;
 #[cfg(feature = "ipc")]
 pub mod paths;
 pub mod ply;
-pub mod refine;
-pub mod rng;
-pub mod select;
-pub mod synth;
-pub mod tensor_file;
-pub mod weights;
 
-pub use config::ModelConfig;
+internal! {
+    mod bank;
+    mod config;
+    mod diffusion;
+    mod hand;
+    mod model;
+    mod par;
+    mod refine;
+    mod rng;
+    mod select;
+    mod synth;
+    mod tensor_file;
+    mod weights;
+}
+
 pub use error::LoadError;
-pub use weights::{LoadOptions, ModelWeights};
+pub use model::WeightStorage;
+#[cfg(feature = "internals")]
+pub use {
+    config::ModelConfig,
+    weights::{LoadOptions, ModelWeights},
+};

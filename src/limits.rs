@@ -3,7 +3,7 @@
 //! layouts are sized by them; `serve` refuses an engine whose capacities do not fit the layouts.
 //!
 //! File bounds (PLY records, tensor sizes, configuration ranges) belong to their readers:
-//! [`crate::ply`] and [`crate::config::bounds`].
+//! [`crate::ply`] and `crate::config::bounds`.
 
 /// Parts a request can list: the part mask of a point is 16 bits, one per part.
 pub const MAX_PARTS: usize = 16;

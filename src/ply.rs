@@ -8,7 +8,7 @@
 //!
 //! The input is streamed ([`read_ply_from`] takes any [`BufRead`]) and never read beyond what the
 //! header implies: the header is at most [`MAX_HEADER_BYTES`], element counts are bounded
-//! ([`MAX_VERTICES`], [`MAX_RECORDS`], [`MAX_LIST_LEN`]), an ASCII record line is at most
+//! ([`MAX_VERTICES`], `MAX_RECORDS`, `MAX_LIST_LEN`), an ASCII record line is at most
 //! [`MAX_LINE_BYTES`], and after the declared records only up to [`MAX_TRAILING_WHITESPACE`]
 //! bytes of whitespace (ASCII) or nothing (binary) may follow. Header/data disagreements (data
 //! shorter or longer than declared), duplicate elements and duplicate properties are refused.
@@ -22,9 +22,9 @@ use std::path::{Path, PathBuf};
 pub const MAX_VERTICES: usize = crate::limits::MAX_POINTS_CAP;
 /// Largest record count of any other element (faces, …), skipped but still read; also the
 /// largest number of records of all elements together.
-pub const MAX_RECORDS: usize = 1 << 22;
+pub(crate) const MAX_RECORDS: usize = 1 << 22;
 /// Largest length of one list property value (e.g. the vertices of one face).
-pub const MAX_LIST_LEN: usize = 256;
+pub(crate) const MAX_LIST_LEN: usize = 256;
 /// Largest header, `ply` line to `end_header` line inclusive, in bytes.
 pub const MAX_HEADER_BYTES: usize = 1 << 16;
 /// Largest ASCII record line in bytes (newline included).

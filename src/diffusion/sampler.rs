@@ -59,7 +59,7 @@ pub struct SamplerOptions {
     /// Denoiser evaluations S, 1..=T; 0 means T (the model's schedule length, the paper's
     /// sampler with [`SamplerKind::Ddpm`]).
     pub steps: usize,
-    /// DDIM stochasticity η in [0, [`MAX_ETA`]]; must be 0 for DDPM.
+    /// DDIM stochasticity η in [0, `MAX_ETA`]; must be 0 for DDPM.
     pub eta: f32,
 }
 

@@ -62,7 +62,7 @@ pub enum Score {
     /// The highest geometric consistency E (the paper's rule), ties to the lowest index.
     Consistency,
     /// The highest `E − penetration / PENETRATION_SCALE` (see
-    /// [`crate::refine::PENETRATION_SCALE_M`]) among the candidates with E > 0 and, of those,
+    /// `crate::refine::PENETRATION_SCALE_M`) among the candidates with E > 0 and, of those,
     /// the ones that touch their part (each preference applies when some candidate meets it): a
     /// hand pushed into its part loses, and a hand with E = 0 never wins over one with E > 0.
     /// The default ([`RefineOptions::DEFAULT`]).
@@ -79,7 +79,7 @@ pub enum PartRule {
     /// index: the paper's rule, and the unrefined pipeline's ([`RefineOptions::OFF`]).
     MaxE,
     /// The part with the most samples whose hand touches it at all (E > 0), ties to the higher
-    /// mean E of its samples, then to the lower part ([`crate::select::select_part_votes`]).
+    /// mean E of its samples, then to the lower part (`crate::select::select_part_votes`).
     /// One sample covering much of a small part no longer outweighs a part that every sample
     /// holds (docs/results/record.md, "Part rules"). The default ([`RefineOptions::DEFAULT`]).
     #[default]
@@ -181,7 +181,7 @@ pub enum PartStatus {
 }
 
 /// Whether the part the task calls for is in the request (docs/ENGINE.md, "Task part"). The
-/// bank names each task's target part(s) ([`crate::bank::Bank::task_targets`]); the engine looks
+/// bank names each task's target part(s) (`crate::bank::Bank::task_targets`); the engine looks
 /// for them among the request's part labels and counts their points. On a single-view cloud a
 /// target part that faces away from the camera has few or no points: it cannot be encoded, the
 /// grasp is then on another part, and the response says so here and in

@@ -9,12 +9,17 @@
 pub mod admin;
 pub mod client;
 pub mod clock;
-pub mod convert;
 mod error;
-pub mod heartbeat;
 pub mod root;
 pub mod server;
 pub mod types;
+
+internal! {
+    /// Between the layouts and the engine's types (`with_request`, the status texts).
+    mod convert;
+    /// The heartbeat thread and the counters the serving loop keeps in it.
+    mod heartbeat;
+}
 
 pub use client::{Client, ClientError};
 pub use root::IpcRoot;

@@ -74,13 +74,13 @@ pub fn uid() -> u32 {
 }
 
 /// The default root of this user: `/tmp/partdex-<uid>`.
-pub fn default_path() -> PathBuf {
+pub(crate) fn default_path() -> PathBuf {
     std::env::temp_dir().join(format!("partdex-{}", uid()))
 }
 
 impl IpcRoot {
     /// The root `given`, else `PARTDEX_IPC_ROOT` (if set and not empty), else
-    /// [`default_path`]; created (mode 0700) if missing, then checked.
+    /// `default_path`; created (mode 0700) if missing, then checked.
     pub fn resolve(given: Option<&Path>) -> Result<Self, RootError> {
         let path = match given {
             Some(p) => p.to_path_buf(),

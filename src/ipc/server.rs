@@ -1,7 +1,7 @@
 //! The daemon loop behind `partdex-infer serve`: takes every waiting request into one
 //! first-come-first-served queue (bounded; beyond it the answer is [`Status::Busy`]), drops the
 //! requests whose client has gone, answers the rest with a status, publishes every response (and
-//! a heartbeat from its own thread, [`super::heartbeat`]), never dies on bad input (a panic while answering becomes [`Status::Internal`]),
+//! a heartbeat from its own thread, `super::heartbeat`), never dies on bad input (a panic while answering becomes [`Status::Internal`]),
 //! shuts down on SIGINT/SIGTERM (after the answer in progress), and swaps in a reloaded engine
 //! between answers when asked ([`Reload`]). The contract is docs/IPC.md.
 
@@ -37,9 +37,9 @@ pub enum WaitMode {
 pub const MAX_CLIENTS_LIMIT: usize = 256;
 /// Requests one client may have in flight at once (iceoryx2's per-client bound). A client that
 /// abandoned a request (timeout) can send the next one while the daemon still holds the first.
-pub const REQUESTS_PER_CLIENT: usize = 4;
+pub(crate) const REQUESTS_PER_CLIENT: usize = 4;
 /// Monitor subscribers of the results and health services besides the clients.
-pub const MONITORS: usize = 8;
+pub(crate) const MONITORS: usize = 8;
 
 /// Builds a fresh engine for a reload, or says why it cannot.
 pub type ReloadFn = dyn Fn() -> Result<Engine, String> + Send + Sync;

@@ -76,7 +76,7 @@ pub fn part_rule_code(p: PartRule) -> u8 {
 }
 
 /// The engine part rule of a code, or `None` for a code that is not one of [`part_rule`].
-pub fn part_rule_of_code(c: u8) -> Option<PartRule> {
+pub(crate) fn part_rule_of_code(c: u8) -> Option<PartRule> {
     match c {
         part_rule::MAX_E => Some(PartRule::MaxE),
         part_rule::VOTES => Some(PartRule::Votes),
@@ -93,7 +93,7 @@ pub fn score_code(s: Score) -> u8 {
 }
 
 /// The engine score of a code, or `None` for a code that is not one of [`score`].
-pub fn score_of_code(c: u8) -> Option<Score> {
+pub(crate) fn score_of_code(c: u8) -> Option<Score> {
     match c {
         score::CONSISTENCY => Some(Score::Consistency),
         score::PENETRATION_AWARE => Some(Score::PenetrationAware),
@@ -111,7 +111,7 @@ pub mod sampler {
 }
 
 /// The code of a sampler kind.
-pub fn sampler_code(k: SamplerKind) -> u8 {
+pub(crate) fn sampler_code(k: SamplerKind) -> u8 {
     match k {
         SamplerKind::Ddpm => sampler::DDPM,
         SamplerKind::Ddim => sampler::DDIM,
@@ -119,7 +119,7 @@ pub fn sampler_code(k: SamplerKind) -> u8 {
 }
 
 /// The sampler kind of a code, or `None` for a code that is not one of [`sampler`].
-pub fn sampler_of_code(c: u8) -> Option<SamplerKind> {
+pub(crate) fn sampler_of_code(c: u8) -> Option<SamplerKind> {
     match c {
         sampler::DDPM => Some(SamplerKind::Ddpm),
         sampler::DDIM => Some(SamplerKind::Ddim),
@@ -371,7 +371,7 @@ pub mod task_part {
 }
 
 /// The code of an engine task-part status.
-pub fn task_part_code(t: &crate::engine::TaskPart) -> u8 {
+pub(crate) fn task_part_code(t: &crate::engine::TaskPart) -> u8 {
     use crate::engine::TaskPart;
     match t {
         TaskPart::Unchecked => task_part::UNCHECKED,

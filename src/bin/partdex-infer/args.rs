@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use partdex::engine::{Capacities, PartRule, SamplerKind, SamplerOptions, Score};
 use partdex::files::EngineFiles;
-use partdex::model::WeightStorage;
 use partdex::paths::{DaemonConfig, Lookup, Paths};
+use partdex::WeightStorage;
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum Storage {

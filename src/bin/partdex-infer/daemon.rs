@@ -84,6 +84,8 @@ pub fn reload(
 }
 
 /// The daemon's options: flags, then the config, then the defaults.
+// the struct update fills the test hook `before_work`, which exists with the feature `testing`
+#[allow(clippy::needless_update)]
 fn options(f: &ServeFlags, cfg: &DaemonConfig, reload: Reload) -> ServeOptions {
     let max_clients = f.max_clients.or(cfg.max_clients).unwrap_or(16);
     ServeOptions {
