@@ -59,6 +59,7 @@ impl fmt::Display for Escaped<'_> {
 /// [`needs_escape`] (and every byte that is not UTF-8) with `?`, in place and without
 /// allocating: for fixed texts that come from elsewhere (a response's error text on its way to
 /// the heartbeat). Bytes after the first NUL are left as they are.
+#[cfg_attr(not(feature = "ipc"), allow(dead_code))] // the heartbeat's (feature ipc)
 pub(crate) fn scrub(bytes: &mut [u8]) {
     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
     let mut i = 0;

@@ -26,25 +26,6 @@ pub const DEFAULT_BANK: &str = "weights/descriptions-minilm.safetensors";
 /// Default hand.
 pub const DEFAULT_HAND: &str = "weights/hand-standin-right.safetensors";
 
-/// What a path that is not a regular file is, for errors ("a directory", …).
-pub(crate) fn kind_of(meta: &std::fs::Metadata) -> &'static str {
-    use std::os::unix::fs::FileTypeExt;
-    let t = meta.file_type();
-    if t.is_dir() {
-        "a directory"
-    } else if t.is_char_device() {
-        "a character device"
-    } else if t.is_block_device() {
-        "a block device"
-    } else if t.is_fifo() {
-        "a FIFO"
-    } else if t.is_socket() {
-        "a socket"
-    } else {
-        "not a regular file"
-    }
-}
-
 /// Where the engine's parts come from.
 #[derive(Debug, Clone)]
 pub struct EngineFiles {

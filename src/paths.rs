@@ -184,7 +184,7 @@ impl DaemonConfig {
         let file = std::fs::File::open(path).map_err(read)?;
         let meta = file.metadata().map_err(read)?;
         if !meta.is_file() {
-            return Err(not(format!("is not a regular file ({})", crate::files::kind_of(&meta))));
+            return Err(not(format!("is not a regular file ({})", crate::error::kind_of(&meta))));
         }
         let mut text = String::new();
         file.take(MAX_CONFIG_BYTES + 1).read_to_string(&mut text).map_err(read)?;

@@ -113,7 +113,7 @@ impl TensorFile {
         let file = File::open(path).map_err(io)?;
         let meta = file.metadata().map_err(io)?;
         if !meta.is_file() {
-            let kind = crate::files::kind_of(&meta);
+            let kind = crate::error::kind_of(&meta);
             return Err(LoadError::NotAFile { path: path.to_path_buf(), kind });
         }
         // SAFETY: the mapping is read-only and private to this process; the contract above

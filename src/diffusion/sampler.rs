@@ -17,7 +17,7 @@
 //! sampler and η (η = 0 draws and ignores it), so the stream layout is one rule
 //! (docs/DETERMINISM.md). Coefficients are computed in f64 and rounded to f32.
 
-use super::Schedule;
+use super::schedule::Schedule;
 
 /// The update rule of a sampler step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -45,13 +45,10 @@ pub struct Engine {
     job_fault: Option<JobFault>,
 }
 
-/// A fault-injection hook for tests (feature `testing`): called with the request's seed and the
-/// job index inside every encoder job, on whichever pool thread runs it
-/// (`Engine::inject_job_fault`).
 #[cfg(feature = "testing")]
-pub type JobFault = fn(seed: u64, job: usize);
+pub use stages::JobFault;
 #[cfg(not(feature = "testing"))]
-pub(crate) type JobFault = fn(seed: u64, job: usize);
+use stages::JobFault;
 
 impl std::fmt::Debug for Engine {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

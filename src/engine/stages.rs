@@ -23,6 +23,11 @@ use crate::rng::{
 /// The parts a request's candidates come from (indices into its labels), in KV-slot order.
 pub(super) type UsedParts = heapless::Vec<usize, MAX_PARTS>;
 
+/// A fault-injection hook for tests (feature `testing`, `Engine::inject_job_fault`): called
+/// with the request's seed and the job index inside every encoder job, on whichever pool thread
+/// runs it.
+pub type JobFault = fn(seed: u64, job: usize);
+
 /// Sort the points into their parts (a point may belong to several), give every listed part its
 /// status in `resp.parts`, and return the usable ones: known label and at least
 /// `min_part_points` points. Fails if none is usable or the candidates would not fit.
@@ -98,7 +103,7 @@ pub(super) fn encode(
     pool: &Pool,
     ws: &mut Workspace,
     parts: usize,
-    fault: Option<(super::JobFault, u64)>,
+    fault: Option<(JobFault, u64)>,
 ) {
     let _span = tracing::debug_span!("encode", jobs = 1 + parts).entered();
     let jobs = &mut ws.jobs[..1 + parts];

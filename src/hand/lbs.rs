@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-use super::{HandModel, N_BETAS, N_JOINTS, N_POSE_FEATURES, PARENTS, REORDER_21};
+use super::mano::{HandModel, N_BETAS, N_JOINTS, N_POSE_FEATURES, PARENTS, REORDER_21};
 
 /// Below this rotation angle (rad) Rodrigues uses `I + [r]× + ½[r]×²`.
 pub const SMALL_ANGLE: f64 = 1e-6;

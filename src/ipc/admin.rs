@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 
+use super::names::ServiceNames;
 use super::types::{read_str, write_str, ERROR_BYTES, MODEL_ID_BYTES, SCHEMA_VERSION};
-use super::ServiceNames;
 
 /// Commands of an [`AdminRequest`].
 pub mod command {

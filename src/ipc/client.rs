@@ -30,8 +30,8 @@ use iceoryx2::node::NodeState;
 use iceoryx2::port::client::Client as IoxClient;
 use iceoryx2::prelude::*;
 
+use super::names::ServiceNames;
 use super::types::*;
-use super::ServiceNames;
 
 /// Why a call failed.
 #[derive(Debug, thiserror::Error)]

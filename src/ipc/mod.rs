@@ -10,6 +10,7 @@ pub mod admin;
 pub mod client;
 pub mod clock;
 mod error;
+mod names;
 pub mod root;
 pub mod server;
 pub mod types;
@@ -22,39 +23,6 @@ internal! {
 }
 
 pub use client::{Client, ClientError};
+pub use names::{ServiceNames, DEFAULT_PREFIX};
 pub use root::IpcRoot;
 pub use types::{GraspRequest, GraspResponse, Health, Status};
-
-/// Default service prefix.
-pub const DEFAULT_PREFIX: &str = "partdex";
-
-/// The five service names under `prefix`.
-#[derive(Debug, Clone)]
-pub struct ServiceNames {
-    /// Request–response.
-    pub grasp: String,
-    /// Results publish–subscribe.
-    pub results: String,
-    /// Health publish–subscribe.
-    pub health: String,
-    /// Client → daemon wake-up.
-    pub request_event: String,
-    /// Daemon → client wake-up.
-    pub response_event: String,
-    /// Operator commands (reload), request–response ([`admin`]).
-    pub admin: String,
-}
-
-impl ServiceNames {
-    /// Names under `prefix`.
-    pub fn new(prefix: &str) -> Self {
-        Self {
-            grasp: format!("{prefix}/grasp"),
-            results: format!("{prefix}/results"),
-            health: format!("{prefix}/health"),
-            request_event: format!("{prefix}/grasp/request-event"),
-            response_event: format!("{prefix}/grasp/response-event"),
-            admin: format!("{prefix}/admin"),
-        }
-    }
-}

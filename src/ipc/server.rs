@@ -18,8 +18,8 @@ use super::admin::{AdminRequest, AdminResponse};
 use super::convert;
 pub use super::error::{ServeError, ServeStats};
 use super::heartbeat::{Fixed, Heartbeat};
+use super::names::ServiceNames;
 use super::types::*;
-use super::ServiceNames;
 use crate::engine::{Engine, Response};
 
 /// How the daemon waits between requests.
@@ -97,7 +97,7 @@ pub struct ServeOptions {
 impl Default for ServeOptions {
     fn default() -> Self {
         Self {
-            prefix: super::DEFAULT_PREFIX.into(),
+            prefix: super::names::DEFAULT_PREFIX.into(),
             wait: WaitMode::SpinThenBlock,
             spin: Duration::from_micros(200),
             heartbeat: Duration::from_millis(500),

@@ -15,7 +15,7 @@ use partdex_kernels::cpu::Isa;
 use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage, PANEL};
 use partdex_kernels::norm::{group_norm, layer_norm};
 
-use super::{Loader, ModelError};
+use super::loader::{Loader, ModelError};
 use crate::config::{ModelConfig, GN_GROUPS};
 use crate::par::{for_each_chunk, share, Parallel, SyncPtr};
 

@@ -10,7 +10,7 @@ use partdex_kernels::fps::fps;
 use partdex_kernels::gemm::{Epilogue, PackedLinear, Storage};
 use partdex_kernels::group::{group, max_pool};
 
-use super::{Loader, ModelError};
+use super::loader::{Loader, ModelError};
 use crate::config::ModelConfig;
 use crate::limits::TILE_ROWS;
 
@@ -101,7 +101,7 @@ fn folded_conv(l: &Loader<'_>, c_in: usize, c_out: usize) -> Result<PackedLinear
         bf[o] = (b[o] as f64 - mean[o] as f64 * s) as f32;
     }
     // encoders are compute-bound: f32 unless a storage is asked for explicitly
-    let storage = if l.storage() == super::WeightStorage::AsStored {
+    let storage = if l.storage() == super::loader::WeightStorage::AsStored {
         Storage::F32
     } else {
         conv.storage_of("weight")

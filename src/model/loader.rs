@@ -9,10 +9,41 @@ use std::fmt::Display;
 
 use partdex_kernels::gemm::{PackedLinear, Storage};
 
-use super::{ModelError, WeightStorage};
 use crate::config::TensorSpec;
 use crate::tensor_file::StoredDtype;
 use crate::weights::{ModelWeights, Tensor};
+
+/// How packed weights are stored in memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WeightStorage {
+    /// The file's dtype: f16/bf16 files stay half-size and are widened in the kernels.
+    #[default]
+    AsStored,
+    /// Always f32.
+    F32,
+    /// Always f16.
+    F16,
+    /// Always bf16.
+    BF16,
+}
+
+/// Why a model could not be built (inconsistent weights; the loader normally catches these).
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// A tensor the builder needs is absent.
+    #[error("model weights lack tensor `{0}`")]
+    Missing(String),
+    /// A tensor of the configuration's tensor list was never read by the builder (the loaders
+    /// and [`crate::config::ModelConfig::tensor_specs`] disagree: a defect of this crate, not of the file).
+    #[error("tensor `{0}` of the format is not used by the model")]
+    Unread(String),
+    /// The builder read a tensor the configuration's tensor list does not name.
+    #[error("the model reads tensor `{0}`, which the format does not list")]
+    Unlisted(String),
+    /// The diffusion schedule is unusable.
+    #[error("diffusion schedule: {0}")]
+    Schedule(String),
+}
 
 /// The names read while building one model.
 #[derive(Debug, Default)]

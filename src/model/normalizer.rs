@@ -1,7 +1,7 @@
 //! `normalizer`: the affine map between the network's normalised grasp space and the 61-d grasp
 //! (docs/MODEL.md, "Grasp vector"): `grasp = x · scale + offset`, per dimension.
 
-use super::{Loader, ModelError};
+use super::loader::{Loader, ModelError};
 
 /// Per-dimension `offset` and `scale` (`d_x` each; radians, β units and metres per unit).
 #[derive(Debug, Clone)]

@@ -10,7 +10,7 @@ use partdex_kernels::attention::{axpy_fma, dot_rows_fma, masked_softmax};
 use partdex_kernels::cpu::Isa;
 use partdex_kernels::gemm::{Epilogue, PackedLinear};
 
-use super::{Loader, ModelError};
+use super::loader::{Loader, ModelError};
 use crate::config::ModelConfig;
 
 /// The text cross-attention and the projection of its output to context tokens.
