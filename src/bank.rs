@@ -254,6 +254,28 @@ impl Bank {
         Ok(self.embedding(&vars[variant % vars.len()]))
     }
 
+    /// The category–task description a request of `seed` reads, and its variant index: the
+    /// variant is chosen by the seed among the pair's descriptions ([`variant_for_seed`],
+    /// docs/DETERMINISM.md), in one lookup. No allocation.
+    pub fn task_text(
+        &self,
+        category: &str,
+        task: &str,
+        seed: u64,
+    ) -> Result<(Embedding<'_>, usize), MissingText> {
+        let tasks = self.cats.get(category).ok_or(MissingText::Category)?;
+        let vars = tasks.get(task).ok_or(MissingText::Task)?;
+        let variant = variant_for_seed(seed, vars.len());
+        Ok((self.embedding(&vars[variant % vars.len()]), variant))
+    }
+
+    /// The description of part `label` a request of `seed` reads (the variant chosen by the
+    /// seed), if the bank has one. No allocation.
+    pub fn part_text(&self, category: &str, label: &str, seed: u64) -> Option<Embedding<'_>> {
+        let vars = self.parts.get(category)?.get(label)?;
+        Some(self.embedding(&vars[variant_for_seed(seed, vars.len()) % vars.len()]))
+    }
+
     /// Part description `variant mod n_variants`, if the bank has it. No allocation.
     pub fn find_part(&self, category: &str, label: &str, variant: usize) -> Option<Embedding<'_>> {
         let vars = self.parts.get(category)?.get(label)?;

@@ -4,7 +4,7 @@
 use super::capacities::Capacities;
 use super::request::MAX_REFINE_ITERS;
 use super::request::{InferError, LabelField, Request};
-use crate::bank::{variant_for_seed, Bank, Embedding, MissingText};
+use crate::bank::{Bank, Embedding, MissingText};
 use crate::limits::{MAX_COORD, MAX_LABEL, MAX_LAMBDA, MAX_PARTS};
 
 /// A request's description embeddings: the category–task description (variant `variant`) and,
@@ -102,16 +102,14 @@ fn points(req: &Request<'_>) -> Result<(), InferError> {
 /// (an unknown part label is not: that part is reported and skipped). The description variant
 /// of each is chosen by the seed (docs/DETERMINISM.md).
 fn descriptions<'b>(bank: &'b Bank, req: &Request<'_>) -> Result<TextInputs<'b>, InferError> {
-    let n_var = bank.n_category_variants(req.category, req.task);
-    let variant = variant_for_seed(req.seed, n_var);
-    let category = bank.find_category(req.category, req.task, variant).map_err(|m| match m {
-        MissingText::Task => InferError::unknown_task(req.category, req.task),
-        MissingText::Category => InferError::unknown_category(req.category),
-    })?;
+    let (category, variant) =
+        bank.task_text(req.category, req.task, req.seed).map_err(|m| match m {
+            MissingText::Task => InferError::unknown_task(req.category, req.task),
+            MissingText::Category => InferError::unknown_category(req.category),
+        })?;
     let mut parts = [None; MAX_PARTS];
     for (n, l) in req.part_labels.iter().enumerate() {
-        let n_var = bank.n_part_variants(req.category, l);
-        parts[n] = bank.find_part(req.category, l, variant_for_seed(req.seed, n_var));
+        parts[n] = bank.part_text(req.category, l, req.seed);
     }
     let targets = bank.task_targets(req.category, req.task);
     Ok(TextInputs { category, variant, parts, targets })

@@ -140,7 +140,31 @@ impl IpcRoot {
         });
         let prefix = format!("iox2_pd{:08x}_", hash as u32);
         config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|_| bad())?;
+        self.install_global(&config);
         Ok(config)
+    }
+
+    /// Make `config` iceoryx2's process-wide settings too, once per process: iceoryx2 falls back
+    /// to them where it has no node's settings at hand (cleaning up a dead node whose details
+    /// it cannot read), and would otherwise look for `./config/iceoryx2.toml` in the working
+    /// directory. The settings go through a file in this root (iceoryx2 takes the global
+    /// settings only from a file), written to a temporary name and renamed. Failing to is not
+    /// an error: every partdex node passes its settings explicitly anyway.
+    fn install_global(&self, config: &Config) {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            let Ok(text) = toml::to_string(config) else { return };
+            let file = self.path.join("iceoryx2.toml");
+            let tmp = self.path.join(format!(".iceoryx2.toml.{}", std::process::id()));
+            if std::fs::write(&tmp, text).is_err() || std::fs::rename(&tmp, &file).is_err() {
+                let _ = std::fs::remove_file(&tmp);
+                return;
+            }
+            let Some(name) = file.to_str() else { return };
+            if let Ok(path) = iceoryx2::prelude::FilePath::new(name.as_bytes()) {
+                let _ = Config::setup_global_config_from_file(&path);
+            }
+        });
     }
 }
 
