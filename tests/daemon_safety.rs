@@ -184,16 +184,23 @@ fn a_request_rewritten_after_sending_is_answered_for_what_was_sent_or_refused() 
     eprintln!("rewrite outcomes: {}", outcomes.join("; "));
 }
 
-/// A daemon with stderr captured into a file, for reading its log after it stops.
-fn spawn_logged(p: &str, files: &partdex::files::EngineFiles, log: &Path) -> Daemon {
+/// A daemon with `extra` arguments and stderr captured into a file at log `level`, for reading
+/// its log after it stops.
+fn spawn_logged(
+    p: &str,
+    files: &partdex::files::EngineFiles,
+    log: &Path,
+    extra: &[&str],
+    level: &str,
+) -> Daemon {
     let child = Command::new(BIN)
-        .args(["serve", "--prefix", p, "--weights", &files.weights, "--threads", "2"])
-        .args(["--heartbeat-ms", "100"])
+        .args(["serve", "--prefix", p, "--weights", &files.weights])
         .arg("--bank")
         .arg(&files.bank)
         .arg("--hand")
         .arg(&files.hand)
-        .env("PARTDEX_LOG", "info")
+        .args(extra)
+        .env("PARTDEX_LOG", level)
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log).expect("log file"))
         .spawn()
@@ -207,7 +214,8 @@ fn a_forged_category_cannot_forge_a_log_record_a_status_or_a_heartbeat() {
     let dir = common::scratch_dir("forged");
     let log = dir.join("daemon.log");
     let p = prefix("forged");
-    let d = spawn_logged(&p, &tiny_files(), &log);
+    let d =
+        spawn_logged(&p, &tiny_files(), &log, &["--threads", "2", "--heartbeat-ms", "100"], "info");
     let client = Client::connect(&p, T).expect("connect");
     let req = common::model::OwnedRequest::from_fixture("tiny");
     let forged = "x\nERROR forged\u{1b}[2J\r\u{85}";
@@ -577,18 +585,7 @@ fn more_threads_than_cores_are_warned_about_and_reloads_are_rate_limited() {
     let f = tiny_files();
     let p = prefix("threads");
     let log = dir.join("daemon.log");
-    let child = Command::new(BIN)
-        .args(["serve", "--prefix", &p, "--weights", &f.weights, "--threads", "64"])
-        .arg("--bank")
-        .arg(&f.bank)
-        .arg("--hand")
-        .arg(&f.hand)
-        .env("PARTDEX_LOG", "warn")
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&log).expect("log"))
-        .spawn()
-        .expect("serve");
-    let d = Daemon(child);
+    let d = spawn_logged(&p, &f, &log, &["--threads", "64"], "warn");
     let _c = Client::connect(&p, T).expect("serves");
     let first = partdex::ipc::admin::request_reload(&p, None, T);
     assert!(first.is_ok(), "{first:?}");

@@ -28,20 +28,6 @@ use clap::Parser;
 use cli::{Cli, Command};
 use partdex::engine::Engine;
 
-/// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only),
-/// one record per line whatever a field holds ([`output::LogLine`]), without colours.
-fn init_logging() {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG")
-                .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
-        )
-        .with_ansi(false)
-        .with_writer(|| output::LogLine)
-        .with_span_events(tracing_subscriber::fmt::format::FmtSpan::CLOSE)
-        .init();
-}
-
 /// Load the engine the options name, then run `f` on it.
 fn with_engine(
     engine: &EngineArgs,
@@ -129,6 +115,6 @@ fn fail(e: &str) -> ExitCode {
 }
 
 fn main() -> ExitCode {
-    init_logging();
+    output::init_logging();
     run(Cli::parse().command)
 }

@@ -64,3 +64,18 @@ impl std::io::Write for LogLine {
         Ok(())
     }
 }
+
+/// Log to stderr, filtered by `PARTDEX_LOG` (default: info, iceoryx2's own log errors only),
+/// one record per line whatever a field holds ([`LogLine`]), without colours; spans are logged
+/// when they close (at debug level, which the default filter leaves out).
+pub fn init_logging() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG")
+                .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
+        )
+        .with_ansi(false)
+        .with_writer(|| LogLine)
+        .with_span_events(tracing_subscriber::fmt::format::FmtSpan::CLOSE)
+        .init();
+}

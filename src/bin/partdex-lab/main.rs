@@ -167,20 +167,8 @@ fn eval(
     Ok(())
 }
 
-/// Log to stderr, filtered by `PARTDEX_LOG` (default: info), one record per line.
-fn init_logging() {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("PARTDEX_LOG")
-                .unwrap_or_else(|_| "info,iceoryx2_bb_loggers=error".into()),
-        )
-        .with_ansi(false)
-        .with_writer(|| output::LogLine)
-        .init();
-}
-
 fn main() -> ExitCode {
-    init_logging();
+    output::init_logging();
     let Command::Eval { eval: a, engine } = Cli::parse().command;
     let result = (|| {
         let mut eng = partdex::files::load_engine(&engine.files()?).map_err(|e| e.to_string())?;
