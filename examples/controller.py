@@ -301,8 +301,8 @@ class Controller:
         return chr(stat_line[close + 2]) if 0 <= close < len(stat_line) - 2 else ""
 
     def daemon_stopped(self):
-        """Whether the daemon's process is stopped (SIGSTOP) or traced."""
-        return self._proc_state() in ("T", "t")
+        """Whether the daemon's process is stopped (SIGSTOP; a tracer's stop is transient)."""
+        return self._proc_state() == "T"
 
     def call_raw(self, fill, timeout=30.0):
         """Send one request filled by `fill(req)` (from all zeros and the schema version; the

@@ -72,10 +72,9 @@ def service_names(prefix=DEFAULT_PREFIX):
 
 def ipc_root(root=None):
     """The IPC root as `partdex::ipc::root::IpcRoot::resolve`: `root`, else $PARTDEX_IPC_ROOT,
-    else $TMPDIR (or /tmp) + "/partdex-<uid>"; created with mode 0700 if missing; refused
+    else "/tmp/partdex-<uid>"; created with mode 0700 if missing; refused
     (ValueError) unless a real directory of this user that group and others cannot write."""
-    path = root or os.environ.get(IPC_ROOT_ENV) or os.path.join(
-        os.environ.get("TMPDIR") or "/tmp", f"partdex-{os.getuid()}")
+    path = root or os.environ.get(IPC_ROOT_ENV) or f"/tmp/partdex-{os.getuid()}"
     path = str(path)
     if not os.path.isabs(path) or len(path.encode()) > 200:
         raise ValueError(f"IPC root {path}: must be an absolute UTF-8 path of at most 200 bytes")

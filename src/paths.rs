@@ -181,11 +181,12 @@ impl DaemonConfig {
         use std::io::Read;
         let read = |source| ConfigError::Read { path: path.to_path_buf(), source };
         let not = |reason: String| ConfigError::NotAConfig { path: path.to_path_buf(), reason };
-        let file = std::fs::File::open(path).map_err(read)?;
-        let meta = file.metadata().map_err(read)?;
+        // the type before the open: opening a FIFO would wait for a writer
+        let meta = std::fs::metadata(path).map_err(read)?;
         if !meta.is_file() {
             return Err(not(format!("is not a regular file ({})", crate::error::kind_of(&meta))));
         }
+        let file = std::fs::File::open(path).map_err(read)?;
         let mut text = String::new();
         file.take(MAX_CONFIG_BYTES + 1).read_to_string(&mut text).map_err(read)?;
         if text.len() as u64 > MAX_CONFIG_BYTES {

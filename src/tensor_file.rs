@@ -110,12 +110,13 @@ impl TensorFile {
     /// Open, map and validate `path` (header, offsets, full coverage of the data).
     pub fn open(path: &Path) -> Result<Self, LoadError> {
         let io = |source| LoadError::Io { path: path.to_path_buf(), source };
-        let file = File::open(path).map_err(io)?;
-        let meta = file.metadata().map_err(io)?;
+        // the type before the open: opening a FIFO would wait for a writer
+        let meta = std::fs::metadata(path).map_err(io)?;
         if !meta.is_file() {
             let kind = crate::error::kind_of(&meta);
             return Err(LoadError::NotAFile { path: path.to_path_buf(), kind });
         }
+        let file = File::open(path).map_err(io)?;
         // SAFETY: the mapping is read-only and private to this process; the contract above
         // forbids truncating the file while it is open, and every access goes through ranges
         // validated against the mapping's length below.

@@ -570,6 +570,13 @@ fn configs_models_and_banks_that_are_no_files_are_named_as_such() {
         ),
     ];
     std::fs::write(dir.join("big.toml"), "# pad\n".repeat(20_000)).expect("write");
+    // a FIFO is refused at once (opening one for reading would wait for a writer)
+    let fifo = dir.join("fifo.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().expect("mkfifo").success());
+    let fifo_args = ["--config", fifo.to_str().expect("utf-8")];
+    let (code, err) = exit_of(serve_in(&dir, &fifo_args));
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("is not a regular file (a FIFO)"), "{err}");
     for (args, want) in cases {
         let (code, err) = exit_of(serve_in(&dir, args));
         assert_eq!(code, Some(1), "{args:?}: {err}");
@@ -585,14 +592,26 @@ fn more_threads_than_cores_are_warned_about_and_reloads_are_rate_limited() {
     let f = tiny_files();
     let p = prefix("threads");
     let log = dir.join("daemon.log");
-    let d = spawn_logged(&p, &f, &log, &["--threads", "64"], "warn");
+    let d = spawn_logged(&p, &f, &log, &["--threads", "64"], "info");
     let _c = Client::connect(&p, T).expect("serves");
     let first = partdex::ipc::admin::request_reload(&p, None, T);
     assert!(first.is_ok(), "{first:?}");
     let second = partdex::ipc::admin::request_reload(&p, None, T);
     let text = format!("{second:?}");
     assert!(text.contains("ask again in"), "a reload right after a reload: {text}");
+    // a SIGHUP within the interval is not lost: it reloads once the interval has passed
+    let pid = d.0.id().to_string();
+    assert!(Command::new("kill").args(["-HUP", &pid]).status().expect("kill").success());
+    let start = Instant::now();
+    let reloads = |log: &Path| {
+        std::fs::read_to_string(log).unwrap_or_default().matches("reloaded; serving").count()
+    };
+    while reloads(&log) < 2 {
+        assert!(start.elapsed() < T, "the deferred SIGHUP never reloaded");
+        std::thread::sleep(Duration::from_millis(50));
+    }
     drop(d);
     let log = std::fs::read_to_string(&log).expect("log");
     assert!(log.contains("more worker threads than cores"), "{log}");
+    assert!(log.contains("reload signal deferred"), "{log}");
 }

@@ -67,7 +67,7 @@ pub enum ClientError {
     DaemonStopped {
         /// The daemon's process.
         pid: u32,
-        /// How long no heartbeat came (zero when the process reads stopped).
+        /// The age of the newest heartbeat (or the time since connecting, when none came).
         silent: Duration,
     },
     /// The IPC root cannot be used ([`super::root`]).
@@ -113,6 +113,9 @@ pub const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
 pub const PROCESS_PERIOD: Duration = Duration::from_millis(50);
 /// A heartbeat older than this many periods is stale ([`HealthReport::stale`]).
 pub const STALE_PERIODS: u32 = 3;
+/// A heartbeat is never called stale before this age, whatever its period (10 ms periods would
+/// otherwise read stale under ordinary scheduling delays on a loaded machine).
+pub const MIN_STALE: Duration = Duration::from_millis(500);
 
 /// The newest heartbeat and what it says about the daemon now.
 #[derive(Debug, Clone, Copy)]
@@ -131,8 +134,8 @@ impl HealthReport {
     /// period during long requests, which show as `Health::working_ms` instead;
     /// docs/IPC.md, "Liveness").
     pub fn stale(&self) -> bool {
-        !self.alive
-            || self.age > Duration::from_millis(self.health.period_ms as u64) * STALE_PERIODS
+        let limit = Duration::from_millis(self.health.period_ms as u64) * STALE_PERIODS;
+        !self.alive || self.age > limit.max(MIN_STALE)
     }
 }
 
@@ -163,7 +166,9 @@ fn proc_state(pid: u32) -> ProcState {
         return ProcState::Unknown;
     };
     match buf.get(close + 2) {
-        Some(b'T' | b't') => ProcState::Stopped,
+        // `T` only: `t` (a tracer's stop, e.g. strace) is transient; a traced daemon that
+        // stays stopped shows as a stale heartbeat
+        Some(b'T') => ProcState::Stopped,
         Some(b'Z' | b'X' | b'x') => ProcState::Dead,
         Some(_) => ProcState::Running,
         None => ProcState::Unknown,
@@ -626,8 +631,11 @@ impl Client {
                 ProcState::Running | ProcState::Unknown => {}
             }
         }
-        let period_ms = last.map_or(500, |h| h.period_ms.max(1));
-        if silent > Duration::from_millis(u64::from(period_ms)) * STALE_PERIODS {
+        // before the first heartbeat the period is unknown (a new subscriber gets the history
+        // only when the daemon next beats): then procfs alone decides
+        let Some(h) = last else { return Ok(Silence::Beating) };
+        let stale = (Duration::from_millis(u64::from(h.period_ms)) * STALE_PERIODS).max(MIN_STALE);
+        if silent > stale {
             return Ok(Silence::Stopped(silent));
         }
         Ok(Silence::Beating)

@@ -11,13 +11,16 @@ use crate::engine::{InferError, PartStatus, RefineOptions, Request, Response, Sa
 pub struct FixedText<'a> {
     buf: &'a mut [u8],
     len: usize,
+    /// A piece did not fit: nothing more is written (a later short piece would make a cut text
+    /// look whole).
+    full: bool,
 }
 
 impl<'a> FixedText<'a> {
     /// Start writing at the beginning of `buf` (cleared).
     pub fn new(buf: &'a mut [u8]) -> Self {
         buf.fill(0);
-        Self { buf, len: 0 }
+        Self { buf, len: 0, full: false }
     }
 }
 
@@ -25,7 +28,8 @@ impl FixedText<'_> {
     /// Append `s` whole if it fits; false (nothing written) if not.
     fn push(&mut self, s: &str) -> bool {
         let room = self.buf.len().saturating_sub(1 + self.len);
-        if s.len() > room {
+        if self.full || s.len() > room {
+            self.full = true;
             return false;
         }
         self.buf[self.len..self.len + s.len()].copy_from_slice(s.as_bytes());
@@ -407,6 +411,18 @@ mod tests {
     /// The engine request's refinement options, or the refusal's status and text.
     fn received(r: &GraspRequest) -> Result<RefineOptions, (Status, String)> {
         with_request(r, |q| q.refine).map_err(|e| (e.status, e.to_string()))
+    }
+
+    #[test]
+    fn a_cut_text_stays_cut() {
+        let mut b = [0u8; 16];
+        let mut t = FixedText::new(&mut b);
+        let _ = write!(t, "{}", "a".repeat(20));
+        let _ = write!(t, "`");
+        assert_eq!(read_str(&b), Ok("aaaaaaaaaaaaaaa"), "nothing after the cut");
+        let mut t = FixedText::new(&mut b);
+        let _ = write!(t, "x\n`");
+        assert_eq!(read_str(&b), Ok("x\\n`"), "escaped on the way in");
     }
 
     #[test]

@@ -73,9 +73,10 @@ pub fn uid() -> u32 {
     unsafe { libc::getuid() }
 }
 
-/// The default root of this user: `/tmp/partdex-<uid>`.
+/// The default root of this user: `/tmp/partdex-<uid>` (not `$TMPDIR`, which a service and
+/// its controllers need not share).
 pub(crate) fn default_path() -> PathBuf {
-    std::env::temp_dir().join(format!("partdex-{}", uid()))
+    PathBuf::from(format!("/tmp/partdex-{}", uid()))
 }
 
 impl IpcRoot {

@@ -353,6 +353,8 @@ struct Daemon<'e> {
     last_reload: Option<Instant>,
     /// [`ServeOptions::reload_interval`].
     reload_interval: Duration,
+    /// A SIGHUP arrived within the reload interval: reload once it has passed.
+    reload_deferred: bool,
 }
 
 type AdminActive =
@@ -376,18 +378,18 @@ impl Daemon<'_> {
             let id = Identity::of(active.payload());
             let t0 = Instant::now();
             let (ports, model_id) = (&self.ports, self.model_id.as_str());
+            let now = super::clock::now_us();
+            if id.expired(now) {
+                if respond(ports, model_id, &active, &id, t0, 0, convert::expired) {
+                    ports.heartbeat.beat().expired();
+                }
+                continue;
+            }
             if self.queue.len() >= self.capacity {
                 let capacity = self.capacity;
                 if respond(ports, model_id, &active, &id, t0, 0, |out| convert::busy(out, capacity))
                 {
                     ports.heartbeat.beat().busy();
-                }
-                continue;
-            }
-            let now = super::clock::now_us();
-            if id.expired(now) {
-                if respond(ports, model_id, &active, &id, t0, 0, convert::expired) {
-                    ports.heartbeat.beat().expired();
                 }
                 continue;
             }
@@ -451,7 +453,7 @@ impl Daemon<'_> {
             return true;
         }
         // read once: from here on only the daemon's copy is read (docs/IPC.md, "Read once")
-        copy_request(&mut self.request, q.active.payload());
+        copy_request(&mut self.request, q.active.payload() as *const GraspRequest);
         let Daemon { engine, answer, ports, model_id, before_work, request, engine_us, .. } = self;
         let request: &GraspRequest = request;
         let beat = ports.heartbeat.beat();
@@ -705,6 +707,7 @@ pub fn serve(engine: &mut Engine, opts: &ServeOptions) -> Result<ServeStats, Ser
         admin_waiting: Vec::new(),
         last_reload: None,
         reload_interval: opts.reload_interval,
+        reload_deferred: false,
     };
     let mut upkeep = Upkeep { node: &node, opts, next_cleanup: Instant::now() };
     'serving: loop {
@@ -748,12 +751,22 @@ impl Upkeep<'_> {
         if let Some(r) = &self.opts.reload {
             if r.requested.swap(false, Ordering::AcqRel) {
                 match d.reload_too_soon() {
-                    Some(wait) => tracing::warn!(
-                        wait_ms = wait.as_millis() as u64,
-                        "reload signal ignored: the last reload started too recently"
-                    ),
+                    Some(wait) if !d.reload_deferred => {
+                        tracing::warn!(
+                            wait_ms = wait.as_millis() as u64,
+                            "reload signal deferred: the last reload started too recently"
+                        );
+                        d.reload_deferred = true;
+                    }
+                    Some(_) => {}
                     None => d.start_reload(r),
                 }
+            }
+            // a deferred SIGHUP reloads once the interval has passed (files replaced twice in
+            // quick succession still end up served)
+            if d.reload_deferred && d.reload_too_soon().is_none() {
+                d.reload_deferred = false;
+                d.start_reload(r);
             }
         }
         d.take_admin(self.opts.reload.as_ref());
@@ -805,13 +818,20 @@ fn idle(d: &mut Daemon<'_>, upkeep: &mut Upkeep<'_>, got: bool) -> bool {
 /// Copy the request in the client's shared memory into the daemon's own `dst`, once: the
 /// bytes the daemon then validates are the bytes it computes on, whatever the client writes
 /// into its sent request afterwards (docs/IPC.md, "Read once").
-fn copy_request(dst: &mut GraspRequest, src: &GraspRequest) {
-    // SAFETY: both point to a whole, aligned GraspRequest (the loaned sample and a Box) and do
-    // not overlap. The client may still be writing its segment, so the copy can be torn; every
-    // bit pattern is a valid GraspRequest (integers, floats and byte arrays), and validation
-    // runs on the copy, so a torn copy is at worst refused or answered for what it holds.
-    unsafe {
-        std::ptr::copy_nonoverlapping(src as *const GraspRequest, dst as *mut GraspRequest, 1)
+fn copy_request(dst: &mut GraspRequest, src: *const GraspRequest) {
+    const WORDS: usize = std::mem::size_of::<GraspRequest>() / 8;
+    const _: () = assert!(std::mem::size_of::<GraspRequest>().is_multiple_of(8));
+    const _: () = assert!(std::mem::align_of::<GraspRequest>() >= 8);
+    let (src, dst) = (src.cast::<u64>(), (dst as *mut GraspRequest).cast::<u64>());
+    for i in 0..WORDS {
+        // SAFETY: `src` points to a whole GraspRequest in the received sample, which stays
+        // mapped while the active request lives, and `dst` to the daemon's own, not
+        // overlapping; both are 8-aligned and `WORDS` words long (asserted above). The client
+        // may write its segment meanwhile, so the sample is read with volatile word loads (the
+        // usual reading of memory another process shares) and the copy can be torn; every bit
+        // pattern is a valid GraspRequest (integers, floats and byte arrays), and validation
+        // runs on the copy, so a torn copy is at worst refused or answered for what it holds.
+        unsafe { dst.add(i).write(src.add(i).read_volatile()) };
     }
 }
 

@@ -1,7 +1,9 @@
 //! The real `partdex-infer serve` binary as a child process, for the IPC tests.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
+#[cfg(feature = "cli")]
+use std::process::{Command, Stdio};
 
 use partdex::engine::Capacities;
 use partdex::files::EngineFiles;
@@ -30,7 +32,9 @@ impl Drop for Daemon {
     }
 }
 
-/// Start `partdex-infer serve` under `prefix` with `files` and `extra` arguments.
+/// Start `partdex-infer serve` under `prefix` with `files` and `extra` arguments (the binary
+/// exists with the feature `cli`).
+#[cfg(feature = "cli")]
 pub fn spawn_with(prefix: &str, files: &EngineFiles, extra: &[&str]) -> Daemon {
     let child = Command::new(env!("CARGO_BIN_EXE_partdex-infer"))
         .current_dir(root())
@@ -53,6 +57,7 @@ pub fn spawn_with(prefix: &str, files: &EngineFiles, extra: &[&str]) -> Daemon {
 }
 
 /// Start `partdex-infer serve` under `prefix` with `files`.
+#[cfg(feature = "cli")]
 pub fn spawn(prefix: &str, files: &EngineFiles) -> Daemon {
     spawn_with(prefix, files, &[])
 }

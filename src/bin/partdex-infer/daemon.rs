@@ -102,7 +102,7 @@ fn options(f: &ServeFlags, cfg: &DaemonConfig, reload: Reload) -> ServeOptions {
         spin: Duration::from_micros(f.spin_us.or(cfg.spin_us).unwrap_or(200)),
         heartbeat: Duration::from_millis(f.heartbeat_ms.or(cfg.heartbeat_ms).unwrap_or(500)),
         max_clients,
-        queue_capacity: f.queue.or(cfg.queue).unwrap_or(2 * max_clients),
+        queue_capacity: f.queue.or(cfg.queue).unwrap_or(max_clients.saturating_mul(2)),
         max_requests: f.max_requests,
         reload: Some(reload),
         reload_interval: f

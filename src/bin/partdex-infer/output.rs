@@ -49,13 +49,13 @@ pub struct LogLine;
 
 impl std::io::Write for LogLine {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let text = String::from_utf8_lossy(buf);
+        let text = String::from_utf8_lossy(buf); // borrowed (no copy) for UTF-8 records
         let (body, end) = match text.strip_suffix('\n') {
             Some(body) => (body, "\n"),
             None => (&*text, ""),
         };
-        let line = format!("{}{end}", partdex::escape::escaped_max(body, usize::MAX));
-        let _ = std::io::stderr().lock().write_all(line.as_bytes());
+        let escaped = partdex::escape::escaped_max(body, usize::MAX);
+        let _ = write!(std::io::stderr().lock(), "{escaped}{end}");
         Ok(buf.len())
     }
 
