@@ -102,7 +102,7 @@ pub enum LoadError {
 }
 
 /// What a path that is not a regular file is, for errors ("a directory", …).
-pub(crate) fn kind_of(meta: &std::fs::Metadata) -> &'static str {
+fn kind_of(meta: &std::fs::Metadata) -> &'static str {
     use std::os::unix::fs::FileTypeExt;
     let t = meta.file_type();
     if t.is_dir() {
@@ -118,4 +118,12 @@ pub(crate) fn kind_of(meta: &std::fs::Metadata) -> &'static str {
     } else {
         "not a regular file"
     }
+}
+
+/// What `path` is when it is not a regular file (`Some("a FIFO")`), read from its metadata
+/// before anything opens it: opening a FIFO for reading would wait for a writer. `None` for a
+/// regular file.
+pub(crate) fn not_a_regular_file(path: &std::path::Path) -> std::io::Result<Option<&'static str>> {
+    let meta = std::fs::metadata(path)?;
+    Ok((!meta.is_file()).then(|| kind_of(&meta)))
 }

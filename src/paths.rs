@@ -181,10 +181,8 @@ impl DaemonConfig {
         use std::io::Read;
         let read = |source| ConfigError::Read { path: path.to_path_buf(), source };
         let not = |reason: String| ConfigError::NotAConfig { path: path.to_path_buf(), reason };
-        // the type before the open: opening a FIFO would wait for a writer
-        let meta = std::fs::metadata(path).map_err(read)?;
-        if !meta.is_file() {
-            return Err(not(format!("is not a regular file ({})", crate::error::kind_of(&meta))));
+        if let Some(kind) = crate::error::not_a_regular_file(path).map_err(read)? {
+            return Err(not(format!("is not a regular file ({kind})")));
         }
         let file = std::fs::File::open(path).map_err(read)?;
         let mut text = String::new();

@@ -110,10 +110,7 @@ impl TensorFile {
     /// Open, map and validate `path` (header, offsets, full coverage of the data).
     pub fn open(path: &Path) -> Result<Self, LoadError> {
         let io = |source| LoadError::Io { path: path.to_path_buf(), source };
-        // the type before the open: opening a FIFO would wait for a writer
-        let meta = std::fs::metadata(path).map_err(io)?;
-        if !meta.is_file() {
-            let kind = crate::error::kind_of(&meta);
+        if let Some(kind) = crate::error::not_a_regular_file(path).map_err(io)? {
             return Err(LoadError::NotAFile { path: path.to_path_buf(), kind });
         }
         let file = File::open(path).map_err(io)?;

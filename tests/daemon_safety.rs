@@ -35,13 +35,7 @@ fn cloud(name: &str) -> PointCloud {
 /// The mug, `use`, seed 11, 8 samples per part, unrefined: about 0.3–0.5 s in the engine on
 /// the 2-core VM, far longer than the rewrite delays below.
 fn heavy(r: &mut GraspRequest, pc: &PointCloud) {
-    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
-    let cat = pc.category.clone().unwrap_or_default();
-    let mask = pc.part_mask.clone().unwrap_or_default();
-    assert!(Client::fill_cloud(r, &cat, "use", &labels, &pc.points, &mask));
-    r.seed = 11;
-    r.samples_per_part = 8;
-    r.set_refine_off();
+    common::daemon::fill_unrefined(r, pc, "use", 11, 8);
 }
 
 fn tiny(r: &mut GraspRequest, req: &common::model::OwnedRequest, category: &str) {
@@ -98,24 +92,13 @@ fn send_then_rewrite(p: &str, pc: &PointCloud, delay: Duration, bad: f32) -> Box
     let start = Instant::now();
     loop {
         if let Some(r) = pending.receive().expect("receive") {
-            let mut copy = zeroed_response();
+            let mut copy = common::zeroed::<GraspResponse>();
             // SAFETY: GraspResponse is plain old data; `r` is a whole, aligned response.
             unsafe { std::ptr::copy_nonoverlapping(&*r as *const GraspResponse, &mut *copy, 1) };
             return copy;
         }
         assert!(start.elapsed() < T, "no answer");
         std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
-fn zeroed_response() -> Box<GraspResponse> {
-    let layout = std::alloc::Layout::new::<GraspResponse>();
-    // SAFETY: the layout is GraspResponse's (not zero-sized), a layout of integers, floats and
-    // arrays of them for which all-zero bytes are valid; allocated with that layout.
-    unsafe {
-        let p = std::alloc::alloc_zeroed(layout).cast::<GraspResponse>();
-        assert!(!p.is_null(), "out of memory");
-        Box::from_raw(p)
     }
 }
 
@@ -129,21 +112,18 @@ fn a_request_rewritten_after_sending_is_answered_for_what_was_sent_or_refused() 
     // the answer to what was sent, from the in-process engine
     let mut eng = load_engine(&files).expect("engine");
     let mut want = eng.response();
-    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
-    let mask = pc.part_mask.clone().unwrap_or_default();
-    let req = partdex::engine::Request {
-        seed: 11,
-        samples_per_part: 8,
-        lambda: partdex::engine::request::DEFAULT_LAMBDA,
-        min_part_points: partdex::engine::request::DEFAULT_MIN_PART_POINTS,
-        category: pc.category.as_deref().unwrap_or_default(),
-        task: "use",
-        part_labels: &labels,
-        points: &pc.points,
-        part_mask: &mask,
-        refine: partdex::engine::RefineOptions::OFF,
-        sampler: partdex::engine::SamplerOptions::PAPER,
-    };
+    let obj = pc.object(None).expect("a sample object");
+    let req = obj.request(
+        "use",
+        partdex::object::RequestParams {
+            seed: 11,
+            samples_per_part: 8,
+            lambda: partdex::engine::request::DEFAULT_LAMBDA,
+            min_part_points: partdex::engine::request::DEFAULT_MIN_PART_POINTS,
+            refine: partdex::engine::RefineOptions::OFF,
+            sampler: partdex::engine::SamplerOptions::PAPER,
+        },
+    );
     eng.infer(&req, &mut want).expect("in-process answer");
     let want_best = want.best_candidate().expect("a grasp").grasp;
     let _ready = Client::connect(&p, T).expect("daemon up");

@@ -14,20 +14,7 @@ use partdex::ipc::types::{GraspRequest, GraspResponse, Status, MAX_PARTS, MAX_PO
 use partdex::ipc::Client;
 use proptest::prelude::*;
 
-/// A zeroed request on the heap (every field is an integer, float or array of them, for which
-/// all-zero bytes are a valid value).
-fn zeroed<T>() -> Box<T> {
-    let layout = std::alloc::Layout::new::<T>();
-    assert!(layout.size() > 0);
-    // SAFETY: the layout is T's and not zero-sized; T is one of the plain-old-data IPC layouts
-    // (integers, floats and arrays of them), for which the all-zero bit pattern is a valid
-    // value; the pointer comes from the global allocator with T's layout, as Box requires.
-    unsafe {
-        let p = std::alloc::alloc_zeroed(layout).cast::<T>();
-        assert!(!p.is_null(), "out of memory");
-        Box::from_raw(p)
-    }
-}
+use common::zeroed;
 
 fn valid(req: &common::model::OwnedRequest) -> Box<GraspRequest> {
     let mut r = zeroed::<GraspRequest>();

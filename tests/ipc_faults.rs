@@ -26,16 +26,7 @@ fn cloud(name: &str) -> PointCloud {
         .expect("shipped object")
 }
 
-fn fill(r: &mut GraspRequest, pc: &PointCloud, task: &str, seed: u64, samples: u32) {
-    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
-    let cat = pc.category.clone().unwrap_or_default();
-    let mask = pc.part_mask.clone().unwrap_or_default();
-    assert!(Client::fill_cloud(r, &cat, task, &labels, &pc.points, &mask));
-    r.seed = seed;
-    r.samples_per_part = samples;
-    // the unrefined pipeline, as the in-process requests these answers are compared with
-    r.set_refine_off();
-}
+use common::daemon::fill_unrefined as fill;
 
 /// Fill `r` with the tiny fixture's request (mug, use) under `seed`, `samples` per part.
 fn tiny(r: &mut GraspRequest, req: &common::model::OwnedRequest, seed: u64, samples: u32) {

@@ -101,3 +101,23 @@ pub fn objects() -> Vec<PathBuf> {
     v.sort();
     v
 }
+
+/// Fill `r` with the cloud `pc` (its category, labels, points and mask), `task`, `seed` and
+/// `samples` per part, refinement off: the unrefined pipeline the in-process answers of the
+/// IPC tests are computed with.
+#[cfg(feature = "ipc")]
+pub fn fill_unrefined(
+    r: &mut partdex::ipc::GraspRequest,
+    pc: &partdex::ply::PointCloud,
+    task: &str,
+    seed: u64,
+    samples: u32,
+) {
+    let labels: Vec<&str> = pc.part_labels.iter().map(String::as_str).collect();
+    let cat = pc.category.clone().unwrap_or_default();
+    let mask = pc.part_mask.clone().unwrap_or_default();
+    assert!(partdex::ipc::Client::fill_cloud(r, &cat, task, &labels, &pc.points, &mask));
+    r.seed = seed;
+    r.samples_per_part = samples;
+    r.set_refine_off();
+}

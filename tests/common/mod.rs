@@ -7,6 +7,21 @@ pub mod mutate;
 
 use std::path::{Path, PathBuf};
 
+/// A zeroed value on the heap (the IPC layouts are 27–115 KiB: not through the stack). For the
+/// plain-old-data IPC layouts only (integers, floats and arrays of them).
+pub fn zeroed<T>() -> Box<T> {
+    let layout = std::alloc::Layout::new::<T>();
+    assert!(layout.size() > 0);
+    // SAFETY: the layout is T's and not zero-sized; T is one of the plain-old-data IPC layouts,
+    // for which the all-zero bit pattern is a valid value; the pointer comes from the global
+    // allocator with T's layout, as Box requires.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout).cast::<T>();
+        assert!(!p.is_null(), "out of memory");
+        Box::from_raw(p)
+    }
+}
+
 /// Path of a file in `tests/fixtures/`.
 pub fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests").join("fixtures").join(name)
