@@ -47,7 +47,7 @@ from partdex_ref.hand import HandModel
 from partdex_ref.io import read_hand
 from partdex_ref.st import save as save_st
 
-from .make_objects import WORLD_HELD_OUT, WORLD_TRAIN, make_object_k, write_ply
+from .make_objects import WORLD_HELD_OUT, WORLD_TRAIN, make_object_k, make_solid_k, write_obj, write_ply
 from .paths import ROOT, TOOLS
 
 TRAIN_CATEGORIES = ["mug", "knife", "trigger_sprayer", "pen", "scissors"]
@@ -602,6 +602,9 @@ def main(argv=None):
     for o in te_objs:
         fname = f"{o['name']}.ply"
         write_ply(args.eval_out / fname, o["points"], o["mask"], o["category"], o["labels"], binary=True)
+        # the object's solid beside it, for the grasp-success simulation (docs/SIMULATION.md)
+        write_obj((args.eval_out / fname).with_suffix(".obj"), make_solid_k(o["category"], o["k"]),
+                  comments=[f"category {o['category']}"])
         tasks = {}
         for task in targets[o["category"]]:
             g = te_grasps[(o["name"], task)]

@@ -43,9 +43,16 @@ WIDE_CATEGORIES = ["cup", "teapot", "kettle", "pan", "spatula", "screwdriver", "
 class Sampler:
     """Area-weighted sampling of labelled primitive surfaces."""
 
-    def __init__(self, rng: np.random.Generator):
+    def __init__(self, rng: np.random.Generator | None):
         self.rng = rng
         self.parts = []  # (area, fn(n) -> points [n,3], label)
+        # the object's solid as convex pieces, each a loft between two rings of vertices
+        # (label, ring a [N, 3], ring b [N, 3]); recorded without drawing a random number
+        self.solids = []
+
+    def solid(self, label, ring_a, ring_b):
+        """Record one convex piece of the object's solid: the hull of two vertex rings."""
+        self.solids.append((label, np.asarray(ring_a, dtype=float), np.asarray(ring_b, dtype=float)))
 
     def add(self, area, fn, label):
         if not area >= 0:
@@ -67,12 +74,14 @@ class Sampler:
     def u(self, n, lo=0.0, hi=1.0):
         return self.rng.uniform(lo, hi, n)
 
-    def cylinder(self, r, z0, z1, label, cx=0.0, cy=0.0, axis="z"):
+    def cylinder(self, r, z0, z1, label, cx=0.0, cy=0.0, axis="z", solid=True):
         def fn(n):
             t, h = self.u(n, 0, 2 * np.pi), self.u(n, z0, z1)
             a, b = cx + r * _cos(t), cy + r * _sin(t)
             return _axis(a, b, h, axis)
         self.add(2 * np.pi * r * (z1 - z0), fn, label)
+        if solid:
+            self.solid(label, *_frustum_rings(r, r, z0, z1, cx, cy, axis))
 
     def disc(self, r0, r1, z, label, cx=0.0, cy=0.0, axis="z"):
         def fn(n):
@@ -93,6 +102,7 @@ class Sampler:
             return _axis(a, b, z0 + s * (z1 - z0), axis)
         slant = math.hypot(r1 - r0, z1 - z0)
         self.add(np.pi * (r0 + r1) * slant, fn, label)
+        self.solid(label, *_frustum_rings(r0, r1, z0, z1, cx, cy, axis))
 
     def torus_arc(self, R, r, a0, a1, centre, label, plane="xz"):
         def fn(n):
@@ -105,6 +115,19 @@ class Sampler:
                 pts = np.stack([p, q, w], 1)
             return pts + np.asarray(centre)
         self.add(4 * np.pi * np.pi * R * r * (a1 - a0) / (2 * np.pi), fn, label)
+        # the tube as a chain of short convex segments, each the hull of two cross-section rings
+        segs = max(4, math.ceil(abs(a1 - a0) / (math.pi / TUBE_SEGMENTS_PER_PI)))
+        b = [2 * math.pi * j / TUBE_RING for j in range(TUBE_RING)]
+
+        def ring(a):
+            rr = [R + r * math.cos(bj) for bj in b]
+            p = [x * math.cos(a) for x in rr]
+            q = [x * math.sin(a) for x in rr]
+            w = [r * math.sin(bj) for bj in b]
+            pts = np.stack([p, w, q], 1) if plane == "xz" else np.stack([p, q, w], 1)
+            return pts + np.asarray(centre, dtype=float)
+        for i in range(segs):
+            self.solid(label, ring(a0 + (a1 - a0) * i / segs), ring(a0 + (a1 - a0) * (i + 1) / segs))
 
     def box(self, lo, hi, label):
         lo, hi = np.minimum(lo, hi).astype(float), np.maximum(lo, hi).astype(float)
@@ -119,6 +142,36 @@ class Sampler:
                     p[:, fa] = lo[fa] + d[fa] * side
                     return p
                 self.add(d[ua] * d[va], fn, label)
+        quad = [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])]
+        self.solid(label, [(x, y, lo[2]) for x, y in quad], [(x, y, hi[2]) for x, y in quad])
+
+    def ring_wall(self, r0, r1, z0, z1, label):
+        """Solid only: the wall between radii ``r0 < r1`` from ``z0`` to ``z1`` (axis z), as
+        ``WALL_SECTORS`` convex sectors."""
+        t = [2 * math.pi * i / WALL_SECTORS for i in range(WALL_SECTORS + 1)]
+        for i in range(WALL_SECTORS):
+            quad = [(r * math.cos(a), r * math.sin(a)) for r, a in
+                    ((r0, t[i]), (r1, t[i]), (r1, t[i + 1]), (r0, t[i + 1]))]
+            self.solid(label, [(x, y, z0) for x, y in quad], [(x, y, z1) for x, y in quad])
+
+
+# Resolution of the solids (docs/DATASET.md, "Object solids"): vertices per round cross-section,
+# segments per half turn of a tube, sectors of a vessel's wall.
+RING = 24
+TUBE_RING = 12
+TUBE_SEGMENTS_PER_PI = 8
+WALL_SECTORS = 24
+
+
+def _frustum_rings(r0, r1, z0, z1, cx, cy, axis):
+    """The end rings (``RING`` vertices each) of a solid frustum along ``axis``."""
+    t = [2 * math.pi * i / RING for i in range(RING)]
+
+    def ring(r, z):
+        a = [cx + r * math.cos(x) for x in t]
+        b = [cy + r * math.sin(x) for x in t]
+        return _axis(np.array(a), np.array(b), np.full(RING, float(z)), axis)
+    return ring(r0, z0), ring(r1, z1)
 
 
 def _axis(a, b, h, axis):
@@ -134,9 +187,12 @@ def _axis(a, b, h, axis):
 
 
 def _open_vessel(s, r, h, wall, floor):
-    """An open-topped "body": outer wall, inner wall, bottom, inner floor and lip."""
-    s.cylinder(r, 0, h, "body")
-    s.cylinder(r - wall, floor, h, "body")  # inner wall
+    """An open-topped "body": outer wall, inner wall, bottom, inner floor and lip. Its solid: the
+    wall's sectors and the floor."""
+    s.cylinder(r, 0, h, "body", solid=False)
+    s.cylinder(r - wall, floor, h, "body", solid=False)  # inner wall
+    s.ring_wall(r - wall, r, floor, h, "body")
+    s.solid("body", *_frustum_rings(r, r, 0, floor, 0.0, 0.0, "z"))
     s.disc(0, r, 0, "body")
     s.disc(0, r - wall, floor, "body")  # inner floor
     s.disc(r - wall, r, h, "body")  # lip
@@ -423,6 +479,53 @@ def make_object_k(category: str, k, seed: int, n_points: int):
     return pts.astype(np.float32), mask, labels
 
 
+def make_solid_k(category: str, k):
+    """The solid of the object of ``category`` with proportion factors ``k`` as convex pieces
+    ``[(label, ring a [N, 3], ring b [N, 3])]`` (docs/DATASET.md, "Object solids"): the same
+    primitives as its surface points, closed; no random numbers."""
+    s = Sampler(None)
+    BUILDERS[category](s, k)
+    pieces = s.solids
+    if category == "pen":  # the nib, like its points, is lifted onto the barrel axis
+        r = 0.0055 * k[1]
+        lift = np.array([0.0, 0.0, r])
+        pieces = [(lab, a + lift, b + lift) if lab == "nib" else (lab, a, b) for lab, a, b in pieces]
+    return pieces
+
+
+def _loft_faces(n, flip):
+    """Triangles of the closed loft between ring a (vertices 0..n-1) and ring b (n..2n-1)."""
+    faces = []
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [(i, j, n + j), (i, n + j, n + i)]
+    faces += [(0, i + 1, i) for i in range(1, n - 1)]
+    faces += [(n, n + i, n + i + 1) for i in range(1, n - 1)]
+    return [(a, c, b) for a, b, c in faces] if flip else faces
+
+
+def _signed_volume(v, faces):
+    return sum(float(np.dot(v[a], np.cross(v[b], v[c]))) for a, b, c in faces) / 6.0
+
+
+def write_obj(path: Path, pieces, comments=()):
+    """The solid as a Wavefront OBJ: one object (``o``) per convex piece, each a closed triangle
+    mesh wound outward (docs/FORMATS.md, "Object solids"). Byte-reproducible."""
+    out = ["# partdex object solid v1 (tools/make_objects.py)", *[f"# {c}" for c in comments],
+           f"# {len(pieces)} convex pieces, metres"]
+    base = 1
+    for i, (label, a, b) in enumerate(pieces):
+        v = np.concatenate([a, b])
+        faces = _loft_faces(len(a), False)
+        if _signed_volume(v, faces) < 0:
+            faces = _loft_faces(len(a), True)
+        out.append(f"o piece{i}_{label.replace(' ', '_')}")
+        out += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v]
+        out += [f"f {p + base} {q + base} {r + base}" for p, q, r in faces]
+        base += len(v)
+    write_replacing(path, [("\n".join(out) + "\n").encode()])
+
+
 def write_ply(path: Path, pts, mask, category, labels, binary: bool, comments=()):
     head = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
             "comment partdex object v1 (tools/make_objects.py)", *[f"comment {c}" for c in comments],
@@ -499,6 +602,8 @@ def main(argv=None):
             pts, mask, labels = make_object(cat, v, args.points)
             name = f"{cat}.ply" if v == 0 else f"{cat}-v{v}.ply"
             write_ply(args.out / name, pts, mask, cat, labels, binary=v > 0)
+            write_obj((args.out / name).with_suffix(".obj"), make_solid_k(cat, VARIANTS[v]),
+                      comments=[f"category {cat}"])
             counts = [int(((mask >> n) & 1).sum()) for n in range(len(labels))]
             ext = pts.max(0) - pts.min(0)
             print(f"{name:<24} {len(pts)} pts  extent {np.round(ext * 100, 1).tolist()} cm  parts "

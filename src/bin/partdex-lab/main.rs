@@ -102,6 +102,30 @@ pub struct EvalArgs {
     /// the evaluation").
     #[arg(long)]
     pub shared_seeds: bool,
+    /// Simulate the grasps in MuJoCo and add the grasp-success table (docs/SIMULATION.md):
+    /// the default answer, the unrefined pipeline, the random part and the first
+    /// `--sim-ground-truth` ground-truth grasps of each object and task. Needs the tools'
+    /// Python (`bash tools/setup.sh`); takes minutes.
+    #[arg(long, value_enum)]
+    pub sim: Option<SimHandArg>,
+    /// Write the grasps the simulation takes to this file (JSON lines, docs/SIMULATION.md,
+    /// "The dump"), with or without `--sim`; `tools/simulate.py --dump FILE` reads it.
+    #[arg(long)]
+    pub dump: Option<PathBuf>,
+    /// Ground-truth grasps simulated per object and task.
+    #[arg(long, default_value_t = 2)]
+    pub sim_ground_truth: usize,
+    /// The Python that runs `tools/simulate.py` [default: $PARTDEX_PYTHON, else
+    /// tools/.venv/bin/python].
+    #[arg(long)]
+    pub python: Option<PathBuf>,
+}
+
+/// The hands `--sim` closes.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum SimHandArg {
+    /// The MANO-format hand the engine loaded.
+    Mano,
 }
 
 impl EvalArgs {
@@ -131,6 +155,16 @@ impl EvalArgs {
             sampler: self.sampler.options(0),
             language_ablation: self.language_ablation,
             shared_seeds: self.shared_seeds,
+            dump: self.dump.clone(),
+            sim: self.sim.map(|SimHandArg::Mano| eval::sim::SimOptions {
+                hand: eval::sim::SimHand::Mano,
+                python: self.python.clone().unwrap_or_else(|| {
+                    std::env::var_os("PARTDEX_PYTHON")
+                        .map_or_else(|| PathBuf::from("tools/.venv/bin/python"), PathBuf::from)
+                }),
+                ground_truth: self.sim_ground_truth,
+            }),
+            dump_ground_truth: self.sim_ground_truth,
         };
         Ok((o, steps))
     }

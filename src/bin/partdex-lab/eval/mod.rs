@@ -33,6 +33,7 @@
 
 pub mod mesh;
 pub mod physics;
+pub mod sim;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -119,6 +120,12 @@ pub struct EvalOptions {
     /// their answers are correlated, and the table's spread is much larger than its request
     /// count suggests (docs/results/record.md, "Seeds of the evaluation"). Off: [`request_seed`].
     pub shared_seeds: bool,
+    /// Write every simulated grasp here as JSON lines (`--dump`, [`sim::Dump`]).
+    pub dump: Option<PathBuf>,
+    /// Run the grasp-success simulation on them (`--sim`, docs/SIMULATION.md).
+    pub sim: Option<sim::SimOptions>,
+    /// Ground-truth grasps dumped (and simulated) per object × task: the first ones.
+    pub dump_ground_truth: usize,
 }
 
 /// The engine request seed of the run's seed `seed` for the object × task `pair_key`
@@ -169,6 +176,12 @@ pub struct Cell {
     pub div_tau: f64,
     /// See `div_theta`.
     pub div_n: usize,
+    /// Grasps simulated (docs/SIMULATION.md), …
+    pub sim_n: usize,
+    /// … of which held in every direction with penetration within the bound, …
+    pub sim_ok: usize,
+    /// … and held in every direction, whatever the penetration.
+    pub sim_held: usize,
 }
 
 /// One row of the result table (means).
@@ -214,6 +227,13 @@ pub struct Row {
     /// Mean time of the engine's whole request (ms; 0 for the rows without a request of their
     /// own: random part, ground truth).
     pub request_ms: f64,
+    /// Simulated grasp success (0–1, docs/SIMULATION.md): held under gravity in all six
+    /// directions with at most the stated penetration; none when not simulated.
+    pub sim_success: Option<f64>,
+    /// Share held in all six directions whatever the penetration.
+    pub sim_held: Option<f64>,
+    /// Grasps simulated for this row.
+    pub sim_requests: usize,
 }
 
 /// The whole report.
@@ -336,7 +356,17 @@ pub fn run(
         resp,
         sims: (0, 0.0),
         steps: 0,
+        dump: None,
     };
+    let temp_dump = std::env::temp_dir().join(format!("partdex-sim-{}.jsonl", std::process::id()));
+    let dump_path = match (&o.dump, &o.sim) {
+        (Some(p), _) => Some(p.clone()),
+        (None, Some(_)) => Some(temp_dump.clone()),
+        (None, None) => None,
+    };
+    if let Some(p) = &dump_path {
+        ev.dump = Some(sim::Dump::create(p, &hand_arc)?);
+    }
     let mut n_objects = 0;
     for obj in &objs {
         if o.filter.as_deref().is_some_and(|f| !obj.name.contains(f)) {
@@ -344,6 +374,19 @@ pub fn run(
         }
         n_objects += 1;
         progress(&ev.object(obj)?);
+    }
+    if let Some(d) = ev.dump.take() {
+        let (path, meta) = d.finish()?;
+        if let Some(so) = &o.sim {
+            progress(&format!("simulating {} grasps ({})", meta.len(), path.display()));
+            let results = path.with_extension("verdicts.jsonl");
+            let verdicts = sim::simulate(so, &path, &results);
+            if o.dump.is_none() {
+                let _ = std::fs::remove_file(&path);
+            }
+            let _ = std::fs::remove_file(&results);
+            ev.count_verdicts(&meta, &verdicts?)?;
+        }
     }
     let mut rows = Vec::new();
     for split in ["held-out object", "held-out category", "all"] {
@@ -402,6 +445,8 @@ struct Evaluation<'a> {
     sims: (usize, f64),
     /// Sampler steps the engine ran (from its responses).
     steps: usize,
+    /// The simulation's grasps (`--dump`, `--sim`).
+    dump: Option<sim::Dump>,
 }
 
 impl Evaluation<'_> {
@@ -443,6 +488,12 @@ impl Evaluation<'_> {
                 .ok_or_else(|| format!("{}: empty voxel solid", obj.name))?,
             solid,
         };
+        if let Some(d) = &mut self.dump {
+            let ply = self.o.set.join(obj.complete.as_deref().unwrap_or(&obj.file));
+            let mesh = ply.with_extension("obj");
+            let mesh = mesh.is_file().then_some(mesh.as_path());
+            d.object(&obj.name, &ply, mesh, || scene.solid.boxes())?;
+        }
         self.sims = (0, 0.0);
         let mut line = format!("{:<26}", obj.name);
         for (task, part) in &obj.tasks {
@@ -536,8 +587,11 @@ impl Evaluation<'_> {
     ) -> Result<usize, String> {
         let gt_grasps = ground_truth(self.st, &format!("{}/{}", obj.name, task))?;
         let mut gt_joints = Vec::with_capacity(gt_grasps.len());
-        for g in &gt_grasps {
+        for (gi, g) in gt_grasps.iter().enumerate() {
             let m = scene.measure(&mut self.pose, target, target, g, &[])?;
+            if gi < self.o.dump_ground_truth {
+                self.dump_grasp(obj, task, GROUND_TRUTH, (None, Some(gi)), g, &m)?;
+            }
             self.sims = (self.sims.0 + 1, self.sims.1 + m.sim_s);
             gt_joints.push(m.joints);
             record(&mut self.cells, &obj.split, MODES[GROUND_TRUTH], &m);
@@ -558,6 +612,9 @@ impl Evaluation<'_> {
                 let m = scene
                     .measure(&mut self.pose, part_n as usize, target, &grasp, &gt_joints)
                     .map_err(|e| format!("{} {task} seed {seed}: {e}", obj.name))?;
+                if SIM_MODES.contains(&mode) {
+                    self.dump_grasp(obj, task, mode, (Some(seed), None), &grasp, &m)?;
+                }
                 self.sims = (self.sims.0 + 1, self.sims.1 + m.sim_s);
                 ok[mode] += m.strict as usize;
                 picked[mode].push(grasp);
@@ -583,6 +640,55 @@ impl Evaluation<'_> {
             }
         }
         Ok(ok[CONSISTENCY])
+    }
+
+    /// Write one measured grasp (posed in `self.pose` by [`Scene::measure`]) to the dump.
+    fn dump_grasp(
+        &mut self,
+        obj: &SetObject,
+        task: &str,
+        mode: usize,
+        (seed, gt_index): (Option<u64>, Option<usize>),
+        grasp: &[f32; 61],
+        m: &Measured,
+    ) -> Result<(), String> {
+        let Some(d) = &mut self.dump else { return Ok(()) };
+        let meta =
+            sim::Meta { split: obj.split.clone(), category: obj.category.clone(), mode: MODES[mode] };
+        let verts = &self.pose.verts;
+        d.grasp(meta, &obj.name, task, seed, gt_index, grasp, verts, &m.joints, m.contact.depth)
+    }
+
+    /// Count the simulator's verdicts into the cells of their split, "all" and (but for the
+    /// ground truth) their category.
+    fn count_verdicts(&mut self, meta: &[sim::Meta], verdicts: &[sim::Verdict]) -> Result<(), String> {
+        if verdicts.len() != meta.len() {
+            return Err(format!(
+                "--sim: {} verdicts for {} simulated grasps",
+                verdicts.len(),
+                meta.len()
+            ));
+        }
+        for v in verdicts {
+            let m = meta.get(v.id).ok_or_else(|| format!("--sim: a verdict for grasp {}", v.id))?;
+            let mut cells: Vec<&mut Cell> = Vec::new();
+            let cat = (m.mode != MODES[GROUND_TRUTH])
+                .then(|| (m.split.clone(), m.category.clone(), m.mode));
+            for c in self.cells.iter_mut().filter(|((s, mode), _)| {
+                *mode == m.mode && (*s == m.split || s == "all")
+            }) {
+                cells.push(c.1);
+            }
+            if let Some(c) = cat.and_then(|k| self.by_category.get_mut(&k)) {
+                cells.push(c);
+            }
+            for c in cells {
+                c.sim_n += 1;
+                c.sim_ok += v.success as usize;
+                c.sim_held += v.held as usize;
+            }
+        }
+        Ok(())
     }
 
     /// Answer the request for `task` with `params` in [`MODES`] order: the engine's unrefined
@@ -685,6 +791,9 @@ const SHUFFLED_TEXT: usize = 6;
 const GROUND_TRUTH: usize = 7;
 /// Selections an engine answer fills ([`Evaluation::answer`]): every mode but the ground truth.
 const ANSWERS: usize = GROUND_TRUTH;
+/// The engine's selections that are simulated (`--sim`), with the ground truth: the default
+/// answer, the unrefined pipeline and the random part.
+const SIM_MODES: [usize; 3] = [REFINED_PEN, CONSISTENCY, RANDOM_PART];
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
 fn ground_truth(st: &TensorFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
@@ -908,6 +1017,9 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         nearest_gt_cm: m(c.gt_dist, c.gt_n) * 1e2,
         refine_ms: m(c.refine_us, c.n) * 1e-3,
         request_ms: m(c.total_us, c.n) * 1e-3,
+        sim_success: (c.sim_n > 0).then(|| c.sim_ok as f64 / c.sim_n as f64),
+        sim_held: (c.sim_n > 0).then(|| c.sim_held as f64 / c.sim_n as f64),
+        sim_requests: c.sim_n,
     }
 }
 
@@ -958,6 +1070,7 @@ pub fn markdown(r: &Report) -> String {
         );
     }
     category_table(&mut s, &r.categories);
+    sim_tables(&mut s, r);
     if r.task_part.iter().any(|v| v.hidden + v.refused > 0) {
         let _ = writeln!(
             s,
@@ -1006,6 +1119,33 @@ fn category_table(s: &mut String, rows: &[Row]) {
             100.0 * w.on_part_contact,
             100.0 * w.contact_ratio,
             w.penetration_depth_mm
+        );
+    }
+}
+
+/// The simulated grasp success per split and per category (docs/SIMULATION.md), when run.
+fn sim_tables(s: &mut String, r: &Report) {
+    if !r.rows.iter().any(|w| w.sim_success.is_some()) {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nSimulated grasp success (MuJoCo, the MANO-format hand squeezing, gravity from six \
+         directions; docs/SIMULATION.md):\n"
+    );
+    let _ = writeln!(s, "| split | category | selection | simulated | sim success | held (any penetration) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for w in r.rows.iter().chain(&r.categories) {
+        let (Some(ok), Some(held)) = (w.sim_success, w.sim_held) else { continue };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.1} % | {:.1} % |",
+            w.split,
+            w.category.as_deref().unwrap_or("all"),
+            w.selection,
+            w.sim_requests,
+            100.0 * ok,
+            100.0 * held
         );
     }
 }
