@@ -137,7 +137,8 @@ class Body:
 
     def __init__(self, parent, pos, rot, hull, hinges=(), targets=()):
         self.parent, self.pos, self.rot = parent, np.asarray(pos, float), np.asarray(rot, float)
-        self.hull = np.asarray(hull, float)
+        # one vertex array, or a list of them (one convex piece each)
+        self.hulls = [np.asarray(h, float) for h in hull] if isinstance(hull, list) else [np.asarray(hull, float)]
         self.hinges, self.targets = [np.asarray(h, float) for h in hinges], list(targets)
 
 
@@ -153,16 +154,17 @@ def scene_xml(bodies, pieces, settings=SETTINGS):
     xml = ['<mujoco model="partdex-grasp">',
            f'<option timestep="{s["timestep_s"]}" gravity="0 0 0" integrator="{s["integrator"]}" '
            f'solver="{s["solver"]}" iterations="{s["iterations"]}" cone="{s["cone"]}"/>',
-           '<compiler angle="radian"/>', "<asset>"]
+           '<compiler angle="radian"/>',
+           '<visual><headlight ambient="0.45 0.45 0.45" diffuse="0.6 0.6 0.6"/></visual>', "<asset>"]
     for i, b in enumerate(bodies):
-        local = (b.hull - b.pos) @ b.rot
-        xml.append(f'<mesh name="h{i}" vertex="{_fmt(local)}"/>')
+        for k, h in enumerate(b.hulls):
+            xml.append(f'<mesh name="h{i}_{k}" vertex="{_fmt((h - b.pos) @ b.rot)}"/>')
     for i, p in enumerate(pieces):
         xml.append(f'<mesh name="o{i}" vertex="{_fmt(p)}"/>')
     xml += ["</asset>", "<worldbody>", '<body name="object"><freejoint name="object"/>']
     for i in range(len(pieces)):
         xml.append(f'<geom type="mesh" mesh="o{i}" density="{s["object_density_kg_m3"]}" contype="0" '
-                   f'conaffinity="1" condim="{s["condim"]}" friction="{fr}"/>')
+                   f'conaffinity="1" condim="{s["condim"]}" friction="{fr}" rgba="0.25 0.5 0.85 1"/>')
     xml.append("</body>")
     children = {i: [] for i in range(-1, len(bodies))}
     for i, b in enumerate(bodies):
@@ -182,8 +184,9 @@ def scene_xml(bodies, pieces, settings=SETTINGS):
             xml.append(f'<joint name="{name}" type="hinge" axis="{_fmt(b.rot.T @ axis)}" '
                        f'damping="{s["damping_nms_per_rad"]}" armature="{s["armature_kgm2"]}"/>')
             actuators.append((name, target))
-        xml.append(f'<geom type="mesh" mesh="h{i}" density="{s["hand_density_kg_m3"]}" contype="1" '
-                   f'conaffinity="0" condim="{s["condim"]}" friction="{fr}"/>')
+        for k in range(len(b.hulls)):
+            xml.append(f'<geom type="mesh" mesh="h{i}_{k}" density="{s["hand_density_kg_m3"]}" contype="1" '
+                       f'conaffinity="0" condim="{s["condim"]}" friction="{fr}" rgba="0.9 0.7 0.55 1"/>')
         for c in children[i]:
             emit(c)
         xml.append("</body>")
@@ -199,10 +202,38 @@ def scene_xml(bodies, pieces, settings=SETTINGS):
     return "\n".join(xml), [t for _, t in actuators]
 
 
-def simulate(bodies, pieces, settings=SETTINGS, frames=None):
+class Camera:
+    """Pictures of the test with MuJoCo's offscreen renderer (EGL, headless): ``shots`` receives
+    (title, RGB image) pairs. ``None`` where no OpenGL context can be made."""
+
+    def __init__(self, model, shots):
+        import mujoco
+
+        self.shots, self.renderer = shots, mujoco.Renderer(model, 240, 320)
+        self.cam = mujoco.MjvCamera()
+        self.cam.distance, self.cam.azimuth, self.cam.elevation = 0.5, 135.0, -25.0
+
+    @staticmethod
+    def make(model, shots):
+        if shots is None:
+            return None
+        try:
+            return Camera(model, shots)
+        except Exception as e:  # no OpenGL context on this machine: no pictures, said once
+            print(f"simulate: no pictures ({e})", file=sys.stderr)
+            return None
+
+    def shoot(self, data, lookat, title):
+        self.cam.lookat[:] = lookat
+        self.renderer.update_scene(data, self.cam)
+        self.shots.append((title, self.renderer.render().copy()))
+
+
+def simulate(bodies, pieces, settings=SETTINGS, shots=None):
     """Squeeze, then gravity along each of ``DIRECTIONS``: per direction the object's centre-of-
-    mass displacement (m) and turn (degrees) from its start, and the worst of each. ``frames``: a
-    list that receives (direction, time s, object position, object quaternion) samples."""
+    mass displacement (m) and turn (degrees) from its start, and ``start_depth_m``: how deep the
+    hand's pieces start inside the object's (MuJoCo's deepest contact). ``shots``: a list that receives
+    (title, image) pictures of the start, the squeeze and each direction's end."""
     import mujoco
 
     xml, targets = scene_xml(bodies, pieces, settings)
@@ -211,8 +242,11 @@ def simulate(bodies, pieces, settings=SETTINGS, frames=None):
     obj = model.body("object").id
     mujoco.mj_forward(model, data)
     com0, q0 = data.xipos[obj].copy(), data.xquat[obj].copy()
-    if frames is not None:
-        frames.append(("start", 0.0, data.xpos[obj].copy(), data.xquat[obj].copy()))
+    # how deep the hand's pieces start inside the object's (MuJoCo's contact distance)
+    depth = max([0.0] + [-float(c.dist) for c in data.contact[:data.ncon]])
+    cam = Camera.make(model, shots)
+    if cam:
+        cam.shoot(data, com0, "start")
     dt = settings["timestep_s"]
     n = int(round(settings["settle_s"] / dt))
     targets = np.asarray(targets, float)
@@ -224,6 +258,8 @@ def simulate(bodies, pieces, settings=SETTINGS, frames=None):
         data.qpos[:7], data.qvel[:6] = qpos0, 0.0
     mujoco.mj_forward(model, data)
     settled = copy.copy(data)
+    if cam:
+        cam.shoot(data, com0, "squeezed")
     out = {}
     for name, d in DIRECTIONS.items():
         data = copy.copy(settled)
@@ -231,15 +267,21 @@ def simulate(bodies, pieces, settings=SETTINGS, frames=None):
         n = int(round(settings["gravity_s"] / dt))
         for step in range(n):
             mujoco.mj_step(model, data)
-            if frames is not None and step % 25 == 0:
-                frames.append((name, step * dt, data.xpos[obj].copy(), data.xquat[obj].copy()))
+            if cam and name == "-z" and step + 1 == n // 4:
+                cam.shoot(data, com0, f"gravity -z, {(step + 1) * dt:.2f} s")
+        if cam:
+            cam.shoot(data, com0, f"gravity {name}, {n * dt:.1f} s")
         out[name] = (float(np.linalg.norm(data.xipos[obj] - com0)), turn_deg(q0, data.xquat[obj]))
     model.opt.gravity[:] = 0
+    out["start_depth_m"] = depth
     return out
 
 
 def verdict(per_dir, penetration_mm, settings=SETTINGS):
-    """The result line of one grasp from its per-direction (move m, turn °) and penetration."""
+    """The result line of one grasp from ``simulate``'s per-direction (move m, turn °) and the
+    eval's penetration (mm)."""
+    per_dir = dict(per_dir)
+    depth = per_dir.pop("start_depth_m", 0.0)
     move = max(m for m, _ in per_dir.values())
     turn = max(t for _, t in per_dir.values())
     failed = [k for k, (m, t) in per_dir.items()
@@ -248,7 +290,8 @@ def verdict(per_dir, penetration_mm, settings=SETTINGS):
     shallow = penetration_mm <= settings["max_penetration_mm"]
     return {"success": held and shallow, "held": held, "shallow": shallow,
             "penetration_mm": round(float(penetration_mm), 4), "worst_move_cm": round(move * 100, 4),
-            "worst_turn_deg": round(turn, 4), "failed_directions": failed}
+            "worst_turn_deg": round(turn, 4), "failed_directions": failed,
+            "start_depth_mm": round(depth * 1e3, 4)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,6 +326,40 @@ def closing_axes(parents, rest):
     return axes
 
 
+# Convex pieces per hand segment (docs/SIMULATION.md, "The MANO-format hand"): the palm is cut
+# into a 3 × 3 grid across its two longest directions, each finger segment into 2 along its
+# length, so that the hulls follow the cupped palm and the bent joints instead of filling them.
+PALM_PIECES = (3, 3)
+FINGER_PIECES = (2, 1)
+PIECE_OVERLAP_M = 0.002
+
+
+def split_segment(local, rot, pieces):
+    """Cut one segment's vertices (``local``: relative to its joint, world axes) into convex
+    pieces: a grid of ``pieces`` cells along its principal directions (each cell grown by
+    ``PIECE_OVERLAP_M`` so that neighbours overlap); cells with fewer than 8 vertices join none,
+    and a segment with a flat cell stays whole."""
+    if len(local) < 8:
+        return [local]
+    centred = local - local.mean(0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    coords = centred @ vt.T
+    out = []
+    na, nb = pieces
+    ea = np.quantile(coords[:, 0], np.linspace(0, 1, na + 1))
+    eb = np.quantile(coords[:, 1], np.linspace(0, 1, nb + 1))
+    o = PIECE_OVERLAP_M
+    for i in range(na):
+        for k in range(nb):
+            sel = ((coords[:, 0] >= ea[i] - o) & (coords[:, 0] <= ea[i + 1] + o)
+                   & (coords[:, 1] >= eb[k] - o) & (coords[:, 1] <= eb[k + 1] + o))
+            if sel.sum() >= 8:
+                out.append(local[sel])
+    # a flat cell makes a degenerate hull: then the segment stays one piece
+    thin = any(np.linalg.svd(c - c.mean(0), compute_uv=False)[-1] / math.sqrt(len(c)) < 0.0005 for c in out)
+    return [local] if thin or not out else out
+
+
 def mano_bodies(hand: ManoHand, rec: dict, settings=SETTINGS):
     """The hand tree of one grasp: global rotations from θ along the tree, posed joints and
     vertices from the dump."""
@@ -294,7 +371,9 @@ def mano_bodies(hand: ManoHand, rec: dict, settings=SETTINGS):
     for j in range(16):
         r = rodrigues(theta[j])
         g[j] = r if hand.parents[j] < 0 else g[hand.parents[j]] @ r
-        hull = verts[hand.segment == j]
+        hull = split_segment(verts[hand.segment == j] - joints[j], g[j], PALM_PIECES if j == 0 else
+                             FINGER_PIECES)
+        hull = [h + joints[j] for h in hull]
         if j == 0:
             bodies.append(Body(-1, joints[0], g[0], hull))
             continue
@@ -316,7 +395,7 @@ def object_pieces(line: dict, base: Path):
 
 def run(dump: Path, out, only=None, frames_dir=None, log=lambda s: None):
     """Simulate every grasp of ``dump``; one result line per grasp to ``out`` (a text stream)."""
-    hand, objects, object_lines, n, t0 = None, {}, {}, 0, time.time()
+    hand, objects, n, t0 = None, {}, 0, time.time()
     held = 0
     with open(dump) as f:
         for raw in f:
@@ -326,23 +405,21 @@ def run(dump: Path, out, only=None, frames_dir=None, log=lambda s: None):
                 hand = ManoHand(line)
             elif kind == "object":
                 objects[line["name"]] = object_pieces(line, dump.parent)
-                object_lines[line["name"]] = line
             elif kind == "grasp":
                 if only is not None and line["id"] not in only:
                     continue
                 if hand is None or line["object"] not in objects:
                     raise SystemExit(f"{dump}: grasp {line['id']} before its hand or object line")
-                frames = [] if frames_dir is not None else None
-                per_dir = simulate(mano_bodies(hand, line), objects[line["object"]], frames=frames)
+                shots = [] if frames_dir is not None else None
+                per_dir = simulate(mano_bodies(hand, line), objects[line["object"]], shots=shots)
                 res = {"id": line["id"], **verdict(per_dir, line["penetration_mm"])}
                 out.write(json.dumps(res) + "\n")
                 out.flush()
                 n += 1
                 held += res["success"]
-                if frames is not None:
+                if shots:
                     from .sim_pictures import strip
-                    strip(frames_dir / f"grasp-{line['id']}.png", line, object_lines[line["object"]],
-                          objects[line["object"]], frames, res)
+                    strip(frames_dir / f"grasp-{line['id']}.png", line, shots, res)
                 if n % 20 == 0:
                     log(f"simulated {n} grasps, {held} succeeded, {(time.time() - t0) / n:.2f} s each")
     log(f"simulated {n} grasps, {held} succeeded, {time.time() - t0:.0f} s")

@@ -41,6 +41,7 @@ def test_a_box_between_two_opposed_fingers_holds_in_every_direction():
 
 def test_an_open_hand_drops_the_box():
     per_dir = S.simulate(*pincer(gap=0.03))
+    assert per_dir["start_depth_m"] == 0.0
     v = S.verdict(per_dir, penetration_mm=0.0)
     assert not v["success"] and "-z" in v["failed_directions"]
     # it fell freely for the whole second: ½ g t²
@@ -61,6 +62,7 @@ def test_a_deep_hand_is_reported_not_counted():
 
 def test_the_same_scene_twice_gives_the_same_numbers():
     a, b = S.simulate(*pincer()), S.simulate(*pincer())
+    assert set(a) == set(S.DIRECTIONS) | {"start_depth_m"}
     assert a == b
 
 

@@ -182,6 +182,8 @@ pub struct Cell {
     pub sim_ok: usize,
     /// … and held in every direction, whatever the penetration.
     pub sim_held: usize,
+    /// Sum of the simulated hands' start depths in the object's solid (mm).
+    pub sim_depth_mm: f64,
 }
 
 /// One row of the result table (means).
@@ -234,6 +236,8 @@ pub struct Row {
     pub sim_held: Option<f64>,
     /// Grasps simulated for this row.
     pub sim_requests: usize,
+    /// Mean depth of the simulated hand's pieces in the object's solid at the start (mm).
+    pub sim_start_depth_mm: Option<f64>,
 }
 
 /// The whole report.
@@ -686,6 +690,7 @@ impl Evaluation<'_> {
                 c.sim_n += 1;
                 c.sim_ok += v.success as usize;
                 c.sim_held += v.held as usize;
+                c.sim_depth_mm += v.start_depth_mm;
             }
         }
         Ok(())
@@ -1020,6 +1025,7 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         sim_success: (c.sim_n > 0).then(|| c.sim_ok as f64 / c.sim_n as f64),
         sim_held: (c.sim_n > 0).then(|| c.sim_held as f64 / c.sim_n as f64),
         sim_requests: c.sim_n,
+        sim_start_depth_mm: (c.sim_n > 0).then(|| c.sim_depth_mm / c.sim_n as f64),
     }
 }
 
@@ -1133,19 +1139,26 @@ fn sim_tables(s: &mut String, r: &Report) {
         "\nSimulated grasp success (MuJoCo, the MANO-format hand squeezing, gravity from six \
          directions; docs/SIMULATION.md):\n"
     );
-    let _ = writeln!(s, "| split | category | selection | simulated | sim success | held (any penetration) |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| split | category | selection | simulated | sim success | held (any penetration) | hand depth in solid (mm) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for w in r.rows.iter().chain(&r.categories) {
-        let (Some(ok), Some(held)) = (w.sim_success, w.sim_held) else { continue };
+        let (Some(ok), Some(held), Some(depth)) = (w.sim_success, w.sim_held, w.sim_start_depth_mm)
+        else {
+            continue;
+        };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.1} % | {:.1} % |",
+            "| {} | {} | {} | {} | {:.1} % | {:.1} % | {:.1} |",
             w.split,
             w.category.as_deref().unwrap_or("all"),
             w.selection,
             w.sim_requests,
             100.0 * ok,
-            100.0 * held
+            100.0 * held,
+            depth
         );
     }
 }

@@ -232,6 +232,10 @@ pub struct Verdict {
     pub success: bool,
     /// Held in all six directions.
     pub held: bool,
+    /// How deep the hand's convex pieces start inside the object's (mm, MuJoCo's contact
+    /// distance): the hand's depth in the solid, which the eval's point-based penetration
+    /// (object points inside the hand) does not see once a segment is wholly inside.
+    pub start_depth_mm: f64,
 }
 
 /// Run the simulator on `dump` (its verdicts go to `results`), its progress on our stderr;
