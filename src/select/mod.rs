@@ -7,6 +7,8 @@
 //! all of its samples first ([`select_part_votes`], the engine's default; [`select_part_mean`],
 //! measured beside it in docs/results/record.md, "Part rules").
 
+pub mod closure;
+
 use partdex_kernels::neighbors::RadiusGrid;
 
 /// E of one candidate: the share of `part_points` within `lambda` of some `surface` point.

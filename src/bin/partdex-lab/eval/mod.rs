@@ -45,11 +45,14 @@ use serde::{Deserialize, Serialize};
 use mesh::{ClosedMesh, VoxelSolid};
 use partdex::engine::request::DEFAULT_MIN_PART_POINTS;
 use partdex::engine::{
-    warning, Engine, InferError, PartStatus, RefineOptions, Response, SamplerOptions, Score,
+    warning, Candidate, Engine, InferError, PartStatus, RefineOptions, Response, SamplerOptions,
+    Score,
 };
+use partdex::refine::PENETRATION_SCALE_M;
 use partdex::hand::lbs::{HandLbs, HandWorkspace};
 use partdex::object::{Object, RequestParams};
 use partdex::rng::{stream_seed, Xoshiro256pp};
+use partdex::select::closure::{Closure, ClosureWorkspace};
 use partdex::tensor_file::TensorFile;
 use partdex_kernels::neighbors::RadiusGrid;
 
@@ -64,6 +67,8 @@ pub const CONTACT_M: f32 = 0.005;
 pub const INTERIOR_M: f32 = 0.025;
 /// Voxel edge of the object solids (m).
 pub const VOXEL_M: f32 = 0.003;
+/// Object points the closure measure takes (the eval's objects have 6000 or fewer).
+const CLOSURE_POINTS: usize = 1 << 16;
 /// Stream tag of the request seeds ([`request_seed`]).
 const TAG_REQUEST: u64 = 0x72_6571_7565_7374; // "request"
 /// Stream tag of the random-part ablation's draw.
@@ -184,6 +189,13 @@ pub struct Cell {
     pub sim_held: usize,
     /// Sum of the simulated hands' start depths in the object's solid (mm).
     pub sim_depth_mm: f64,
+    /// Grasps with a contact (the closure measure's), the sum of their closure residuals and of
+    /// their contacts.
+    pub closure_n: usize,
+    /// See `closure_n`.
+    pub closure_sum: f64,
+    /// See `closure_n`.
+    pub closure_contacts: usize,
 }
 
 /// One row of the result table (means).
@@ -197,7 +209,7 @@ pub struct Row {
     /// One of the selections of the table: "consistency" (the unrefined answer with the paper's
     /// max-E part rule), "refined", "refined, E − pen." (the default answer: the run's part
     /// rule, refined), "part mean E", "part votes" (the unrefined candidates' part by those
-    /// rules), "random part", "shuffled part texts" or "ground truth".
+    /// rules), "random part", "shuffled part texts", "refined, E − pen. − closure" or "ground truth".
     pub selection: String,
     /// Requests.
     pub requests: usize,
@@ -238,6 +250,13 @@ pub struct Row {
     pub sim_requests: usize,
     /// Mean depth of the simulated hand's pieces in the object's solid at the start (mm).
     pub sim_start_depth_mm: Option<f64>,
+    /// Mean closure residual of the grasps that touch the object (docs/MODEL.md, "Closure":
+    /// 0 balanced, 1 pushing from one side).
+    pub closure_residual: f64,
+    /// Mean number of joint segments in contact, over the same grasps.
+    pub closure_contacts: f64,
+    /// Share of grasps that touch the object by the closure measure's contact distance.
+    pub closure_touching: f64,
 }
 
 /// The whole report.
@@ -311,6 +330,8 @@ struct Measured {
     /// Wall time of the simulation (s), for the progress line.
     sim_s: f64,
     gt: Option<f32>,
+    /// Force closure on the measured object ([`partdex::select::closure`]).
+    closure: Closure,
 }
 
 /// Contact and penetration of one grasp.
@@ -646,6 +667,27 @@ impl Evaluation<'_> {
         Ok(ok[CONSISTENCY])
     }
 
+    /// The closure-aware selection over the refined candidates of the last response (those the
+    /// engine measured): the highest `E − penetration / PENETRATION_SCALE_M − closure residual`
+    /// (a residual of 1 without contact), first of equals; closure on the cloud the engine
+    /// saw (docs/MODEL.md, "Closure").
+    fn closure_choice(&mut self, points: &[[f32; 3]]) -> Option<(u16, [f32; 61])> {
+        let measured: Vec<Candidate> =
+            self.resp.candidates.iter().filter(|c| c.penetration >= 0.0).copied().collect();
+        let mut best: Option<(f32, u16, [f32; 61])> = None;
+        let mut joints = [[0f32; 3]; 21];
+        for c in measured {
+            let p = &mut self.pose;
+            self.hand.forward(&c.grasp, &mut p.ws, &mut p.verts, &mut joints);
+            let residual = p.closure.measure(self.hand, &p.verts, points).residual.unwrap_or(1.0);
+            let score = c.e - c.penetration / PENETRATION_SCALE_M - residual;
+            if best.is_none_or(|(b, _, _)| score > b) {
+                best = Some((score, c.part, c.grasp));
+            }
+        }
+        best.map(|(_, p, g)| (p, g))
+    }
+
     /// Write one measured grasp (posed in `self.pose` by [`Scene::measure`]) to the dump.
     fn dump_grasp(
         &mut self,
@@ -657,15 +699,22 @@ impl Evaluation<'_> {
         m: &Measured,
     ) -> Result<(), String> {
         let Some(d) = &mut self.dump else { return Ok(()) };
-        let meta =
-            sim::Meta { split: obj.split.clone(), category: obj.category.clone(), mode: MODES[mode] };
+        let meta = sim::Meta {
+            split: obj.split.clone(),
+            category: obj.category.clone(),
+            mode: MODES[mode],
+        };
         let verts = &self.pose.verts;
-        d.grasp(meta, &obj.name, task, seed, gt_index, grasp, verts, &m.joints, m.contact.depth)
+        d.grasp(meta, &obj.name, task, seed, gt_index, grasp, verts, &m.joints, m.contact.depth, m.closure)
     }
 
     /// Count the simulator's verdicts into the cells of their split, "all" and (but for the
     /// ground truth) their category.
-    fn count_verdicts(&mut self, meta: &[sim::Meta], verdicts: &[sim::Verdict]) -> Result<(), String> {
+    fn count_verdicts(
+        &mut self,
+        meta: &[sim::Meta],
+        verdicts: &[sim::Verdict],
+    ) -> Result<(), String> {
         if verdicts.len() != meta.len() {
             return Err(format!(
                 "--sim: {} verdicts for {} simulated grasps",
@@ -678,9 +727,11 @@ impl Evaluation<'_> {
             let mut cells: Vec<&mut Cell> = Vec::new();
             let cat = (m.mode != MODES[GROUND_TRUTH])
                 .then(|| (m.split.clone(), m.category.clone(), m.mode));
-            for c in self.cells.iter_mut().filter(|((s, mode), _)| {
-                *mode == m.mode && (*s == m.split || s == "all")
-            }) {
+            for c in self
+                .cells
+                .iter_mut()
+                .filter(|((s, mode), _)| *mode == m.mode && (*s == m.split || s == "all"))
+            {
                 cells.push(c.1);
             }
             if let Some(c) = cat.and_then(|k| self.by_category.get_mut(&k)) {
@@ -728,6 +779,10 @@ impl Evaluation<'_> {
             let t = self.resp.timings;
             out[mode] =
                 self.resp.best_candidate().map(|c| (c.part, c.grasp, t.refine_us, t.total_us));
+            if mode == REFINED_PEN {
+                out[REFINED_CLOSURE] =
+                    self.closure_choice(object.points).map(|(p, g)| (p, g, t.refine_us, t.total_us));
+            }
         }
         let req = object.request(task, RequestParams { refine: RefineOptions::OFF, ..params });
         let resp = &mut self.resp;
@@ -773,9 +828,10 @@ type Choice = Option<(u16, [f32; 61], u32, u32)>;
 /// the highest mean E, or with the most samples touching it, then its best E:
 /// [`partdex::select::select_part_mean`], [`partdex::select::select_part_votes`]), the
 /// random-part ablation, the language ablation (unrefined, part texts rotated; with
-/// `--language-ablation`), and the ground-truth grasps themselves (the data's own quality under
-/// the same measures).
-const MODES: [&str; 8] = [
+/// `--language-ablation`), the closure-aware choice among the default's refined candidates
+/// ([`Evaluation::closure_choice`]), and the ground-truth grasps themselves (the data's own
+/// quality under the same measures).
+const MODES: [&str; 9] = [
     "consistency",
     "refined",
     "refined, E − pen.",
@@ -783,6 +839,7 @@ const MODES: [&str; 8] = [
     "part votes",
     "random part",
     "shuffled part texts",
+    "refined, E − pen. − closure",
     "ground truth",
 ];
 /// Indices into [`MODES`].
@@ -793,12 +850,13 @@ const PART_MEAN: usize = 3;
 const PART_VOTES: usize = 4;
 const RANDOM_PART: usize = 5;
 const SHUFFLED_TEXT: usize = 6;
-const GROUND_TRUTH: usize = 7;
+const REFINED_CLOSURE: usize = 7;
+const GROUND_TRUTH: usize = 8;
 /// Selections an engine answer fills ([`Evaluation::answer`]): every mode but the ground truth.
 const ANSWERS: usize = GROUND_TRUTH;
 /// The engine's selections that are simulated (`--sim`), with the ground truth: the default
 /// answer, the unrefined pipeline and the random part.
-const SIM_MODES: [usize; 3] = [REFINED_PEN, CONSISTENCY, RANDOM_PART];
+const SIM_MODES: [usize; 4] = [REFINED_PEN, CONSISTENCY, RANDOM_PART, REFINED_CLOSURE];
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
 fn ground_truth(st: &TensorFile, key: &str) -> Result<Vec<[f32; 61]>, String> {
@@ -828,6 +886,7 @@ struct Pose {
     surf: Vec<[f32; 3]>,
     near: RadiusGrid,
     shell: RadiusGrid,
+    closure: ClosureWorkspace,
 }
 
 impl Pose {
@@ -839,6 +898,7 @@ impl Pose {
             surf: vec![[0f32; 3]; n],
             near: RadiusGrid::with_capacity(n),
             shell: RadiusGrid::with_capacity(n),
+            closure: ClosureWorkspace::new(hand, CLOSURE_POINTS),
         }
     }
 }
@@ -871,6 +931,7 @@ impl Scene<'_> {
             displacement,
             sim_s: t0.elapsed().as_secs_f64(),
             gt: nearest(&joints, gt),
+            closure: pose.closure.measure(self.hand, &pose.verts, self.points),
         })
     }
 
@@ -987,6 +1048,11 @@ fn add(c: &mut Cell, m: &Measured) {
         c.gt_dist += d as f64;
         c.gt_n += 1;
     }
+    if let Some(r) = m.closure.residual {
+        c.closure_n += 1;
+        c.closure_sum += r as f64;
+        c.closure_contacts += m.closure.contacts as usize;
+    }
 }
 
 /// Mean per-parameter variance over `grasps` of the pose (48) and translation (3) parameters.
@@ -1026,6 +1092,9 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         sim_held: (c.sim_n > 0).then(|| c.sim_held as f64 / c.sim_n as f64),
         sim_requests: c.sim_n,
         sim_start_depth_mm: (c.sim_n > 0).then(|| c.sim_depth_mm / c.sim_n as f64),
+        closure_residual: m(c.closure_sum, c.closure_n),
+        closure_contacts: m(c.closure_contacts as f64, c.closure_n),
+        closure_touching: r(c.closure_n),
     }
 }
 
@@ -1076,6 +1145,7 @@ pub fn markdown(r: &Report) -> String {
         );
     }
     category_table(&mut s, &r.categories);
+    closure_table(&mut s, &r.rows);
     sim_tables(&mut s, r);
     if r.task_part.iter().any(|v| v.hidden + v.refused > 0) {
         let _ = writeln!(
@@ -1125,6 +1195,24 @@ fn category_table(s: &mut String, rows: &[Row]) {
             100.0 * w.on_part_contact,
             100.0 * w.contact_ratio,
             w.penetration_depth_mm
+        );
+    }
+}
+
+/// The closure measure per split and selection (docs/MODEL.md, "Closure").
+fn closure_table(s: &mut String, rows: &[Row]) {
+    let _ = writeln!(s, "\nForce closure on the object (docs/MODEL.md, \"Closure\"):\n");
+    let _ = writeln!(s, "| split | selection | touching | segments in contact | closure residual |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for w in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.1} % | {:.2} | {:.3} |",
+            w.split,
+            w.selection,
+            100.0 * w.closure_touching,
+            w.closure_contacts,
+            w.closure_residual
         );
     }
 }

@@ -108,6 +108,11 @@ pub struct GraspLine<'a> {
     verts: &'a [[f32; 3]],
     /// The eval's penetration depth of this grasp (mm).
     pub penetration_mm: f32,
+    /// The closure residual on the measured object, and its contacts (docs/MODEL.md,
+    /// "Closure").
+    pub closure_residual: Option<f32>,
+    /// See `closure_residual`.
+    pub closure_contacts: u8,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> String + '_ {
@@ -154,7 +159,8 @@ impl Dump {
     }
 
     fn line(&mut self, v: &impl Serialize) -> Result<(), String> {
-        serde_json::to_writer(&mut self.out, v).map_err(|e| format!("{}: {e}", self.path.display()))?;
+        serde_json::to_writer(&mut self.out, v)
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
         self.out.write_all(b"\n").map_err(io(&self.path))
     }
 
@@ -188,6 +194,7 @@ impl Dump {
         verts: &[[f32; 3]],
         joints21: &[[f32; 3]; 21],
         penetration_m: f32,
+        closure: partdex::select::closure::Closure,
     ) -> Result<(), String> {
         let mut joints = [[0f32; 3]; N_JOINTS];
         for (o, &src) in REORDER_21.iter().enumerate() {
@@ -210,6 +217,8 @@ impl Dump {
             joints,
             verts,
             penetration_mm: penetration_m * 1e3,
+            closure_residual: closure.residual,
+            closure_contacts: closure.contacts,
         };
         self.line(&line)?;
         self.meta.push(meta);
@@ -256,7 +265,10 @@ pub fn simulate(o: &SimOptions, dump: &Path, results: &Path) -> Result<Vec<Verdi
             )
         })?;
     if !status.success() {
-        return Err(format!("--sim: {} -m partdex_tools.simulate failed ({status})", o.python.display()));
+        return Err(format!(
+            "--sim: {} -m partdex_tools.simulate failed ({status})",
+            o.python.display()
+        ));
     }
     let f = File::open(results).map_err(io(results))?;
     let mut out = Vec::new();
