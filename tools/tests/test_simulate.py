@@ -165,3 +165,27 @@ def test_eval_sim_mano_adds_the_success_columns(tmp_path):
         ok[g["selection"]] += v["success"]
     for sel, r in sim.items():
         assert ok[sel] / r["sim_requests"] == pytest.approx(r["sim_success"])
+
+
+def test_the_report_counts_flips_and_closure_bands(tmp_path, capsys):
+    from partdex_tools import sim_report
+
+    def g(i, sel, seed, res=None):
+        return {"kind": "grasp", "id": i, "object": "o", "task": "use", "seed": seed, "split": "held-out object",
+                "category": "mug", "selection": sel, "closure_residual": res}
+
+    def v(i, ok):
+        return {"id": i, "success": ok, "held": ok, "shallow": True, "failed_directions": [] if ok else ["-z"],
+                "start_depth_mm": 1.0}
+
+    grasps = [g(0, "consistency", 0, 0.9), g(1, "refined, E − pen.", 0, 0.1), g(2, "consistency", 1, None),
+              g(3, "refined, E − pen.", 1, 0.6)]
+    verdicts = [v(0, False), v(1, True), v(2, True), v(3, False)]
+    dump = tmp_path / "d.jsonl"
+    dump.write_text("".join(json.dumps(x) + "\n" for x in [{"kind": "hand"}] + grasps))
+    dump.with_suffix(".verdicts.jsonl").write_text("".join(json.dumps(x) + "\n" for x in verdicts))
+    assert sim_report.main(["--dump", str(dump)]) == 0
+    out = capsys.readouterr().out
+    assert "| held-out object | mug | 2 | 0 | 1 | 1 |" in out
+    assert "| 0.00–0.25 | 1 | 100.0 % |" in out and "| no contact | 1 | 100.0 % |" in out
+    assert "| ≥ 0.75 | 1 | 0.0 % |" in out

@@ -48,9 +48,9 @@ use partdex::engine::{
     warning, Candidate, Engine, InferError, PartStatus, RefineOptions, Response, SamplerOptions,
     Score,
 };
-use partdex::refine::PENETRATION_SCALE_M;
 use partdex::hand::lbs::{HandLbs, HandWorkspace};
 use partdex::object::{Object, RequestParams};
+use partdex::refine::PENETRATION_SCALE_M;
 use partdex::rng::{stream_seed, Xoshiro256pp};
 use partdex::select::closure::{Closure, ClosureWorkspace};
 use partdex::tensor_file::TensorFile;
@@ -383,15 +383,7 @@ pub fn run(
         steps: 0,
         dump: None,
     };
-    let temp_dump = std::env::temp_dir().join(format!("partdex-sim-{}.jsonl", std::process::id()));
-    let dump_path = match (&o.dump, &o.sim) {
-        (Some(p), _) => Some(p.clone()),
-        (None, Some(_)) => Some(temp_dump.clone()),
-        (None, None) => None,
-    };
-    if let Some(p) = &dump_path {
-        ev.dump = Some(sim::Dump::create(p, &hand_arc)?);
-    }
+    ev.dump = open_dump(o, &hand_arc)?;
     let mut n_objects = 0;
     for obj in &objs {
         if o.filter.as_deref().is_some_and(|f| !obj.name.contains(f)) {
@@ -400,19 +392,7 @@ pub fn run(
         n_objects += 1;
         progress(&ev.object(obj)?);
     }
-    if let Some(d) = ev.dump.take() {
-        let (path, meta) = d.finish()?;
-        if let Some(so) = &o.sim {
-            progress(&format!("simulating {} grasps ({})", meta.len(), path.display()));
-            let results = path.with_extension("verdicts.jsonl");
-            let verdicts = sim::simulate(so, &path, &results);
-            if o.dump.is_none() {
-                let _ = std::fs::remove_file(&path);
-            }
-            let _ = std::fs::remove_file(&results);
-            ev.count_verdicts(&meta, &verdicts?)?;
-        }
-    }
+    ev.simulate(&mut progress)?;
     let mut rows = Vec::new();
     for split in ["held-out object", "held-out category", "all"] {
         for mode in MODES {
@@ -451,6 +431,16 @@ pub fn run(
         task_part,
         categories,
     })
+}
+
+/// The dump of `o` (`--dump`, or a temporary file for `--sim` alone), its hand line written.
+fn open_dump(o: &EvalOptions, hand: &HandLbs) -> Result<Option<sim::Dump>, String> {
+    let temp = std::env::temp_dir().join(format!("partdex-sim-{}.jsonl", std::process::id()));
+    match (&o.dump, &o.sim) {
+        (Some(p), _) => sim::Dump::create(p, hand).map(Some),
+        (None, Some(_)) => sim::Dump::create(&temp, hand).map(Some),
+        (None, None) => Ok(None),
+    }
 }
 
 /// One evaluation run's state: the engine and its response, the reused posed hand, the sums.
@@ -688,6 +678,22 @@ impl Evaluation<'_> {
         best.map(|(_, p, g)| (p, g))
     }
 
+    /// Close the dump and, with `--sim`, run the simulator on it and count its verdicts.
+    fn simulate(&mut self, progress: &mut impl FnMut(&str)) -> Result<(), String> {
+        let Some(d) = self.dump.take() else { return Ok(()) };
+        let (path, meta) = d.finish()?;
+        let Some(so) = &self.o.sim else { return Ok(()) };
+        progress(&format!("simulating {} grasps ({})", meta.len(), path.display()));
+        let results = path.with_extension("verdicts.jsonl");
+        let verdicts = sim::simulate(so, &path, &results);
+        // with --dump both files stay (the verdicts beside the dump), else neither does
+        if self.o.dump.is_none() {
+            let _ = std::fs::remove_file(&path);
+            let _ = std::fs::remove_file(&results);
+        }
+        self.count_verdicts(&meta, &verdicts?)
+    }
+
     /// Write one measured grasp (posed in `self.pose` by [`Scene::measure`]) to the dump.
     fn dump_grasp(
         &mut self,
@@ -705,7 +711,18 @@ impl Evaluation<'_> {
             mode: MODES[mode],
         };
         let verts = &self.pose.verts;
-        d.grasp(meta, &obj.name, task, seed, gt_index, grasp, verts, &m.joints, m.contact.depth, m.closure)
+        d.grasp(
+            meta,
+            &obj.name,
+            task,
+            seed,
+            gt_index,
+            grasp,
+            verts,
+            &m.joints,
+            m.contact.depth,
+            m.closure,
+        )
     }
 
     /// Count the simulator's verdicts into the cells of their split, "all" and (but for the
@@ -780,8 +797,9 @@ impl Evaluation<'_> {
             out[mode] =
                 self.resp.best_candidate().map(|c| (c.part, c.grasp, t.refine_us, t.total_us));
             if mode == REFINED_PEN {
-                out[REFINED_CLOSURE] =
-                    self.closure_choice(object.points).map(|(p, g)| (p, g, t.refine_us, t.total_us));
+                out[REFINED_CLOSURE] = self
+                    .closure_choice(object.points)
+                    .map(|(p, g)| (p, g, t.refine_us, t.total_us));
             }
         }
         let req = object.request(task, RequestParams { refine: RefineOptions::OFF, ..params });
@@ -1202,7 +1220,8 @@ fn category_table(s: &mut String, rows: &[Row]) {
 /// The closure measure per split and selection (docs/MODEL.md, "Closure").
 fn closure_table(s: &mut String, rows: &[Row]) {
     let _ = writeln!(s, "\nForce closure on the object (docs/MODEL.md, \"Closure\"):\n");
-    let _ = writeln!(s, "| split | selection | touching | segments in contact | closure residual |");
+    let _ =
+        writeln!(s, "| split | selection | touching | segments in contact | closure residual |");
     let _ = writeln!(s, "|---|---|---|---|---|");
     for w in rows {
         let _ = writeln!(
