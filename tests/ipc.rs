@@ -483,8 +483,13 @@ fn refinement_options_reach_the_engine_and_bad_ones_are_refused_by_name() {
     assert!(off.iter().all(|&c| c == (0, -1.0, -1.0)), "{off:?}");
     // default (the fill's zeros) and explicit options: what the engine does with them, and
     // never more iterations or refined candidates than asked for
-    let explicit =
-        RefineOptions { iters: 2, top: 1, score: Score::PenetrationAware, part: PartRule::MaxE };
+    let explicit = RefineOptions {
+        iters: 2,
+        top: 1,
+        score: Score::PenetrationAware,
+        part: PartRule::MaxE,
+        close: false,
+    };
     // the part-vote rule without refinement
     let votes = RefineOptions { part: PartRule::Votes, ..RefineOptions::OFF };
     for (set, want) in [

@@ -120,7 +120,10 @@ fn infer_does_not_allocate_after_warm_up() {
             top: 0,
             score: partdex::engine::Score::PenetrationAware,
             part: partdex::engine::PartRule::MaxE,
+            close: false,
         },
+        // the closing term on (docs/ENGINE.md, "Refinement")
+        partdex::engine::RefineOptions { close: true, ..partdex::engine::RefineOptions::DEFAULT },
         // the part-vote rule alone, unrefined
         partdex::engine::RefineOptions {
             part: partdex::engine::PartRule::Votes,

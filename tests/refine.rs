@@ -174,7 +174,8 @@ fn the_shipped_engine_refines_its_answer_out_of_the_mug() {
         let raw_options = RefineOptions { part, ..RefineOptions::OFF };
         eng.infer(&obj.request(task, params(raw_options)), &mut resp).unwrap();
         let raw = *resp.best_candidate().unwrap();
-        let measure = RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware, part };
+        let measure =
+            RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware, part, close: false };
         eng.infer(&obj.request(task, params(measure)), &mut resp).unwrap();
         let raw_m = resp.candidates.iter().find(|c| (c.part, c.sample) == (raw.part, raw.sample));
         let raw_pen = raw_m.unwrap().penetration;
@@ -375,4 +376,47 @@ fn refinement_never_takes_a_hand_off_its_part() {
         assert!(n > 60, "{score}: only {n} of 120 measured candidates refined");
     }
     eprintln!("raw grasps kept with E > 0: {kept_raw:?}; refined per score: {moved:?}");
+}
+
+/// The closing term (docs/ENGINE.md, "Refinement"): a finger 2 cm from the object and off it is
+/// pulled onto it with the term on, and stays where it is with it off.
+#[test]
+fn the_closing_term_pulls_a_near_finger_onto_the_object() {
+    let hand = standin();
+    let (mut ws, mut rw) = (hand.workspace(), RefineWorkspace::new(&hand, 8192));
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let mut joints = [[0f32; 3]; 21];
+    let flat = [0f32; 61];
+    hand.forward(&flat, &mut ws, &mut verts, &mut joints);
+    // a 2 cm patch 2 cm in front of (−y, the palm's side) the index fingertip
+    let tip = verts[hand.hand.tip_vertex_ids[1] as usize];
+    let mut pts = Vec::new();
+    for i in 0..11 {
+        for j in 0..11 {
+            let (dx, dz) = (0.002 * i as f32 - 0.01, 0.002 * j as f32 - 0.01);
+            pts.push([tip[0] + dx, tip[1] - 0.02, tip[2] + dz]);
+        }
+    }
+    let part: Vec<u32> = (0..pts.len() as u32).collect();
+    let target = Target { points: &pts, part: &part };
+    let gap = |g: &[f32; 61], ws: &mut partdex::hand::lbs::HandWorkspace| {
+        let (mut v, mut j) = (vec![[0f32; 3]; hand.hand.n_verts], [[0f32; 3]; 21]);
+        hand.forward(g, ws, &mut v, &mut j);
+        let t = v[hand.hand.tip_vertex_ids[1] as usize];
+        pts.iter()
+            .map(|p| ((p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2) + (p[2] - t[2]).powi(2)).sqrt())
+            .fold(f32::INFINITY, f32::min)
+    };
+    assert!((gap(&flat, &mut ws) - 0.02).abs() < 1e-3);
+    let mut off = flat;
+    rw.set_closing(false);
+    rw.refine(&hand, &mut off, &target, 16);
+    assert_eq!(off.map(f32::to_bits), flat.map(f32::to_bits), "nothing pulls without the term");
+    let mut on = flat;
+    rw.set_closing(true);
+    let taken = rw.refine(&hand, &mut on, &target, 16);
+    let after = gap(&on, &mut ws);
+    assert!(taken > 0 && after < 0.01, "the index tip is still {after} m away");
+    // the flexion did it, not a translation of the whole hand
+    assert!((on[58..61].iter().map(|t| t * t).sum::<f32>()).sqrt() < 0.01, "{:?}", &on[58..61]);
 }

@@ -105,13 +105,17 @@ pub struct RefineOptions {
     /// How the answer's part is chosen, on the raw E of every candidate; it also says whose
     /// candidates are refined.
     pub part: PartRule,
+    /// Add the closing term to the refinement (docs/ENGINE.md, "Refinement"): fingers near the
+    /// object but off it are pulled onto it. Off by default and over IPC (measured in
+    /// docs/RESULTS.md, "Simulated success").
+    pub close: bool,
 }
 
 impl RefineOptions {
     /// No refinement, consistency selection, the paper's part rule: the pipeline of
     /// docs/MODEL.md exactly.
     pub const OFF: Self =
-        Self { iters: 0, top: 0, score: Score::Consistency, part: PartRule::MaxE };
+        Self { iters: 0, top: 0, score: Score::Consistency, part: PartRule::MaxE, close: false };
     /// The defaults ([`DEFAULT_REFINE_ITERS`], [`DEFAULT_REFINE_TOP`], the penetration-aware
     /// score and the part-vote rule; both measured in docs/RESULTS.md: the score brings
     /// penetration down within the chosen part, the rule chooses the task's part more often).
@@ -120,6 +124,7 @@ impl RefineOptions {
         top: DEFAULT_REFINE_TOP,
         score: Score::PenetrationAware,
         part: PartRule::Votes,
+        close: false,
     };
 
     /// Whether the stage runs (or the candidates are measured for a penetration-aware score).

@@ -283,6 +283,7 @@ pub(super) fn refine(
     for_each_share(pool, per_thread, &mut refine_jobs[..k], 1, &|scratch, _, share| {
         for job in share {
             let target = Target { points: req.points, part: &part_idx[cand[job.c].part] };
+            scratch.refine.set_closing(req.refine.close);
             job.taken = scratch.refine.refine(hand, &mut job.grasp, &target, iters);
             let posed = &mut job.hand;
             pose(hand, scratch, &job.grasp, posed, req, target.part);

@@ -203,7 +203,8 @@ pub fn refine_options(r: &GraspRequest) -> Result<RefineOptions, Refusal> {
             if iters > MAX_REFINE_ITERS {
                 return bad("refine_iters", "exceeds", Some(MAX_REFINE_ITERS));
             }
-            return Ok(RefineOptions { iters, top: r.refine_top as usize, score, part });
+            let top = r.refine_top as usize;
+            return Ok(RefineOptions { iters, top, score, part, close: false });
         }
         _ => return bad("refine", "is not 0 (default), 1 (off) or 2 (explicit options)", None),
     };
@@ -437,15 +438,16 @@ mod tests {
         for o in [
             RefineOptions::OFF,
             RefineOptions::DEFAULT,
-            RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware, part: MaxE },
+            RefineOptions { iters: 0, top: 0, score: Score::PenetrationAware, part: MaxE, close: false },
             RefineOptions {
                 iters: MAX_REFINE_ITERS,
                 top: 1,
                 score: Score::Consistency,
                 part: Votes,
+                close: false,
             },
-            RefineOptions { iters: 3, top: 64, score: Score::PenetrationAware, part: MaxE },
-            RefineOptions { iters: 0, top: 0, score: Score::Consistency, part: Votes },
+            RefineOptions { iters: 3, top: 64, score: Score::PenetrationAware, part: MaxE, close: false },
+            RefineOptions { iters: 0, top: 0, score: Score::Consistency, part: Votes, close: false },
         ] {
             r.set_refine(o);
             assert_eq!(r.refine, refine_mode::EXPLICIT);
@@ -525,7 +527,7 @@ mod tests {
         let mut out = zeroed::<GraspResponse>();
         begin(&mut out, 1, 2, "m");
         let refine =
-            RefineOptions { iters: 8, top: 1, score: Score::PenetrationAware, part: Votes };
+            RefineOptions { iters: 8, top: 1, score: Score::PenetrationAware, part: Votes, close: false };
         succeed(&mut out, &refine, &resp);
         assert_eq!((out.refine_iters, out.refine_top, out.score, out.part_rule), (8, 1, 1, 1));
         assert_eq!(out.refine_in_force(), Some(refine));

@@ -498,6 +498,8 @@ impl GraspResponse {
             top: self.refine_top as usize,
             score: score_of_code(self.score)?,
             part: part_rule_of_code(self.part_rule)?,
+            // the closing term is not on the wire (schema 6): never on over IPC
+            close: false,
         })
     }
 }

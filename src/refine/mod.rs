@@ -17,7 +17,13 @@
 //! - **prior**: `W_PRIOR_ROOT · (θ₀ − θ₀⁰)` for the global rotation, `W_PRIOR_FINGER · (θ_k −
 //!   θ_k⁰)` for the fingers, `W_PRIOR_TAU · (τ − τ⁰)`;
 //! - **joint limits**: `W_LIMIT · (θ − hi)` above and `W_LIMIT · (lo − θ)` below the hand file's
-//!   limits of each finger joint component.
+//!   limits of each finger joint component;
+//! - **closing** (only with [`RefineWorkspace::set_closing`], `RefineOptions::close`): each
+//!   finger that holds no vertex but whose fingertip segment (the vertices its last joint skins
+//!   most) comes within [`CLOSE_REACH_M`] of the object before refinement is pulled onto it:
+//!   that segment's vertex nearest to an object point (a stride subsample of at most
+//!   [`CLOSE_POINTS`]) adds `W_CLOSE · max(0, d − CONTACT_TOUCH_M)`. More fingers on the object
+//!   give the pushes a chance to oppose each other (docs/MODEL.md, "Closure").
 //!
 //! The Jacobians are analytic ([`kinematics`]); the 51 × 51 normal equations are solved with
 //! faer's in-place Cholesky (`solve`). A step is taken only when it lowers the cost;
@@ -63,6 +69,13 @@ pub const W_PRIOR_FINGER: f64 = 0.005;
 pub const W_PRIOR_TAU: f64 = 0.1;
 /// Weight of a joint-limit violation (m per rad).
 pub const W_LIMIT: f64 = 0.2;
+/// Weight of a closing residual (per m).
+pub const W_CLOSE: f64 = 0.5;
+/// A finger whose fingertip segment comes within this distance (m) of the object is closed
+/// onto it.
+pub const CLOSE_REACH_M: f32 = 0.03;
+/// At most this many object points (a stride subsample) enter the closing residuals.
+pub const CLOSE_POINTS: usize = 1024;
 /// Initial Levenberg–Marquardt damping (relative to the diagonal of JᵀJ), and its factors
 /// after a taken and a refused step.
 const MU0: f64 = 0.1;
@@ -111,6 +124,13 @@ pub struct RefineWorkspace {
     pen_n: Vec<u32>,
     pen_sum: Vec<f64>,
     pen_sq: Vec<f64>,
+    /// The closing term: on or off, the fingertip vertices `(finger segment, vertex)`, the
+    /// object subsample and its grid, and the closing fingers with their first nearest pair.
+    close_on: bool,
+    tips: Vec<(u8, u32)>,
+    obj_pts: Vec<[f32; 3]>,
+    obj_grid: RadiusGrid,
+    closing: Vec<(u8, u32, u32)>,
     /// +1 when the hand's faces wind outward (positive signed volume of the template), else −1.
     orientation: f64,
     jac: VertexJacobian,
@@ -143,12 +163,22 @@ impl RefineWorkspace {
             pen_n: vec![0; nv],
             pen_sum: vec![0.0; nv],
             pen_sq: vec![0.0; nv],
+            close_on: false,
+            tips: fingertips(hand),
+            obj_pts: Vec::with_capacity(CLOSE_POINTS),
+            obj_grid: RadiusGrid::with_capacity(CLOSE_POINTS),
+            closing: Vec::with_capacity(N_SEGMENTS),
             orientation: orientation(hand),
             jac: [[0.0; N_Q]; 3],
             q0: [0.0; N_Q],
             cur: Some(Box::new(Normal::new())),
             trial: Some(Box::new(Normal::new())),
         }
+    }
+
+    /// Turn the closing term on or off for the next [`RefineWorkspace::refine`] calls.
+    pub fn set_closing(&mut self, on: bool) {
+        self.close_on = on;
     }
 
     /// Refine `grasp` (θ 48 | β 10 | τ 3, denormalised) in place against `target` for `iters`
@@ -168,6 +198,7 @@ impl RefineWorkspace {
         self.kin.pose(hand, &q);
         self.update_surface(hand);
         self.choose_held();
+        self.choose_closing(target);
         // both are put back below; only a panic in between (caught by the pool) loses them,
         // and then they are made anew
         let mut cur = self.cur.take().unwrap_or_else(|| Box::new(Normal::new()));
@@ -236,11 +267,77 @@ impl RefineWorkspace {
         }
     }
 
+    /// The closing fingers (with the term on): those holding no vertex whose fingertip comes
+    /// within [`CLOSE_REACH_M`] of the object's subsample, each with its nearest pair now.
+    fn choose_closing(&mut self, target: &Target<'_>) {
+        self.closing.clear();
+        if !self.close_on {
+            return;
+        }
+        self.obj_pts.clear();
+        let stride = target.points.len().div_ceil(CLOSE_POINTS).max(1);
+        self.obj_pts.extend(target.points.iter().step_by(stride).take(CLOSE_POINTS));
+        if !self.obj_grid.build(&self.obj_pts, CLOSE_REACH_M) {
+            return;
+        }
+        let mut held = [false; N_SEGMENTS];
+        for &(v, _) in &self.held {
+            held[self.segment[v as usize] as usize] = true;
+        }
+        for f in 1..N_SEGMENTS as u8 {
+            if !held[f as usize] {
+                if let Some((v, p, _)) = self.nearest_tip(f) {
+                    self.closing.push((f, v, p));
+                }
+            }
+        }
+    }
+
+    /// Finger `f`'s fingertip vertex nearest to an object subsample point within the grid's
+    /// radius: (vertex, point, squared distance).
+    fn nearest_tip(&self, f: u8) -> Option<(u32, u32, f32)> {
+        let mut best: Option<(u32, u32, f32)> = None;
+        for &(_, v) in self.tips.iter().filter(|(s, _)| *s == f) {
+            if let Some((p, d2)) = self.obj_grid.nearest_within(&self.verts[v as usize]) {
+                if best.is_none_or(|(_, _, b)| d2 < b) {
+                    best = Some((v, p, d2));
+                }
+            }
+        }
+        best
+    }
+
+    /// Closing residuals: per closing finger, its fingertip vertex nearest to the object.
+    fn closing_rows(&mut self, hand: &HandLbs, out: &mut Normal) {
+        for k in 0..self.closing.len() {
+            let (f, v0, p0) = self.closing[k];
+            // out of the grid's reach: the first pair, so that the pull never vanishes
+            let (v, pi, d2) = self.nearest_tip(f).unwrap_or_else(|| {
+                let (x, p) = (self.verts[v0 as usize], self.obj_pts[p0 as usize]);
+                let d: [f32; 3] = std::array::from_fn(|c| x[c] - p[c]);
+                (v0, p0, (d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
+            });
+            let d = (d2 as f64).sqrt();
+            if d <= CONTACT_TOUCH_M {
+                continue;
+            }
+            let (x, p) = (self.kin.verts[v as usize], self.obj_pts[pi as usize]);
+            let u: [f64; 3] = std::array::from_fn(|c| (x[c] - p[c] as f64) / d);
+            self.kin.jacobian(hand, v as usize, &mut self.jac);
+            let g: [f64; N_Q] = std::array::from_fn(|i| {
+                W_CLOSE * (u[0] * self.jac[0][i] + u[1] * self.jac[1][i] + u[2] * self.jac[2][i])
+            });
+            let r = W_CLOSE * (d - CONTACT_TOUCH_M);
+            out.add_rows(&g, 1.0, r, r * r);
+        }
+    }
+
     /// Cost, JᵀJ and Jᵀr of every residual at `q` (the hand already posed there) into `out`.
     fn linearise(&mut self, hand: &HandLbs, q: &[f64; N_Q], target: &Target<'_>, out: &mut Normal) {
         out.clear();
         self.penetration_rows(hand, target, out);
         self.contact_rows(hand, out);
+        self.closing_rows(hand, out);
         for (i, (qi, q0)) in q.iter().zip(&self.q0).enumerate() {
             let w = match i {
                 0..3 => W_PRIOR_ROOT,
@@ -415,6 +512,19 @@ fn segments(hand: &HandLbs) -> Vec<u8> {
             }
         })
         .collect()
+}
+
+/// The fingertip vertices of `hand`: those its fingers' last joints (3, 6, 9, 12, 15) skin
+/// most, with their finger segment (as [`segments`]).
+fn fingertips(hand: &HandLbs) -> Vec<(u8, u32)> {
+    let mut out = Vec::new();
+    for (v, w) in hand.hand.weights.chunks_exact(N_JOINTS).enumerate() {
+        let j = (0..N_JOINTS).fold(0, |b, j| if w[j] > w[b] { j } else { b });
+        if j > 0 && j % 3 == 0 {
+            out.push(((1 + (j - 1) / 3) as u8, v as u32));
+        }
+    }
+    out
 }
 
 /// +1 when `hand`'s faces wind outward (the template's signed volume about the wrist opening's

@@ -29,8 +29,13 @@ pub struct RefineArgs {
     /// How the answer's part is chosen on the raw E [default: votes].
     #[arg(long, value_enum)]
     pub part_rule: Option<PartRuleArg>,
+    /// Add the refinement's closing term: fingers near the object but off it are pulled onto
+    /// it (docs/ENGINE.md, "Refinement"; off by default, measured in docs/RESULTS.md,
+    /// "Simulated success").
+    #[arg(long)]
+    pub refine_close: bool,
     /// No refinement, consistency selection, the paper's part rule (the unrefined pipeline).
-    #[arg(long, conflicts_with_all = ["refine_iters", "refine_top", "score", "part_rule"])]
+    #[arg(long, conflicts_with_all = ["refine_iters", "refine_top", "score", "part_rule", "refine_close"])]
     pub no_refine: bool,
 }
 
@@ -46,6 +51,7 @@ impl RefineArgs {
             top: self.refine_top.unwrap_or(d.top),
             score: self.score.map_or(d.score, Score::from),
             part: self.part_rule.map_or(d.part, PartRule::from),
+            close: self.refine_close,
         }
     }
 }

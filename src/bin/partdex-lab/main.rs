@@ -77,6 +77,9 @@ pub struct EvalArgs {
     /// 0 = all of that part's).
     #[arg(long, default_value_t = partdex::engine::request::DEFAULT_REFINE_TOP)]
     pub refine_top: usize,
+    /// Add the closing term to the refined rows' refinement (docs/ENGINE.md, "Refinement").
+    #[arg(long)]
+    pub refine_close: bool,
     /// Part rule of the two refined rows [default: the engine's, votes]; `max-e` reproduces
     /// the refined rows of reports made before the switch (the part-rule choice on seeds 24–25
     /// included), which kept the paper's part.
@@ -141,6 +144,7 @@ impl EvalArgs {
         let refine = partdex::engine::RefineOptions {
             iters: self.refine_iters,
             top: self.refine_top,
+            close: self.refine_close,
             part: self.part_rule.map_or(d.part, Into::into),
             ..d
         };
