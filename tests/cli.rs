@@ -133,19 +133,23 @@ fn once_reports_the_refinement_its_flags_choose() {
     let cases = [
         (
             vec![],
-            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "votes"}),
+            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "votes", "close": false}),
         ),
         (
             vec!["--no-refine"],
-            json!({"iters": 0, "top": 0, "score": "consistency", "part_rule": "max-e"}),
+            json!({"iters": 0, "top": 0, "score": "consistency", "part_rule": "max-e", "close": false}),
         ),
         (
             vec!["--refine-iters", "3", "--refine-top", "1", "--score", "penetration-aware"],
-            json!({"iters": 3, "top": 1, "score": "penetration-aware", "part_rule": "votes"}),
+            json!({"iters": 3, "top": 1, "score": "penetration-aware", "part_rule": "votes", "close": false}),
         ),
         (
             vec!["--part-rule", "max-e"],
-            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "max-e"}),
+            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "max-e", "close": false}),
+        ),
+        (
+            vec!["--refine-close"],
+            json!({"iters": d.iters, "top": d.top, "score": "penetration-aware", "part_rule": "votes", "close": true}),
         ),
     ];
     for (args, refine) in cases {

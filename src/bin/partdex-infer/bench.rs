@@ -30,7 +30,8 @@ pub struct BenchArgs {
     #[arg(long, default_value = "1x1,5x1,3x4,5x2")]
     pub sweep: String,
     /// Refinement settings to measure, each a row beside the others (comma-separated): `off`,
-    /// `default` (the engine's defaults), or `ITERS:TOP[:SCORE]` with SCORE `consistency` or
+    /// `default` (the engine's defaults), `close` (the defaults with the closing term,
+    /// docs/ENGINE.md, "Refinement"), or `ITERS:TOP[:SCORE]` with SCORE `consistency` or
     /// `penetration-aware` and the engine's default part rule (votes); e.g. `off,default` shows
     /// what refinement costs.
     #[arg(long, default_value = "default")]
@@ -237,9 +238,11 @@ fn parse_refine(list: &str) -> Result<Vec<(String, RefineOptions)>, String> {
             let o = match e {
                 "off" => RefineOptions::OFF,
                 "default" => RefineOptions::DEFAULT,
+                "close" => RefineOptions { close: true, ..RefineOptions::DEFAULT },
                 _ => {
-                    let bad =
-                        || format!("bad refine entry `{e}` (off, default or ITERS:TOP[:SCORE])");
+                    let bad = || {
+                        format!("bad refine entry `{e}` (off, default, close or ITERS:TOP[:SCORE])")
+                    };
                     let mut f = e.split(':');
                     let mut count = || f.next().and_then(|v| v.trim().parse().ok()).ok_or_else(bad);
                     let (iters, top) = (count()?, count()?);

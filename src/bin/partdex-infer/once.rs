@@ -163,7 +163,7 @@ fn report(engine: &Engine, req: &Request<'_>, resp: &Response) -> serde_json::Va
         "seed": req.seed,
         "description_variant": resp.variant,
         "refine": {"iters": req.refine.iters, "top": req.refine.top, "score": score_name(req.refine.score),
-            "part_rule": part_rule_name(req.refine.part)},
+            "part_rule": part_rule_name(req.refine.part), "close": req.refine.close},
         "sampler": {"kind": resp.sampler.kind.name(), "steps": resp.sampler.steps, "eta": resp.sampler.eta},
         "best": best.map(|b| {
             let mut v = candidate(b, label(b.part));
