@@ -33,8 +33,8 @@ def load(dump: Path, verdicts: Path):
 
 def failures(rows):
     out = ["| selection | grasps | success | held, too deep | fails all 6 directions | fails some | "
-           "mean start depth (mm) |", "|---|---|---|---|---|---|---|"]
-    c = collections.defaultdict(lambda: [0, 0, 0, 0, 0, 0.0])
+           "mean start depth (mm) | success by the move alone (any turn) |", "|---|---|---|---|---|---|---|---|"]
+    c = collections.defaultdict(lambda: [0, 0, 0, 0, 0, 0.0, 0])
     for g, v in rows:
         k = c[g["selection"]]
         k[0] += 1
@@ -43,9 +43,10 @@ def failures(rows):
         k[3] += len(v["failed_directions"]) == 6
         k[4] += 0 < len(v["failed_directions"]) < 6
         k[5] += v.get("start_depth_mm", 0.0)
-    for sel, (n, ok, deep, all6, some, depth) in sorted(c.items()):
+        k[6] += v.get("kept_within_move", False) and v["shallow"]
+    for sel, (n, ok, deep, all6, some, depth, moved) in sorted(c.items()):
         out.append(f"| {sel} | {n} | {100 * ok / n:.1f} % | {100 * deep / n:.1f} % | {100 * all6 / n:.1f} % | "
-                   f"{100 * some / n:.1f} % | {depth / n:.1f} |")
+                   f"{100 * some / n:.1f} % | {depth / n:.1f} | {100 * moved / n:.1f} % |")
     return out
 
 

@@ -288,7 +288,9 @@ def verdict(per_dir, penetration_mm, settings=SETTINGS):
               if not (m < settings["max_move_m"] and t < settings["max_turn_deg"])]
     held = not failed
     shallow = penetration_mm <= settings["max_penetration_mm"]
-    return {"success": held and shallow, "held": held, "shallow": shallow,
+    # the translation criterion alone (as tests that ignore how far the object turns count)
+    kept = all(m < settings["max_move_m"] for m, _ in per_dir.values())
+    return {"success": held and shallow, "held": held, "shallow": shallow, "kept_within_move": kept,
             "penetration_mm": round(float(penetration_mm), 4), "worst_move_cm": round(move * 100, 4),
             "worst_turn_deg": round(turn, 4), "failed_directions": failed,
             "start_depth_mm": round(depth * 1e3, 4)}

@@ -149,7 +149,8 @@ def test_eval_sim_mano_adds_the_success_columns(tmp_path):
     assert "Simulated grasp success" in out.stdout
     rows = json.loads((tmp_path / "r.json").read_text())["rows"]
     sim = {r["selection"]: r for r in rows if r["split"] == "all" and r["sim_requests"] > 0}
-    assert set(sim) == {"consistency", "refined, E − pen.", "random part", "ground truth"}
+    assert set(sim) == {"consistency", "refined, E − pen.", "random part", "ground truth",
+                        "refined, E − pen. − closure"}
     for r in sim.values():
         assert 0.0 <= r["sim_success"] <= r["sim_held"] <= 1.0
     # the dump's grasps and the verdicts the simulator gives them again
