@@ -22,11 +22,13 @@ RAW, DEFAULT = "consistency", "refined, E − pen."
 BANDS = [(0.0, 0.25), (0.25, 0.5), (0.5, 0.75), (0.75, 10.0)]
 
 
-def load(dump: Path, verdicts: Path):
+def load(dump: Path, verdicts: Path, partial=False):
     grasps = [g for g in map(json.loads, dump.open()) if g.get("kind") == "grasp"]
     by_id = {v["id"]: v for v in map(json.loads, verdicts.open())}
     missing = [g["id"] for g in grasps if g["id"] not in by_id]
-    if missing:
+    if partial:
+        grasps = [g for g in grasps if g["id"] in by_id]
+    elif missing:
         raise SystemExit(f"{verdicts}: no verdict for {len(missing)} grasps (e.g. {missing[0]})")
     return [(g, by_id[g["id"]]) for g in grasps]
 
@@ -97,8 +99,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dump", type=Path, required=True)
     ap.add_argument("--verdicts", type=Path, default=None, help="default: the dump's FILE.verdicts.jsonl")
+    ap.add_argument("--partial", action="store_true",
+                    help="the verdicts cover only some grasps (simulate.py --every or --only)")
     args = ap.parse_args(argv)
-    rows = load(args.dump, args.verdicts or args.dump.with_suffix(".verdicts.jsonl"))
+    rows = load(args.dump, args.verdicts or args.dump.with_suffix(".verdicts.jsonl"), args.partial)
     parts = [("Why grasps fail", failures(rows)),
              ("The refinement's effect (the same request, raw and refined)", flips(rows)),
              ("Success against the closure residual", closure(rows))]

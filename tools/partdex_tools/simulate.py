@@ -395,8 +395,9 @@ def object_pieces(line: dict, base: Path):
     return [box_vertices(lo, hi) for lo, hi in line["boxes"]]
 
 
-def run(dump: Path, out, only=None, frames_dir=None, log=lambda s: None):
-    """Simulate every grasp of ``dump``; one result line per grasp to ``out`` (a text stream)."""
+def run(dump: Path, out, only=None, frames_dir=None, log=lambda s: None, settings=SETTINGS, every=1):
+    """Simulate every grasp of ``dump`` (every ``every``-th one); one result line per grasp to
+    ``out`` (a text stream)."""
     hand, objects, n, t0 = None, {}, 0, time.time()
     held = 0
     with open(dump) as f:
@@ -408,13 +409,14 @@ def run(dump: Path, out, only=None, frames_dir=None, log=lambda s: None):
             elif kind == "object":
                 objects[line["name"]] = object_pieces(line, dump.parent)
             elif kind == "grasp":
-                if only is not None and line["id"] not in only:
+                if (only is not None and line["id"] not in only) or line["id"] % every:
                     continue
                 if hand is None or line["object"] not in objects:
                     raise SystemExit(f"{dump}: grasp {line['id']} before its hand or object line")
                 shots = [] if frames_dir is not None else None
-                per_dir = simulate(mano_bodies(hand, line), objects[line["object"]], shots=shots)
-                res = {"id": line["id"], **verdict(per_dir, line["penetration_mm"])}
+                bodies = mano_bodies(hand, line, settings)
+                per_dir = simulate(bodies, objects[line["object"]], settings, shots=shots)
+                res = {"id": line["id"], **verdict(per_dir, line["penetration_mm"], settings)}
                 out.write(json.dumps(res) + "\n")
                 out.flush()
                 n += 1
@@ -435,7 +437,18 @@ def main(argv=None):
     ap.add_argument("--only", type=int, action="append", default=None, help="simulate only this grasp id")
     ap.add_argument("--frames", type=Path, default=None, help="also draw a strip of the test per grasp here")
     ap.add_argument("--settings", action="store_true", help="print the settings table (Markdown) and exit")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="change one setting (a sensitivity study; the verdicts are then not the test's)")
+    ap.add_argument("--every", type=int, default=1, help="simulate only the grasps whose id is a multiple of this")
     args = ap.parse_args(argv)
+    settings = dict(SETTINGS)
+    for kv in args.set:
+        key, _, value = kv.partition("=")
+        if key not in SETTINGS:
+            raise SystemExit(f"--set {kv}: no setting `{key}` (--settings lists them)")
+        settings[key] = type(SETTINGS[key])(value)
+    if args.every < 1:
+        raise SystemExit("--every: at least 1")
     if args.settings:
         print("| setting | value |\n|---|---|")
         for k, v in SETTINGS.items():
@@ -445,10 +458,10 @@ def main(argv=None):
     if args.frames is not None:
         args.frames.mkdir(parents=True, exist_ok=True)
     if args.out is None:
-        run(args.dump, sys.stdout, args.only, args.frames, log)
+        run(args.dump, sys.stdout, args.only, args.frames, log, settings, args.every)
     else:
         with open(args.out, "w") as out:
-            run(args.dump, out, args.only, args.frames, log)
+            run(args.dump, out, args.only, args.frames, log, settings, args.every)
     return 0
 
 
