@@ -189,6 +189,8 @@ pub struct Cell {
     pub sim_held: usize,
     /// Sum of the simulated hands' start depths in the object's solid (mm).
     pub sim_depth_mm: f64,
+    /// Grasps simulated that met the move criterion alone (any turn) and the penetration bound.
+    pub sim_moved_ok: usize,
     /// Grasps with a contact (the closure measure's), the sum of their closure residuals and of
     /// their contacts.
     pub closure_n: usize,
@@ -250,6 +252,8 @@ pub struct Row {
     pub sim_requests: usize,
     /// Mean depth of the simulated hand's pieces in the object's solid at the start (mm).
     pub sim_start_depth_mm: Option<f64>,
+    /// Success by the move criterion alone (any turn; docs/SIMULATION.md).
+    pub sim_success_move_only: Option<f64>,
     /// Mean closure residual of the grasps that touch the object (docs/MODEL.md, "Closure":
     /// 0 balanced, 1 pushing from one side).
     pub closure_residual: f64,
@@ -759,6 +763,7 @@ impl Evaluation<'_> {
                 c.sim_ok += v.success as usize;
                 c.sim_held += v.held as usize;
                 c.sim_depth_mm += v.start_depth_mm;
+                c.sim_moved_ok += (v.kept_within_move && v.shallow) as usize;
             }
         }
         Ok(())
@@ -1110,6 +1115,7 @@ fn row(split: &str, mode: &str, c: &Cell) -> Row {
         sim_held: (c.sim_n > 0).then(|| c.sim_held as f64 / c.sim_n as f64),
         sim_requests: c.sim_n,
         sim_start_depth_mm: (c.sim_n > 0).then(|| c.sim_depth_mm / c.sim_n as f64),
+        sim_success_move_only: (c.sim_n > 0).then(|| c.sim_moved_ok as f64 / c.sim_n as f64),
         closure_residual: m(c.closure_sum, c.closure_n),
         closure_contacts: m(c.closure_contacts as f64, c.closure_n),
         closure_touching: r(c.closure_n),
@@ -1248,23 +1254,25 @@ fn sim_tables(s: &mut String, r: &Report) {
     );
     let _ = writeln!(
         s,
-        "| split | category | selection | simulated | sim success | held (any penetration) | hand depth in solid (mm) |"
+        "| split | category | selection | simulated | sim success | held (any penetration) | success, move only (any turn) | hand depth in solid (mm) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for w in r.rows.iter().chain(&r.categories) {
-        let (Some(ok), Some(held), Some(depth)) = (w.sim_success, w.sim_held, w.sim_start_depth_mm)
+        let (Some(ok), Some(held), Some(depth), Some(moved)) =
+            (w.sim_success, w.sim_held, w.sim_start_depth_mm, w.sim_success_move_only)
         else {
             continue;
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.1} % | {:.1} % | {:.1} |",
+            "| {} | {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} |",
             w.split,
             w.category.as_deref().unwrap_or("all"),
             w.selection,
             w.sim_requests,
             100.0 * ok,
             100.0 * held,
+            100.0 * moved,
             depth
         );
     }

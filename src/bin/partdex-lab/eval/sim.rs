@@ -241,6 +241,13 @@ pub struct Verdict {
     pub success: bool,
     /// Held in all six directions.
     pub held: bool,
+    /// Every direction under the move bound however far the object turned, and penetration
+    /// within the bound: success by the translation criterion alone.
+    #[serde(default)]
+    pub kept_within_move: bool,
+    /// Penetration within the bound.
+    #[serde(default)]
+    pub shallow: bool,
     /// How deep the hand's convex pieces start inside the object's (mm, MuJoCo's contact
     /// distance): the hand's depth in the solid, which the eval's point-based penetration
     /// (object points inside the hand) does not see once a segment is wholly inside.
