@@ -9,8 +9,10 @@
 //! `w = Σ_i [c_i ; (x_i − o) × c_i / L]`, and the closure residual is `‖w‖ / k` for `k`
 //! contacts.
 //!
-//! It is 0 when the pushes cancel, in force and in torque: two opposed fingers on a box. It is
-//! 1 for one contact, or for pushes all from one side. It is the force-closure energy `‖G c‖`
+//! It is 0 when the pushes cancel, in force and in torque: two opposed fingers on a box. Pushes
+//! all from one side through the centroid give 1; a push whose line misses the centroid adds
+//! its torque, so one push can give more than 1 (`sqrt(1 + (d / L)²)` at lever arm `d`). It is
+//! the force-closure energy `‖G c‖`
 //! of DexGraspNet-style optimisers, divided by the number of contacts. No contact: the
 //! residual is undefined ([`Closure::residual`] is `None`).
 
@@ -31,7 +33,8 @@ pub const CLOSURE_TORQUE_SCALE_M: f64 = 0.05;
 pub struct Closure {
     /// Joint segments in contact (0..=16).
     pub contacts: u8,
-    /// `‖w‖ / k`: 0 for balanced pushes, 1 for pushes from one side; `None` without contact.
+    /// `‖w‖ / k`: 0 for balanced pushes, 1 for pushes from one side through the centroid, more
+    /// when their lines miss it; `None` without contact.
     pub residual: Option<f32>,
 }
 

@@ -83,8 +83,9 @@ def closure(rows):
     c = collections.defaultdict(lambda: [0, 0])
     for g, v in rows:
         r = g.get("closure_residual")
-        band = "no contact" if r is None else next(f"{lo:.2f}–{hi:.2f}" if hi < 10 else f"≥ {lo:.2f}"
-                                                    for lo, hi in BANDS if lo <= r < hi)
+        ok = r is not None and r == r and r >= 0  # not NaN
+        band = "no contact" if not ok else next((f"{lo:.2f}–{hi:.2f}" if hi < 10 else f"≥ {lo:.2f}"
+                                                 for lo, hi in BANDS if lo <= r < hi), f"≥ {BANDS[-1][0]:.2f}")
         c[band][0] += 1
         c[band][1] += v["success"]
     out = ["| closure residual | grasps | sim success |", "|---|---|---|"]

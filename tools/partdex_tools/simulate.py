@@ -184,6 +184,8 @@ def scene_xml(bodies, pieces, settings=SETTINGS):
             xml.append(f'<joint name="{name}" type="hinge" axis="{_fmt(b.rot.T @ axis)}" '
                        f'damping="{s["damping_nms_per_rad"]}" armature="{s["armature_kgm2"]}"/>')
             actuators.append((name, target))
+        if not b.hulls:  # a segment without vertices: a small mass so that its joints compile
+            xml.append('<inertial pos="0 0 0" mass="0.001" diaginertia="1e-8 1e-8 1e-8"/>')
         for k in range(len(b.hulls)):
             xml.append(f'<geom type="mesh" mesh="h{i}_{k}" density="{s["hand_density_kg_m3"]}" contype="1" '
                        f'conaffinity="0" condim="{s["condim"]}" friction="{fr}" rgba="0.9 0.7 0.55 1"/>')
@@ -324,6 +326,8 @@ def closing_axes(parents, rest):
     for j in range(1, 16):
         end = rest[child[j]] if j in child else rest[tip_of_chain[j]]
         a = np.cross(end - rest[j], n)
+        if np.linalg.norm(a) < 1e-9:  # a bone along the palm normal: any axis across it
+            a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         axes[j] = a / np.linalg.norm(a)
     return axes
 
@@ -341,6 +345,8 @@ def split_segment(local, rot, pieces):
     pieces: a grid of ``pieces`` cells along its principal directions (each cell grown by
     ``PIECE_OVERLAP_M`` so that neighbours overlap); cells with fewer than 8 vertices join none,
     and a segment with a flat cell stays whole."""
+    if len(local) < 4:  # no hull: the segment collides with nothing
+        return []
     if len(local) < 8:
         return [local]
     centred = local - local.mean(0)
@@ -391,8 +397,12 @@ def mano_bodies(hand: ManoHand, rec: dict, settings=SETTINGS):
 def object_pieces(line: dict, base: Path):
     """The convex pieces of one dump object: its solid's OBJ, else its voxel boxes."""
     if line.get("mesh"):
-        return read_obj(base / line["mesh"] if not Path(line["mesh"]).is_absolute() else Path(line["mesh"]))
-    return [box_vertices(lo, hi) for lo, hi in line["boxes"]]
+        pieces = read_obj(base / line["mesh"] if not Path(line["mesh"]).is_absolute() else Path(line["mesh"]))
+    else:
+        pieces = [box_vertices(lo, hi) for lo, hi in line["boxes"]]
+    if not pieces:
+        raise SystemExit(f"object {line['name']}: its solid has no convex piece of 4 or more vertices")
+    return pieces
 
 
 def run(dump: Path, out, only=None, frames_dir=None, log=lambda s: None, settings=SETTINGS, every=1):

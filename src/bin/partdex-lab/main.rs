@@ -106,13 +106,14 @@ pub struct EvalArgs {
     #[arg(long)]
     pub shared_seeds: bool,
     /// Simulate the grasps in MuJoCo and add the grasp-success table (docs/SIMULATION.md):
-    /// the default answer, the unrefined pipeline, the random part and the first
-    /// `--sim-ground-truth` ground-truth grasps of each object and task. Needs the tools'
-    /// Python (`bash tools/setup.sh`); takes minutes.
+    /// the default answer, the unrefined pipeline, the random part, the closure-aware choice
+    /// and the first `--sim-ground-truth` ground-truth grasps of each object and task. Needs
+    /// the tools' Python (`bash tools/setup.sh`); takes minutes. One `--steps` entry only.
     #[arg(long, value_enum)]
     pub sim: Option<SimHandArg>,
     /// Write the grasps the simulation takes to this file (JSON lines, docs/SIMULATION.md,
-    /// "The dump"), with or without `--sim`; `tools/simulate.py --dump FILE` reads it.
+    /// "The dump"), with or without `--sim` (with it, the verdicts stay beside it);
+    /// `tools/simulate.py --dump FILE` reads it. One `--steps` entry only.
     #[arg(long)]
     pub dump: Option<PathBuf>,
     /// Ground-truth grasps simulated per object and task.
@@ -166,7 +167,6 @@ impl EvalArgs {
                     std::env::var_os("PARTDEX_PYTHON")
                         .map_or_else(|| PathBuf::from("tools/.venv/bin/python"), PathBuf::from)
                 }),
-                ground_truth: self.sim_ground_truth,
             }),
             dump_ground_truth: self.sim_ground_truth,
         };
@@ -211,6 +211,11 @@ fn main() -> ExitCode {
     let result = (|| {
         let mut eng = partdex::files::load_engine(&engine.files()?).map_err(|e| e.to_string())?;
         let (o, steps) = a.options()?;
+        if steps.len() > 1 && (o.dump.is_some() || o.sim.is_some()) {
+            return Err("--dump and --sim take one --steps entry (each run would overwrite the \
+                        last one's grasps)"
+                .to_string());
+        }
         eval(&mut eng, &o, &steps, a.json.clone())
     })();
     match result {

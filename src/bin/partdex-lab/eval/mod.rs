@@ -255,7 +255,7 @@ pub struct Row {
     /// Success by the move criterion alone (any turn; docs/SIMULATION.md).
     pub sim_success_move_only: Option<f64>,
     /// Mean closure residual of the grasps that touch the object (docs/MODEL.md, "Closure":
-    /// 0 balanced, 1 pushing from one side).
+    /// 0 balanced, 1 pushing from one side through the centroid, more off it).
     pub closure_residual: f64,
     /// Mean number of joint segments in contact, over the same grasps.
     pub closure_contacts: f64,
@@ -387,7 +387,8 @@ pub fn run(
         steps: 0,
         dump: None,
     };
-    ev.dump = open_dump(o, &hand_arc)?;
+    let (dump, _temp) = open_dump(o, &hand_arc)?;
+    ev.dump = dump;
     let mut n_objects = 0;
     for obj in &objs {
         if o.filter.as_deref().is_some_and(|f| !obj.name.contains(f)) {
@@ -438,12 +439,25 @@ pub fn run(
 }
 
 /// The dump of `o` (`--dump`, or a temporary file for `--sim` alone), its hand line written.
-fn open_dump(o: &EvalOptions, hand: &HandLbs) -> Result<Option<sim::Dump>, String> {
-    let temp = std::env::temp_dir().join(format!("partdex-sim-{}.jsonl", std::process::id()));
+/// With `--sim` alone the dump is a new file in the temporary directory (never an existing
+/// one), removed with its verdicts when the returned guard drops, whatever the run's outcome.
+fn open_dump(
+    o: &EvalOptions,
+    hand: &HandLbs,
+) -> Result<(Option<sim::Dump>, Option<sim::TempFiles>), String> {
     match (&o.dump, &o.sim) {
-        (Some(p), _) => sim::Dump::create(p, hand).map(Some),
-        (None, Some(_)) => sim::Dump::create(&temp, hand).map(Some),
-        (None, None) => Ok(None),
+        (Some(p), _) => Ok((Some(sim::Dump::create(p, hand, false)?), None)),
+        (None, Some(_)) => {
+            let nanos = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.subsec_nanos());
+            let name = format!("partdex-sim-{}-{nanos:09}.jsonl", std::process::id());
+            let temp = std::env::temp_dir().join(name);
+            let dump = sim::Dump::create(&temp, hand, true)?;
+            let verdicts = temp.with_extension("verdicts.jsonl");
+            Ok((Some(dump), Some(sim::TempFiles(vec![temp, verdicts]))))
+        }
+        (None, None) => Ok((None, None)),
     }
 }
 
@@ -662,9 +676,9 @@ impl Evaluation<'_> {
     }
 
     /// The closure-aware selection over the refined candidates of the last response (those the
-    /// engine measured): the highest `E − penetration / PENETRATION_SCALE_M − closure residual`
-    /// (a residual of 1 without contact), first of equals; closure on the cloud the engine
-    /// saw (docs/MODEL.md, "Closure").
+    /// engine measured): the highest [`closure_score`], first of equals. The closure is taken
+    /// on the cloud the engine saw (for a partial view, the view; the closure columns measure
+    /// the complete object), docs/MODEL.md, "Closure".
     fn closure_choice(&mut self, points: &[[f32; 3]]) -> Option<(u16, [f32; 61])> {
         let measured: Vec<Candidate> =
             self.resp.candidates.iter().filter(|c| c.penetration >= 0.0).copied().collect();
@@ -673,8 +687,8 @@ impl Evaluation<'_> {
         for c in measured {
             let p = &mut self.pose;
             self.hand.forward(&c.grasp, &mut p.ws, &mut p.verts, &mut joints);
-            let residual = p.closure.measure(self.hand, &p.verts, points).residual.unwrap_or(1.0);
-            let score = c.e - c.penetration / PENETRATION_SCALE_M - residual;
+            let residual = p.closure.measure(self.hand, &p.verts, points).residual;
+            let score = closure_score(c.e, c.penetration, residual);
             if best.is_none_or(|(b, _, _)| score > b) {
                 best = Some((score, c.part, c.grasp));
             }
@@ -688,14 +702,10 @@ impl Evaluation<'_> {
         let (path, meta) = d.finish()?;
         let Some(so) = &self.o.sim else { return Ok(()) };
         progress(&format!("simulating {} grasps ({})", meta.len(), path.display()));
+        // with --dump both files stay (the verdicts beside the dump); else run() removes them
         let results = path.with_extension("verdicts.jsonl");
-        let verdicts = sim::simulate(so, &path, &results);
-        // with --dump both files stay (the verdicts beside the dump), else neither does
-        if self.o.dump.is_none() {
-            let _ = std::fs::remove_file(&path);
-            let _ = std::fs::remove_file(&results);
-        }
-        self.count_verdicts(&meta, &verdicts?)
+        let verdicts = sim::simulate(so, &path, &results, meta.len())?;
+        self.count_verdicts(&meta, &verdicts)
     }
 
     /// Write one measured grasp (posed in `self.pose` by [`Scene::measure`]) to the dump.
@@ -743,8 +753,12 @@ impl Evaluation<'_> {
                 meta.len()
             ));
         }
+        let mut seen = vec![false; meta.len()];
         for v in verdicts {
             let m = meta.get(v.id).ok_or_else(|| format!("--sim: a verdict for grasp {}", v.id))?;
+            if std::mem::replace(&mut seen[v.id], true) {
+                return Err(format!("--sim: two verdicts for grasp {}", v.id));
+            }
             let mut cells: Vec<&mut Cell> = Vec::new();
             let cat = (m.mode != MODES[GROUND_TRUTH])
                 .then(|| (m.split.clone(), m.category.clone(), m.mode));
@@ -842,6 +856,13 @@ impl Evaluation<'_> {
     }
 }
 
+/// The closure-aware score of a measured candidate: `E − penetration / PENETRATION_SCALE_M −
+/// closure residual`; a hand without contact scores −∞, below every hand that touches the
+/// object (a residual can exceed 1: one push whose line misses the centroid).
+fn closure_score(e: f32, penetration: f32, residual: Option<f32>) -> f32 {
+    residual.map_or(f32::NEG_INFINITY, |r| e - penetration / PENETRATION_SCALE_M - r)
+}
+
 /// A selected candidate: its part, grasp and the refinement stage's time (µs).
 type Choice = Option<(u16, [f32; 61], u32, u32)>;
 
@@ -878,7 +899,7 @@ const GROUND_TRUTH: usize = 8;
 /// Selections an engine answer fills ([`Evaluation::answer`]): every mode but the ground truth.
 const ANSWERS: usize = GROUND_TRUTH;
 /// The engine's selections that are simulated (`--sim`), with the ground truth: the default
-/// answer, the unrefined pipeline and the random part.
+/// answer, the unrefined pipeline, the random part and the closure-aware choice.
 const SIM_MODES: [usize; 4] = [REFINED_PEN, CONSISTENCY, RANDOM_PART, REFINED_CLOSURE];
 
 /// Ground-truth grasps of `key` (empty when the pair has none).
@@ -1321,6 +1342,20 @@ mod tests {
     /// One run's seed gives each object × task its own request seed (so that a seed's requests
     /// are not one noise draw shared by every object: before, every request of seed s had seed
     /// s), always the same one; `--shared-seeds` sends the seed itself.
+    #[test]
+    fn the_closure_aware_score_never_prefers_a_hand_that_touches_nothing() {
+        // one push off the centroid's line: residual sqrt(1 + (0.03 / 0.05)²) ≈ 1.17 > 1
+        let one = partdex::select::closure::residual(
+            [([0.02, 0.03, 0.0], [-1.0, 0.0, 0.0])].into_iter(),
+            [0.0; 3],
+        );
+        let r = one.residual.unwrap_or(0.0);
+        assert!(r > 1.1, "{one:?}");
+        // the same E and penetration: touching beats touching nothing
+        assert!(closure_score(0.2, 0.0, Some(r)) > closure_score(0.2, 0.0, None));
+        assert!((closure_score(0.5, 0.001, Some(0.25)) - 0.15).abs() < 1e-6);
+    }
+
     #[test]
     fn each_object_and_task_draws_its_own_request_seed() {
         let keys: Vec<u64> = ["test-mug-00/use", "test-mug-01/use", "test-mug-00/hold"]

@@ -9,7 +9,7 @@
 //! selection.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -33,8 +33,6 @@ pub struct SimOptions {
     pub hand: SimHand,
     /// The Python with `partdex_tools` and `mujoco` installed (`tools/setup.sh`).
     pub python: PathBuf,
-    /// Ground-truth grasps simulated per object × task (the first ones of the set's file).
-    pub ground_truth: usize,
 }
 
 /// Where one grasp of the dump belongs in the report.
@@ -120,8 +118,9 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> String + '_ {
 }
 
 impl Dump {
-    /// Create `path` and write the hand line of `hand`.
-    pub fn create(path: &Path, hand: &HandLbs) -> Result<Self, String> {
+    /// Create `path` (with `new_only`, only if nothing is there: no existing file or link is
+    /// followed or truncated) and write the hand line of `hand`.
+    pub fn create(path: &Path, hand: &HandLbs, new_only: bool) -> Result<Self, String> {
         let h = &hand.hand;
         let segment = h
             .weights
@@ -150,7 +149,11 @@ impl Dump {
             rest_keypoints,
         };
         let mut d = Self {
-            out: BufWriter::new(File::create(path).map_err(io(path))?),
+            out: BufWriter::new(if new_only {
+                File::options().write(true).create_new(true).open(path).map_err(io(path))?
+            } else {
+                File::create(path).map_err(io(path))?
+            }),
             path: path.to_path_buf(),
             meta: Vec::new(),
         };
@@ -241,8 +244,8 @@ pub struct Verdict {
     pub success: bool,
     /// Held in all six directions.
     pub held: bool,
-    /// Every direction under the move bound however far the object turned, and penetration
-    /// within the bound: success by the translation criterion alone.
+    /// Every direction under the move bound, however far the object turned (the penetration
+    /// bound is `shallow`; `eval` counts both for its move-only column).
     #[serde(default)]
     pub kept_within_move: bool,
     /// Penetration within the bound.
@@ -254,9 +257,29 @@ pub struct Verdict {
     pub start_depth_mm: f64,
 }
 
+/// Files removed when this drops (the temporary dump and its verdicts of `--sim` alone).
+pub struct TempFiles(pub Vec<PathBuf>);
+
+impl Drop for TempFiles {
+    fn drop(&mut self) {
+        for p in &self.0 {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// Longest verdict line read back (bytes): a verdict is about 300.
+const MAX_VERDICT_LINE: u64 = 4096;
+
 /// Run the simulator on `dump` (its verdicts go to `results`), its progress on our stderr;
-/// the verdicts in id order.
-pub fn simulate(o: &SimOptions, dump: &Path, results: &Path) -> Result<Vec<Verdict>, String> {
+/// the verdicts as written, at most `expected` lines of at most [`MAX_VERDICT_LINE`] bytes
+/// each (more is an error naming the line).
+pub fn simulate(
+    o: &SimOptions,
+    dump: &Path,
+    results: &Path,
+    expected: usize,
+) -> Result<Vec<Verdict>, String> {
     let SimHand::Mano = o.hand;
     let status = Command::new(&o.python)
         .args(["-m", "partdex_tools.simulate", "--dump"])
@@ -277,12 +300,24 @@ pub fn simulate(o: &SimOptions, dump: &Path, results: &Path) -> Result<Vec<Verdi
             o.python.display()
         ));
     }
-    let f = File::open(results).map_err(io(results))?;
-    let mut out = Vec::new();
-    for line in BufReader::new(f).lines() {
-        let line = line.map_err(io(results))?;
-        let v: Verdict = serde_json::from_str(&line)
-            .map_err(|e| format!("{}: a verdict line: {e}", results.display()))?;
+    let mut r = BufReader::new(File::open(results).map_err(io(results))?);
+    let mut out = Vec::with_capacity(expected);
+    let mut line = String::new();
+    for n in 1.. {
+        line.clear();
+        let len = (&mut r).take(MAX_VERDICT_LINE).read_line(&mut line).map_err(io(results))?;
+        if len == 0 {
+            break;
+        }
+        let at = || format!("{} line {n}", results.display());
+        if n > expected {
+            return Err(format!("{}: more verdicts than the {expected} grasps", at()));
+        }
+        if !line.ends_with('\n') && len as u64 == MAX_VERDICT_LINE {
+            return Err(format!("{}: longer than {MAX_VERDICT_LINE} bytes", at()));
+        }
+        let v: Verdict = serde_json::from_str(line.trim_end())
+            .map_err(|e| format!("{}: not a verdict: {e}", at()))?;
         out.push(v);
     }
     Ok(out)
