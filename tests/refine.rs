@@ -420,3 +420,29 @@ fn the_closing_term_pulls_a_near_finger_onto_the_object() {
     // the flexion did it, not a translation of the whole hand
     assert!((on[58..61].iter().map(|t| t * t).sum::<f32>()).sqrt() < 0.01, "{:?}", &on[58..61]);
 }
+
+/// The closure measure on the stand-in (docs/MODEL.md, "Closure"): a patch touching the index
+/// fingertip from the palm's side is one contact pushing from one side (residual at least 1),
+/// and an object out of reach has none.
+#[test]
+fn the_closure_of_one_fingertip_on_a_patch_is_one_sided() {
+    use partdex::select::closure::ClosureWorkspace;
+    let hand = standin();
+    let mut ws = hand.workspace();
+    let mut verts = vec![[0f32; 3]; hand.hand.n_verts];
+    let mut joints = [[0f32; 3]; 21];
+    hand.forward(&[0f32; 61], &mut ws, &mut verts, &mut joints);
+    let tip = verts[hand.hand.tip_vertex_ids[1] as usize];
+    let patch = |dy: f32| -> Vec<[f32; 3]> {
+        (0..25)
+            .map(|i| {
+                [tip[0] + 0.001 * (i % 5) as f32, tip[1] + dy, tip[2] + 0.001 * (i / 5) as f32]
+            })
+            .collect()
+    };
+    let mut cw = ClosureWorkspace::new(&hand, 1024);
+    let near = cw.measure(&hand, &verts, &patch(-0.004));
+    assert!(near.contacts >= 1, "{near:?}");
+    assert!(near.residual.is_some_and(|r| r >= 0.99), "{near:?}");
+    assert_eq!(cw.measure(&hand, &verts, &patch(-0.05)).residual, None);
+}

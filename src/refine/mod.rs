@@ -529,7 +529,7 @@ fn fingertips(hand: &HandLbs) -> Vec<(u8, u32)> {
 
 /// +1 when `hand`'s faces wind outward (the template's signed volume about the wrist opening's
 /// centroid is positive), else −1.
-fn orientation(hand: &HandLbs) -> f64 {
+pub(crate) fn orientation(hand: &HandLbs) -> f64 {
     let v = &hand.hand.v_template;
     // about the wrist opening's centroid, the missing cap adds (almost) nothing: its fan
     // triangles' tetrahedra are flat

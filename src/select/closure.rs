@@ -20,7 +20,7 @@ use partdex_kernels::neighbors::RadiusGrid;
 
 use crate::hand::lbs::HandLbs;
 use crate::hand::N_JOINTS;
-use crate::refine::vertex_normals;
+use crate::refine::{orientation, vertex_normals};
 
 /// A hand vertex within this distance (m) of an object point is in contact.
 pub const CLOSURE_CONTACT_M: f32 = 0.005;
@@ -44,6 +44,8 @@ pub struct ClosureWorkspace {
     verts64: Vec<[f64; 3]>,
     normals: Vec<[f64; 3]>,
     grid: RadiusGrid,
+    /// +1 when the hand's faces wind outward, else −1 (as the refinement reads it).
+    sign: f64,
 }
 
 impl std::fmt::Debug for ClosureWorkspace {
@@ -67,6 +69,7 @@ impl ClosureWorkspace {
             verts64: vec![[0.0; 3]; n],
             normals: vec![[0.0; 3]; n],
             grid: RadiusGrid::with_capacity(max_points),
+            sign: orientation(hand),
         }
     }
 
@@ -84,7 +87,7 @@ impl ClosureWorkspace {
             *o = v.map(f64::from);
         }
         vertex_normals(&self.verts64, &hand.hand.faces, &mut self.normals);
-        let sign = if hand_winds_outward(&self.verts64, &hand.hand.faces) { 1.0 } else { -1.0 };
+        let sign = self.sign;
         // per segment: (squared distance, vertex) of its nearest contact
         let mut best = [(f32::INFINITY, u32::MAX); N_JOINTS];
         for (i, v) in verts.iter().enumerate() {
@@ -126,26 +129,6 @@ pub fn residual(contacts: impl Iterator<Item = ([f64; 3], [f64; 3])>, o: [f64; 3
     }
     let norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
     Closure { contacts: k, residual: Some((norm / k as f64) as f32) }
-}
-
-/// Whether the open hand mesh winds outward as posed: its signed volume about the centroid of
-/// its vertices is positive (the wrist opening is small beside the hand).
-fn hand_winds_outward(v: &[[f64; 3]], faces: &[[u32; 3]]) -> bool {
-    let n = v.len().max(1) as f64;
-    let o: [f64; 3] = std::array::from_fn(|c| v.iter().map(|p| p[c]).sum::<f64>() / n);
-    let p = |i: u32| {
-        let q = v[i as usize];
-        [q[0] - o[0], q[1] - o[1], q[2] - o[2]]
-    };
-    let vol: f64 = faces
-        .iter()
-        .map(|f| {
-            let (a, b, c) = (p(f[0]), p(f[1]), p(f[2]));
-            a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-                + a[2] * (b[0] * c[1] - b[1] * c[0])
-        })
-        .sum();
-    vol >= 0.0
 }
 
 #[cfg(test)]
