@@ -7,7 +7,7 @@ from pathlib import Path
 
 TOOLS = Path(__file__).resolve().parents[1]
 SCRIPTS = ["bench_torch", "build_bank", "convert_mano", "describe", "export", "make_dataset", "make_fixtures",
-           "make_hand", "make_objects", "make_partial_split", "perf_report", "train"]
+           "make_hand", "make_objects", "make_partial_split", "perf_report", "simulate", "train"]
 
 
 def _sources():
