@@ -394,6 +394,25 @@ def mano_bodies(hand: ManoHand, rec: dict, settings=SETTINGS):
     return bodies
 
 
+def urdf_model(urdf: Path):
+    """A robot hand's URDF (``weights/robots/<hand>/``) as a MuJoCo model of its collision
+    geometry: visuals discarded (they are not shipped), meshes from ``meshes/collision/`` beside
+    it, inertias balanced (Allegro's links fail MuJoCo's A + B ≥ C check as written). The first
+    step of the robot-hand test (docs/SIMULATION.md, "Not yet")."""
+    import re
+
+    import mujoco
+
+    urdf = Path(urdf).resolve()
+    mesh_dir = urdf.parent / "meshes" / "collision"
+    compiler = (f'<mujoco><compiler discardvisual="true" balanceinertia="true" meshdir="{mesh_dir}/" '
+                'strippath="true"/></mujoco>')
+    text, n = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + compiler, urdf.read_text(), count=1)
+    if n != 1:
+        raise SystemExit(f"{urdf}: no <robot> element")
+    return mujoco.MjModel.from_xml_string(text)
+
+
 def object_pieces(line: dict, base: Path):
     """The convex pieces of one dump object: its solid's OBJ, else its voxel boxes."""
     if line.get("mesh"):

@@ -190,3 +190,22 @@ def test_the_report_counts_flips_and_closure_bands(tmp_path, capsys):
     assert "| held-out object | mug | 2 | 0 | 1 | 1 |" in out
     assert "| 0.00–0.25 | 1 | 100.0 % |" in out and "| no contact | 1 | 100.0 % |" in out
     assert "| ≥ 0.75 | 1 | 0.0 % |" in out
+
+
+@pytest.mark.parametrize("hand, urdf, links", [
+    ("leap_hand", "leap_hand_right.urdf", ["thumb_tip_head", "index_tip_head", "middle_tip_head", "ring_tip_head"]),
+    ("allegro_hand", "allegro_hand_right.urdf", ["link_3.0_tip", "link_7.0_tip", "link_11.0_tip", "link_15.0_tip"]),
+])
+def test_the_shipped_robot_hands_load_in_mujoco_from_their_collision_files(hand, urdf, links):
+    import mujoco
+
+    path = ROOT / "weights" / "robots" / hand / urdf
+    m = S.urdf_model(path)
+    # 16 revolute joints with proper limits, no actuators yet; every collision mesh it names is shipped
+    assert m.nq == 16 and m.nu == 0 and m.njnt == 16
+    assert all(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in range(m.njnt))
+    assert all(m.jnt_range[j][0] < m.jnt_range[j][1] for j in range(m.njnt))
+    assert m.ngeom > 0
+    # the fingertip links retargeting follows (MuJoCo fuses these fixed-joint links into their parents)
+    text = path.read_text()
+    assert all(f'<link name="{n}"' in text for n in links)
