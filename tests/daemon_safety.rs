@@ -467,10 +467,14 @@ fn deadlines_expired_requests_are_never_computed_and_busy_comes_early() {
     assert_eq!(Status::from_code(r.status), Status::Expired);
     assert_eq!(r.timings_us[timing::ENGINE_TOTAL], 0);
     drop(r);
-    // two answers teach the daemon what the request costs
+    // two answers teach the daemon what the request costs (and this test: C's deadline is
+    // 1.5 of them, so that it cannot wait for A and B on a machine of any speed)
+    let mut cost_us = 0u32;
     for _ in 0..2 {
-        client.call(T, |r| heavy(r, &pc)).expect("answer");
+        let r = client.call(T, |r| heavy(r, &pc)).expect("answer");
+        cost_us = cost_us.max(r.timings_us[timing::ENGINE_TOTAL]);
     }
+    let c_deadline_ms = (1.5 * cost_us as f64 / 1e3).max(20.0) as u64;
     // A and B without deadlines, then C with one that cannot wait for both
     let send = |delay_ms: u64, deadline_ms: u64| {
         let (p, pc) = (p.clone(), pc.clone());
@@ -488,9 +492,11 @@ fn deadlines_expired_requests_are_never_computed_and_busy_comes_early() {
             (Status::from_code(r.status), r.timings_us[timing::ENGINE_TOTAL])
         })
     };
+    // B and C arrive while A computes (a quarter and a half of its cost after it)
+    let cost_ms = (cost_us as u64 / 1000).max(8);
     let a = send(0, 0);
-    let b = send(30, 0);
-    let c = send(60, 400);
+    let b = send(cost_ms / 4, 0);
+    let c = send(cost_ms / 2, c_deadline_ms);
     let (a, b, c) = (a.join().expect("a"), b.join().expect("b"), c.join().expect("c"));
     assert_eq!((a.0, b.0), (Status::Ok, Status::Ok));
     assert!(matches!(c.0, Status::Busy | Status::Expired), "{c:?}");
