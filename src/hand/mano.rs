@@ -277,6 +277,14 @@ impl HandModel {
         Ok(hand)
     }
 
+    /// Per vertex, the joint whose skinning weight is largest (the first of equals): the
+    /// segment the vertex belongs to, in vertex order.
+    pub fn dominant_joints(&self) -> impl Iterator<Item = usize> + '_ {
+        self.weights
+            .chunks_exact(N_JOINTS)
+            .map(|w| (0..N_JOINTS).fold(0, |b, j| if w[j] > w[b] { j } else { b }))
+    }
+
     /// Template joints `J_regressor · v_template` `[16][3]` (f64 accumulation).
     pub fn rest_joints(&self) -> [[f32; 3]; N_JOINTS] {
         let mut j = [[0f32; 3]; N_JOINTS];

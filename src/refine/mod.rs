@@ -500,31 +500,14 @@ const N_SEGMENTS: usize = 6;
 /// The segment of every vertex of `hand`: 0 for the palm (joint 0 skins it most), else
 /// `1 + (j − 1) / 3` for the finger of the joint j that skins it most.
 fn segments(hand: &HandLbs) -> Vec<u8> {
-    hand.hand
-        .weights
-        .chunks_exact(N_JOINTS)
-        .map(|w| {
-            let j = (0..N_JOINTS).fold(0, |b, j| if w[j] > w[b] { j } else { b });
-            if j == 0 {
-                0
-            } else {
-                (1 + (j - 1) / 3) as u8
-            }
-        })
-        .collect()
+    hand.hand.dominant_joints().map(|j| if j == 0 { 0 } else { (1 + (j - 1) / 3) as u8 }).collect()
 }
 
 /// The fingertip vertices of `hand`: those its fingers' last joints (3, 6, 9, 12, 15) skin
 /// most, with their finger segment (as [`segments`]).
 fn fingertips(hand: &HandLbs) -> Vec<(u8, u32)> {
-    let mut out = Vec::new();
-    for (v, w) in hand.hand.weights.chunks_exact(N_JOINTS).enumerate() {
-        let j = (0..N_JOINTS).fold(0, |b, j| if w[j] > w[b] { j } else { b });
-        if j > 0 && j % 3 == 0 {
-            out.push(((1 + (j - 1) / 3) as u8, v as u32));
-        }
-    }
-    out
+    let tip = |(v, j): (usize, usize)| (j > 0 && j % 3 == 0).then(|| ((1 + (j - 1) / 3) as u8, v as u32));
+    hand.hand.dominant_joints().enumerate().filter_map(tip).collect()
 }
 
 /// +1 when `hand`'s faces wind outward (the template's signed volume about the wrist opening's

@@ -57,12 +57,7 @@ impl std::fmt::Debug for ClosureWorkspace {
 impl ClosureWorkspace {
     /// Allocate for `hand` and objects of at most `max_points` points.
     pub fn new(hand: &HandLbs, max_points: usize) -> Self {
-        let segment = hand
-            .hand
-            .weights
-            .chunks_exact(N_JOINTS)
-            .map(|w| (0..N_JOINTS).fold(0, |b, j| if w[j] > w[b] { j } else { b }) as u8)
-            .collect();
+        let segment = hand.hand.dominant_joints().map(|j| j as u8).collect();
         let n = hand.hand.n_verts;
         Self {
             segment,

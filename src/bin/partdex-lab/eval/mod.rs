@@ -759,25 +759,17 @@ impl Evaluation<'_> {
             if std::mem::replace(&mut seen[v.id], true) {
                 return Err(format!("--sim: two verdicts for grasp {}", v.id));
             }
-            let mut cells: Vec<&mut Cell> = Vec::new();
-            let cat = (m.mode != MODES[GROUND_TRUTH])
-                .then(|| (m.split.clone(), m.category.clone(), m.mode));
-            for c in self
-                .cells
-                .iter_mut()
-                .filter(|((s, mode), _)| *mode == m.mode && (*s == m.split || s == "all"))
-            {
-                cells.push(c.1);
+            // the cells record() filled for this grasp's measure
+            for s in [m.split.as_str(), "all"] {
+                if let Some(c) = self.cells.get_mut(&(s.to_string(), m.mode)) {
+                    add_verdict(c, v);
+                }
             }
-            if let Some(c) = cat.and_then(|k| self.by_category.get_mut(&k)) {
-                cells.push(c);
-            }
-            for c in cells {
-                c.sim_n += 1;
-                c.sim_ok += v.success as usize;
-                c.sim_held += v.held as usize;
-                c.sim_depth_mm += v.start_depth_mm;
-                c.sim_moved_ok += (v.kept_within_move && v.shallow) as usize;
+            if m.mode != MODES[GROUND_TRUTH] {
+                let key = (m.split.clone(), m.category.clone(), m.mode);
+                if let Some(c) = self.by_category.get_mut(&key) {
+                    add_verdict(c, v);
+                }
             }
         }
         Ok(())
@@ -1097,6 +1089,15 @@ fn add(c: &mut Cell, m: &Measured) {
         c.closure_sum += r as f64;
         c.closure_contacts += m.closure.contacts as usize;
     }
+}
+
+/// Add one simulator verdict to `c`.
+fn add_verdict(c: &mut Cell, v: &sim::Verdict) {
+    c.sim_n += 1;
+    c.sim_ok += v.success as usize;
+    c.sim_held += v.held as usize;
+    c.sim_depth_mm += v.start_depth_mm;
+    c.sim_moved_ok += (v.kept_within_move && v.shallow) as usize;
 }
 
 /// Mean per-parameter variance over `grasps` of the pose (48) and translation (3) parameters.

@@ -122,19 +122,7 @@ impl Dump {
     /// followed or truncated) and write the hand line of `hand`.
     pub fn create(path: &Path, hand: &HandLbs, new_only: bool) -> Result<Self, String> {
         let h = &hand.hand;
-        let segment = h
-            .weights
-            .chunks_exact(N_JOINTS)
-            .map(|w| {
-                let mut best = 0;
-                for (j, &x) in w.iter().enumerate() {
-                    if x > w[best] {
-                        best = j;
-                    }
-                }
-                best
-            })
-            .collect();
+        let segment = h.dominant_joints().collect();
         let mut rest_keypoints = h.rest_joints().to_vec();
         for &t in &h.tip_vertex_ids {
             let v = t as usize * 3;
